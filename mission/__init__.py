@@ -1,0 +1,1 @@
+"""cone-mission: the robot port, blackboard schema, config, runners and backends."""

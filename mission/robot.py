@@ -1,0 +1,174 @@
+"""The robot port: the one interface between decision code and the world.
+
+Every backend (the in-process simulator, the ROS 2 adapter, the scripted test backend)
+implements :class:`Robot`. Behaviours talk to nothing else besides the blackboard.
+
+Conventions: poses in the ``map`` frame (REP-105), metres and radians, velocities in
+m/s and rad/s in ``base_link`` (x forward, z up). Time is the backend's clock in seconds
+(simulated time in the simulator, ROS time on the robot): decision code never reads the
+wall clock.
+
+Navigation follows Nav2's ``NavigateToPose`` action semantics: a goal is accepted, becomes
+active, and ends succeeded, failed (aborted) or canceled. Sending a new goal preempts the
+running one, which ends without success; results are tracked by goal id so that a
+superseded goal's result is never mistaken for the current one's.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Optional, Protocol, Sequence, runtime_checkable
+
+from perception.observation import GateObservation
+from planning.geometry import Pose2D
+from planning.rules import Cone, Gate
+
+
+class GoalStatus(enum.Enum):
+    """Life cycle of one navigation goal (action_msgs/GoalStatus, reduced)."""
+
+    PENDING = "pending"  # sent, not yet accepted
+    ACTIVE = "active"  # accepted and executing
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"  # aborted by the server, or rejected
+    CANCELED = "canceled"  # canceled on request or preempted by a newer goal
+    UNKNOWN = "unknown"  # the backend knows no goal with this id
+
+    @property
+    def done(self) -> bool:
+        return self in (GoalStatus.SUCCEEDED, GoalStatus.FAILED, GoalStatus.CANCELED, GoalStatus.UNKNOWN)
+
+
+@dataclass(frozen=True)
+class GoalState:
+    """What the backend knows of one goal: status and Nav2 feedback (distance remaining, m)."""
+
+    goal_id: int
+    status: GoalStatus
+    distance_remaining: Optional[float] = None
+
+
+class CallStatus(enum.Enum):
+    """State of one asynchronous service call (clear costmap, relocalize)."""
+
+    PENDING = "pending"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+
+
+@dataclass
+class ServiceCall:
+    """Handle to an asynchronous service call; the backend fills in the outcome later.
+
+    ``started`` is the backend time at which the call was made; callers bound their wait on
+    the backend clock and treat a call still pending past their timeout as failed.
+    """
+
+    name: str
+    started: float
+    status: CallStatus = CallStatus.PENDING
+    error: str = ""
+
+    def succeed(self) -> None:
+        self.status = CallStatus.SUCCEEDED
+
+    def fail(self, error: str) -> None:
+        self.status = CallStatus.FAILED
+        self.error = error
+
+    @property
+    def done(self) -> bool:
+        return self.status is not CallStatus.PENDING
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """The estimated pose (map frame) and how much to trust it.
+
+    health: localization health in [0, 1], 1 = scan matches the map well at the estimate
+            with a tight spread (see localization/health.py for the threshold).
+    localized: the backend's verdict that health is above its threshold.
+    stamp: backend time of the estimate (s).
+    """
+
+    pose: Pose2D
+    health: float = 1.0
+    localized: bool = True
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True)
+class ScanSummary:
+    """What the manoeuvres need of the lidar: free distance around the robot (m).
+
+    clearance: smallest valid range in the whole scan, measured from the robot centre.
+    """
+
+    clearance: float
+    stamp: float = 0.0
+
+
+@dataclass
+class PlanningConstraints:
+    """The known cones and gates that the planner must respect (map frame).
+
+    cones: real cones (obstacles, base radius 0.075 m).
+    gates: gates with their legal direction; a gate approached from its wrong side is a
+           closed one-way door, and its outer flanks (cone to nearest wall) are closed.
+    passed: gates already passed (still constrain the path on their correct side).
+    """
+
+    cones: Sequence[Cone] = field(default_factory=tuple)
+    gates: Sequence[Gate] = field(default_factory=tuple)
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """The port every backend implements. All methods return promptly (never block)."""
+
+    # -- clock -----------------------------------------------------------------------
+    def now(self) -> float:
+        """Backend time in seconds (sim time, or ROS time honouring use_sim_time)."""
+
+    # -- navigation (Nav2 NavigateToPose) ------------------------------------------
+    def navigate_to(self, goal: Pose2D) -> int:
+        """Send a goal (map frame); preempts any running goal. Returns the new goal's id."""
+
+    def goal_state(self, goal_id: int) -> GoalState:
+        """Status and feedback of a goal sent earlier (UNKNOWN for ids never sent)."""
+
+    def cancel_goal(self, goal_id: int) -> None:
+        """Ask the server to cancel a goal; a goal already done is left alone."""
+
+    # -- velocity (cmd_vel; only while no goal is active) -------------------------
+    def drive(self, v: float, w: float) -> None:
+        """Command base velocity: v forward (m/s), w counter-clockwise (rad/s)."""
+
+    def stop(self) -> None:
+        """Command zero velocity."""
+
+    # -- services -----------------------------------------------------------------
+    def clear_local_costmap(self) -> ServiceCall:
+        """Clear the local costmap entirely (asynchronous)."""
+
+    def request_relocalization(self, around: Optional[Pose2D] = None, std_xy: float = 0.5,
+                               std_yaw: float = 0.5) -> ServiceCall:
+        """Re-initialise localization: globally over the free space when ``around`` is None,
+        else around that pose with the given standard deviations (m, rad)."""
+
+    # -- observations -------------------------------------------------------------
+    def pose_estimate(self) -> Optional[PoseEstimate]:
+        """Latest estimated pose in the map frame, None while no estimate exists."""
+
+    def kidnapped(self) -> bool:
+        """The lift flag (Create3 /kidnap_status): True while the robot is off the floor."""
+
+    def scan_summary(self) -> Optional[ScanSummary]:
+        """Latest lidar summary, None while no scan arrived."""
+
+    def take_gate_observations(self) -> list[GateObservation]:
+        """Gate observations (map frame) produced since the last call, oldest first."""
+
+    # -- planning input -----------------------------------------------------------
+    def set_planning_constraints(self, constraints: PlanningConstraints) -> None:
+        """Tell the planner the known cones and gates (Nav2 costmap points on the robot)."""

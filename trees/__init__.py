@@ -1,0 +1,1 @@
+"""The mission behaviour tree, built from the config by one factory."""
