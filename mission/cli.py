@@ -40,6 +40,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             raise
         print(f"cone-mission {args.command}: error: {err.one_line()}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("cone-mission: interrupted", file=sys.stderr)
         return 130

@@ -1,0 +1,59 @@
+"""What every mission behaviour shares: the robot port, the config and an event sink.
+
+Events are small dicts ``{"t": backend time s, "type": ..., ...}`` that runners write to
+``events.jsonl`` (simulator) or the log (robot); behaviours never log wall time.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable
+
+import py_trees
+
+from mission import blackboard
+from mission.config import MissionConfig
+from mission.robot import Robot
+
+EventSink = Callable[[dict], None]
+
+
+def _ignore(event: dict) -> None:
+    return None
+
+
+@dataclass
+class MissionContext:
+    """Shared by all behaviours of one tree: the port, the config and where events go."""
+
+    robot: Robot
+    config: MissionConfig
+    emit: EventSink = field(default=_ignore)
+
+    def event(self, type_: str, **fields: Any) -> None:
+        self.emit({"t": self.robot.now(), "type": type_, **fields})
+
+
+class MissionBehaviour(py_trees.behaviour.Behaviour):
+    """A py_trees behaviour bound to a :class:`MissionContext` with a checked blackboard client.
+
+    Subclasses declare ``READS`` and ``WRITES`` (blackboard key names); the client ``self.bb``
+    gets exactly that access (WRITE only for keys the schema gives to this behaviour's name).
+    """
+
+    READS: tuple[str, ...] = ()
+    WRITES: tuple[str, ...] = ()
+
+    def __init__(self, name: str, context: MissionContext):
+        super().__init__(name=name)
+        self.context = context
+        self.robot = context.robot
+        self.config = context.config
+        self.bb = blackboard.attach(self, reads=self.READS, writes=self.WRITES)
+
+    def now(self) -> float:
+        return self.robot.now()
+
+
+def statuses(nodes: Iterable[py_trees.behaviour.Behaviour]) -> dict[str, str]:
+    """Map node name -> py_trees status name."""
+    return {node.name: node.status.name for node in nodes}

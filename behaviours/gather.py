@@ -1,0 +1,184 @@
+"""Data gathering: backend -> blackboard, first in every tick. Each always returns SUCCESS.
+
+Every behaviour here owns (is the one writer of) the keys it writes, and carries out the
+requests other behaviours post for those keys.
+"""
+from __future__ import annotations
+
+import math
+
+from py_trees.common import Status
+
+from behaviours.base import MissionBehaviour, MissionContext
+from mission.robot import PlanningConstraints
+from planning.rules import Cone, Gate, make_gate
+
+
+class SetMissionPoses(MissionBehaviour):
+    """Writes ``start`` and ``goal`` from the config."""
+
+    WRITES = ("start", "goal")
+
+    def __init__(self, context: MissionContext, name: str = "set mission poses"):
+        super().__init__(name, context)
+
+    def update(self) -> Status:
+        self.bb.start = self.config.start
+        self.bb.goal = self.config.goal
+        return Status.SUCCESS
+
+
+class GatherLocalization(MissionBehaviour):
+    """Writes ``pose``, ``localization_health`` and ``lost`` from the backend's estimate.
+
+    ``lost`` is the backend's verdict (health under its threshold). No estimate yet counts as
+    not lost: the mission starts from the configured initial pose.
+    """
+
+    WRITES = ("pose", "localization_health", "lost")
+
+    def __init__(self, context: MissionContext, name: str = "gather localization"):
+        super().__init__(name, context)
+
+    def update(self) -> Status:
+        estimate = self.robot.pose_estimate()
+        self.bb.pose = estimate
+        if estimate is None:
+            self.bb.localization_health = 0.0
+            self.bb.lost = False
+        else:
+            self.bb.localization_health = float(estimate.health)
+            self.bb.lost = not estimate.localized
+        return Status.SUCCESS
+
+
+class GatherKidnap(MissionBehaviour):
+    """Writes ``kidnapped`` (the lift flag)."""
+
+    WRITES = ("kidnapped",)
+
+    def __init__(self, context: MissionContext, name: str = "gather kidnap"):
+        super().__init__(name, context)
+
+    def update(self) -> Status:
+        self.bb.kidnapped = bool(self.robot.kidnapped())
+        return Status.SUCCESS
+
+
+class GatherScan(MissionBehaviour):
+    """Writes ``clearance_m``: the free distance around the robot from the latest scan."""
+
+    WRITES = ("clearance_m",)
+
+    def __init__(self, context: MissionContext, name: str = "gather scan"):
+        super().__init__(name, context)
+
+    def update(self) -> Status:
+        summary = self.robot.scan_summary()
+        self.bb.clearance_m = None if summary is None else float(summary.clearance)
+        return Status.SUCCESS
+
+
+class GatherObservations(MissionBehaviour):
+    """Owns the observation queue (``observations``).
+
+    Appends the backend's new gate observations, drops those older than
+    ``observation_max_age_s`` and keeps the newest ``queue_size``; empties the queue of
+    everything stamped before an ``observation_clear_request``.
+    """
+
+    READS = ("observation_clear_request",)
+    WRITES = ("observations",)
+
+    def __init__(self, context: MissionContext, name: str = "gather observations"):
+        super().__init__(name, context)
+        self._queue: list = []
+
+    def update(self) -> Status:
+        cfg = self.config.waypoints
+        now = self.now()
+        clear_before = self.bb.observation_clear_request
+        new = self.robot.take_gate_observations()
+        for obs in new:
+            self.context.event("waypoint", x=round(obs.target.x, 3), y=round(obs.target.y, 3),
+                               direction=round(obs.direction, 3), reversed=obs.reversed,
+                               single=obs.is_single_cone, distance=round(obs.distance, 3))
+        queue = [o for o in self._queue + list(new)
+                 if o.stamp > clear_before and now - o.stamp <= cfg.observation_max_age_s]
+        self._queue = queue[-cfg.queue_size:] if cfg.queue_size > 0 else []
+        self.bb.observations = tuple(self._queue)
+        return Status.SUCCESS
+
+
+class LatchRelocalization(MissionBehaviour):
+    """Owns ``relocalization_needed``: latched by a kidnap request, released by success.
+
+    needed = the latest ``relocalization_request`` is newer than ``relocalization_done``.
+    """
+
+    READS = ("relocalization_request", "relocalization_done")
+    WRITES = ("relocalization_needed",)
+
+    def __init__(self, context: MissionContext, name: str = "latch relocalization"):
+        super().__init__(name, context)
+
+    def update(self) -> Status:
+        needed = self.bb.relocalization_request > self.bb.relocalization_done
+        self.bb.relocalization_needed = needed
+        return Status.SUCCESS
+
+
+class ShareKnownCones(MissionBehaviour):
+    """Owns ``known_cones``/``known_gates`` and gives them to the planner through the port.
+
+    Real (not virtual) cones of every observation are merged with known cones of the same
+    colour within ``merge_radius`` (running mean); gates are formed from observations whose
+    both cones are real. The port is told only when something changed. Cleared on a kidnap
+    request (positions seen under a wrong pose would block good paths).
+    """
+
+    READS = ("observations", "observation_clear_request")
+    WRITES = ("known_cones", "known_gates")
+    MERGE_RADIUS_M = 0.35
+
+    def __init__(self, context: MissionContext, name: str = "share known cones"):
+        super().__init__(name, context)
+        self._cones: list[list] = []  # [x_sum, y_sum, n, colour]
+        self._gates: list[tuple[int, int]] = []  # indices into _cones (left, right)
+        self._seen: set = set()
+        self._cleared_at = float("-inf")
+        self._shared: tuple = ((), ())
+
+    def _merge(self, x: float, y: float, colour: str) -> int:
+        for i, (sx, sy, n, c) in enumerate(self._cones):
+            if c == colour and math.hypot(sx / n - x, sy / n - y) <= self.MERGE_RADIUS_M:
+                self._cones[i] = [sx + x, sy + y, n + 1, c]
+                return i
+        self._cones.append([x, y, 1, colour])
+        return len(self._cones) - 1
+
+    def update(self) -> Status:
+        if self.bb.observation_clear_request > self._cleared_at:
+            self._cleared_at = self.bb.observation_clear_request
+            self._cones, self._gates, self._seen = [], [], set()
+        for obs in self.bb.observations:
+            key = (obs.stamp, obs.target.x, obs.target.y)
+            if key in self._seen:
+                continue
+            self._seen.add(key)
+            idx = [None if c.virtual else self._merge(c.x, c.y, c.colour) for c in (obs.left, obs.right)]
+            if None not in idx and tuple(idx) not in self._gates:
+                self._gates.append((idx[0], idx[1]))
+        cones = tuple(Cone(round(sx / n, 3), round(sy / n, 3), c) for sx, sy, n, c in self._cones)
+        gates = []
+        for li, ri in self._gates:
+            gate = make_gate(cones[li], cones[ri], self.config.sides)
+            if gate is not None and gate not in gates:
+                gates.append(gate)
+        gates_t: tuple[Gate, ...] = tuple(gates)
+        self.bb.known_cones = cones
+        self.bb.known_gates = gates_t
+        if (cones, gates_t) != self._shared:
+            self.robot.set_planning_constraints(PlanningConstraints(cones=cones, gates=gates_t))
+            self._shared = (cones, gates_t)
+        return Status.SUCCESS

@@ -1,0 +1,192 @@
+"""The blackboard schema: every key the mission tree uses, its type, meaning and ONE writer.
+
+Data flows one way: gathering behaviours copy the backend's observations onto the
+blackboard, the priority branches read them and command the backend through the port.
+Behaviours access keys only through py_trees blackboard clients made by :func:`attach`,
+which registers READ or WRITE access and refuses a WRITE from anyone but the key's owner.
+Where several behaviours need a key changed (clear the observation queue on a kidnap,
+latch or release relocalization), they write a *request* key of their own that the owner
+carries out on its next tick.
+
+All keys live in the ``/mission`` namespace. Poses are in the map frame (m, rad); times are
+backend-clock seconds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Optional
+
+import py_trees
+
+from perception.observation import GateObservation
+from planning.geometry import Point2D, Pose2D
+from planning.rules import Cone, Gate
+from mission.robot import PoseEstimate
+
+NAMESPACE = "/mission"
+
+
+@dataclass(frozen=True)
+class Target:
+    """A waypoint target: where to pass a gate.
+
+    point: the gate's midpoint (map frame, m); direction: legal traversal heading (rad);
+    goal: the navigation goal just beyond the gate along ``direction``;
+    observations: how many observations were fused into it; single_cone: one cone virtual.
+    """
+
+    target_id: int
+    point: Point2D
+    direction: float
+    goal: Pose2D
+    observations: int
+    single_cone: bool = False
+
+
+@dataclass(frozen=True)
+class FinishedTarget:
+    """A target the robot reached or gave up on; never chosen again (matched by position)."""
+
+    target_id: int
+    point: Point2D
+    outcome: str  # "reached" | "failed"
+    t: float
+
+
+@dataclass(frozen=True)
+class Key:
+    name: str
+    type: Any  # a type or a tuple of types, for isinstance checks
+    doc: str
+    writer: str  # the one behaviour class allowed WRITE access (one instance per tree)
+
+
+KEYS: dict[str, Key] = {k.name: k for k in (
+    Key("start", Pose2D, "mission start pose (map)", "SetMissionPoses"),
+    Key("goal", Pose2D, "mission final goal pose (map)", "SetMissionPoses"),
+    Key("pose", (PoseEstimate, type(None)), "estimated pose + health, None before the first estimate",
+        "GatherLocalization"),
+    Key("localization_health", float, "health in [0, 1] of the estimate (1 = scan fits the map)",
+        "GatherLocalization"),
+    Key("lost", bool, "localization health bad: a silent kidnap or divergence", "GatherLocalization"),
+    Key("kidnapped", bool, "the lift flag: robot off the floor (Create3 /kidnap_status)", "GatherKidnap"),
+    Key("clearance_m", (float, type(None)), "smallest lidar range around the robot (m), None without scan",
+        "GatherScan"),
+    Key("observations", tuple, "pending GateObservations, oldest first, at most queue_size, none older "
+        "than observation_max_age_s", "GatherObservations"),
+    Key("observation_clear_request", float, "time of the latest request to empty the observation queue "
+        "(-inf: none)", "HandleKidnap"),
+    Key("relocalization_request", float, "time of the latest kidnap that needs relocalization (-inf: none)",
+        "HandleKidnap"),
+    Key("relocalization_done", float, "time relocalization last succeeded (-inf: never)", "Relocalize"),
+    Key("relocalization_failed", bool, "relocalization gave up: the mission ends localization_lost",
+        "Relocalize"),
+    Key("relocalization_needed", bool, "latched from a kidnap until relocalization succeeds",
+        "LatchRelocalization"),
+    Key("current_target", (Target, type(None)), "the waypoint being pursued, None when there is none",
+        "SelectWaypoint"),
+    Key("finished_targets", tuple, "FinishedTargets reached or failed, in order", "NavigateToWaypoint"),
+    Key("view_around_done_for", int, "target_id of the finished target whose view-around ran (-1: none)",
+        "ViewAround"),
+    Key("final_goal_failed", bool, "navigation to the final goal failed max_attempts times",
+        "NavigateToFinalGoal"),
+    Key("known_cones", tuple, "real cones (map) seen so far, merged; the planner's obstacles",
+        "ShareKnownCones"),
+    Key("known_gates", tuple, "gates (map) seen so far; one-way doors and closed flanks for the planner",
+        "ShareKnownCones"),
+    Key("mission_phase", str, "name of the active branch after the last tick", "MissionRunner"),
+)}
+
+INITIAL_VALUES: dict[str, Any] = {
+    "pose": None,
+    "localization_health": 0.0,
+    "lost": False,
+    "kidnapped": False,
+    "clearance_m": None,
+    "observations": (),
+    "observation_clear_request": float("-inf"),
+    "relocalization_request": float("-inf"),
+    "relocalization_done": float("-inf"),
+    "relocalization_failed": False,
+    "relocalization_needed": False,
+    "current_target": None,
+    "finished_targets": (),
+    "view_around_done_for": -1,
+    "final_goal_failed": False,
+    "known_cones": (),
+    "known_gates": (),
+    "mission_phase": "",
+}
+
+
+class SchemaError(RuntimeError):
+    """A behaviour asked for a key that is not in the schema, or WRITE access it does not own."""
+
+
+_claimed: dict[str, str] = {}
+
+
+def attach(owner: py_trees.behaviour.Behaviour | str, reads: Iterable[str] = (),
+           writes: Iterable[str] = ()) -> py_trees.blackboard.Client:
+    """A blackboard client for ``owner`` (a behaviour, or the name of a non-behaviour writer
+    such as ``"MissionRunner"``) with checked access.
+
+    READ access to any schema key; WRITE only to keys whose ``writer`` is the owner's class
+    (or the given name), and only one client per key until the next :func:`reset`.
+    """
+    if isinstance(owner, str):
+        writer, name = owner, owner
+        client = py_trees.blackboard.Client(name=name, namespace=NAMESPACE)
+    else:
+        writer, name = type(owner).__name__, owner.name
+        client = owner.attach_blackboard_client(name=name, namespace=NAMESPACE)
+    for key in writes:
+        spec = KEYS.get(key)
+        if spec is None:
+            raise SchemaError(f"unknown blackboard key {key!r}")
+        if spec.writer != writer:
+            raise SchemaError(f"{writer} may not write {key!r}: its one writer is {spec.writer}")
+        if key in _claimed and _claimed[key] != name:
+            raise SchemaError(f"{key!r} already has a writer ({_claimed[key]!r}); {name!r} cannot be another")
+        _claimed[key] = name
+        client.register_key(key=key, access=py_trees.common.Access.WRITE)
+    for key in reads:
+        if key not in KEYS:
+            raise SchemaError(f"unknown blackboard key {key!r}")
+        client.register_key(key=key, access=py_trees.common.Access.READ)
+    return client
+
+
+def reset() -> None:
+    """Clear the blackboard and write every key's initial value (one mission per process)."""
+    py_trees.blackboard.Blackboard.clear()
+    _claimed.clear()
+    for key, value in INITIAL_VALUES.items():
+        py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/{key}", value)
+
+
+def read(key: str) -> Any:
+    """Read a key outside the tree (runners, logs, tests)."""
+    if key not in KEYS:
+        raise SchemaError(f"unknown blackboard key {key!r}")
+    return py_trees.blackboard.Blackboard.get(f"{NAMESPACE}/{key}")
+
+
+def type_errors() -> list[str]:
+    """Keys whose current value does not have the declared type (for tests and debugging)."""
+    errors = []
+    for key, spec in KEYS.items():
+        try:
+            value = read(key)
+        except KeyError:
+            errors.append(f"{key}: missing")
+            continue
+        if not isinstance(value, spec.type):
+            errors.append(f"{key}: {type(value).__name__} is not {spec.type}")
+        if spec.type is tuple:
+            item_types = {"observations": GateObservation, "finished_targets": FinishedTarget,
+                          "known_cones": Cone, "known_gates": Gate}
+            item_type: Optional[type] = item_types.get(key)
+            if item_type and not all(isinstance(v, item_type) for v in value):
+                errors.append(f"{key}: items are not all {item_type.__name__}")
+    return errors

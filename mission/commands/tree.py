@@ -1,0 +1,136 @@
+"""``cone-mission tree``: render the mission tree (structure, or its state in a run folder).
+
+Formats: unicode, ascii (text), dot (Graphviz source), svg and png (need Graphviz's
+``dot`` program). With ``--run DIR --at T`` the tree is drawn as it stood at sim time T of
+a run folder's ``ticks.jsonl``, each node marked with its status.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Optional
+
+import py_trees
+from py_trees.common import Status
+
+from mission.config import MissionConfig, load_config
+from mission.errors import InputError
+from planning.geometry import Pose2D
+
+FORMATS = ("unicode", "ascii", "dot", "svg", "png")
+STATUS_COLOURS = {"SUCCESS": "green", "FAILURE": "red", "RUNNING": "blue", "INVALID": "gray"}
+
+
+class _StructureOnly:
+    """A port stand-in that only tells the time: enough to build (never tick) the tree."""
+
+    def now(self) -> float:
+        return 0.0
+
+
+def build_for_display(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    from trees.mission_tree import build_root
+
+    return build_root(config, _StructureOnly())  # type: ignore[arg-type]
+
+
+def load_tick(run_dir: Path, at: float) -> dict:
+    """The last ticks.jsonl record with ``t <= at`` (the first one if ``at`` is earlier)."""
+    path = run_dir / "ticks.jsonl"
+    if not path.is_file():
+        raise InputError("no ticks.jsonl in the run folder", str(run_dir))
+    chosen: Optional[dict] = None
+    with path.open() as handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            try:
+                record = json.loads(line)
+                t = float(record["t"])
+            except (ValueError, KeyError, TypeError):
+                raise InputError("not a tick record", str(path), number) from None
+            if chosen is None or t <= at:
+                chosen = record
+            if t > at:
+                break
+    if chosen is None:
+        raise InputError("no tick records", str(path))
+    return chosen
+
+
+def apply_statuses(root: py_trees.behaviour.Behaviour, statuses: dict[str, str]) -> None:
+    for node in root.iterate():
+        name = statuses.get(node.name)
+        if name in Status.__members__:
+            node.status = Status[name]
+
+
+def dot_graph(root: py_trees.behaviour.Behaviour, with_status: bool):
+    graph = py_trees.display.dot_tree(root)
+    graph.set_name("mission_tree")
+    if with_status:
+        by_name = {node.name: node.status.name for node in root.iterate()}
+        for node in graph.get_nodes():
+            label = node.get_name().strip('"')
+            status = by_name.get(label)
+            if status:
+                node.set("color", STATUS_COLOURS.get(status, "black"))
+                node.set("penwidth", "3" if status != "INVALID" else "1")
+                node.set("xlabel", status.lower())
+    return graph
+
+
+def render(root: py_trees.behaviour.Behaviour, fmt: str, with_status: bool = False) -> bytes | str:
+    if fmt == "unicode":
+        return py_trees.display.unicode_tree(root, show_status=with_status)
+    if fmt == "ascii":
+        return py_trees.display.ascii_tree(root, show_status=with_status)
+    source = dot_graph(root, with_status).to_string()
+    if fmt == "dot":
+        return source
+    dot = shutil.which("dot")
+    if dot is None:
+        raise InputError(f"--format {fmt} needs Graphviz's 'dot' program, which is not installed "
+                         "(Debian/Ubuntu: apt-get install graphviz); --format dot prints the source")
+    done = subprocess.run([dot, f"-T{fmt}"], input=source.encode(), capture_output=True, timeout=60)
+    if done.returncode != 0:
+        raise RuntimeError(f"dot failed: {done.stderr.decode(errors='replace').strip()}")
+    return done.stdout
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args.config) if args.config else MissionConfig(start=Pose2D(0, 0), goal=Pose2D(0, 0))
+    root = build_for_display(config)
+    with_status = False
+    if args.run is not None:
+        record = load_tick(Path(args.run), args.at if args.at is not None else float("inf"))
+        apply_statuses(root, record.get("status", {}))
+        with_status = True
+        print(f"tick {record.get('tick')} at t = {record.get('t')} s, active branch: "
+              f"{record.get('active_branch') or '-'}", file=sys.stderr)
+    output = render(root, args.format, with_status)
+    if args.output:
+        mode = "wb" if isinstance(output, bytes) else "w"
+        with open(args.output, mode) as handle:
+            handle.write(output)
+    elif isinstance(output, bytes):
+        sys.stdout.buffer.write(output)
+    else:
+        print(output)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("tree", help="render the mission behaviour tree",
+                            description="Render the mission tree built from a config, or its state "
+                                        "at a time of a run folder.")
+    parser.add_argument("--format", choices=FORMATS, default="unicode", help="output format (default unicode)")
+    parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
+    parser.add_argument("--config", metavar="FILE", help="mission YAML or the seed's path_config.txt")
+    parser.add_argument("--run", metavar="DIR", help="a run folder: draw the tree state from its ticks.jsonl")
+    parser.add_argument("--at", metavar="T", type=float, help="with --run: sim time in s (default: the end)")
+    parser.set_defaults(func=run)

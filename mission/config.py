@@ -1,0 +1,319 @@
+"""Mission configuration: start and goal poses and every tunable of the mission tree.
+
+Two file formats are read:
+
+* a mission YAML (documented in the README; every key optional except ``start`` and
+  ``goal``), e.g.::
+
+      start: [-19.5, 0.0, 0.0]          # x m, y m, yaw deg (map frame)
+      goal: "11.8, -9.81, TurtleBot4Directions.NORTH"
+      waypoints: {min_observations: 2, resend_distance_m: 0.25}
+
+* the seed's ``config/path_config.txt`` unchanged: one pose per line, start then goal,
+  ``x, y, TurtleBot4Directions.NORTH``.
+
+Units: metres, seconds, radians inside; user-facing angles are degrees in keys named
+``*_deg``. Defaults are the seed's values (shared/SPEC.md section 5) unless noted.
+Bad input raises :class:`ConfigError` naming the file, the line and the field.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import yaml
+
+from mission.errors import InputError
+from planning.geometry import Pose2D
+from planning.rules import DEFAULT_SIDES, Side
+
+TURTLEBOT4_DIRECTIONS_DEG = {
+    "NORTH": 0.0,
+    "NORTH_WEST": 45.0,
+    "WEST": 90.0,
+    "SOUTH_WEST": 135.0,
+    "SOUTH": 180.0,
+    "SOUTH_EAST": 225.0,
+    "EAST": 270.0,
+    "NORTH_EAST": 315.0,
+}
+
+
+class ConfigError(InputError):
+    """A bad mission config or path_config.txt; the message names file, line and field."""
+
+
+@dataclass(frozen=True)
+class WaypointConfig:
+    """Gate observations -> waypoint targets (follow-waypoint branch)."""
+
+    min_observations: int = 2  # fresh observations needed before a waypoint is targeted (seed)
+    queue_size: int = 10  # observations kept (seed)
+    observation_max_age_s: float = 15.0  # older observations are dropped (seed)
+    outlier_distance_m: float = 2.0  # fusion drops observations farther than this from the mean (seed)
+    goal_beyond_gate_m: float = 0.35  # the goal lies this far past the gate along its direction
+    # A moved target is re-sent only beyond this distance. The seed's 0.03 m re-sent on every
+    # observation; 0.25 m equals Nav2's xy goal tolerance, so a smaller shift cannot change
+    # where the robot stops, and every re-send restarts Nav2's planner and controller.
+    resend_distance_m: float = 0.25
+    no_progress_timeout_s: float = 15.0  # seed MAX_TIME_WAYPOINTS, counted from the last progress
+    progress_min_m: float = 0.1  # a distance decrease of at least this counts as progress
+    finished_radius_m: float = 0.8  # a target within this of a reached/failed one is never chosen again
+
+
+@dataclass(frozen=True)
+class ViewAroundConfig:
+    """Look-around manoeuvre when a waypoint finished and no new one arrived."""
+
+    enabled: bool = True
+    # Relative turns (deg, +left): the seed's stop, right 15, stop, left 30, stop, right 15, stop.
+    angles_deg: tuple[float, ...] = (-15.0, 30.0, -15.0)
+    pause_s: float = 0.5  # stop between turns (and before the first)
+    turn_rate_rad_s: float = 0.6  # peak turn rate (robot limit 1.0)
+    angular_accel_rad_s2: float = 3.2  # seed velocity smoother limit
+    heading_tolerance_deg: float = 2.0
+    time_limit_s: float = 15.0  # bound on the whole manoeuvre
+
+
+@dataclass(frozen=True)
+class RelocalizeConfig:
+    """Relocalization after a kidnap (sensed or silent)."""
+
+    circle_radius_m: float = 0.2  # seed
+    circle_speed_m_s: float = 0.2  # seed
+    pause_fraction: float = 1.0 / 3.0  # pause = this x circle time (seed: a third)
+    turn_rate_rad_s: float = 0.6  # turn in place when there is no room for the circle
+    room_margin_m: float = 0.1  # clearance needed beyond circle diameter + robot radius
+    robot_radius_m: float = 0.175
+    max_attempts: int = 3  # failed manoeuvres before the mission ends `localization_lost`
+    request_timeout_s: float = 5.0  # bound on the relocalization service call
+    settle_s: float = 1.0  # health must stay good this long before success
+
+
+@dataclass(frozen=True)
+class CostmapConfig:
+    clear_timeout_s: float = 2.0  # bound on the clear-local-costmap service call
+
+
+@dataclass(frozen=True)
+class FinalGoalConfig:
+    max_attempts: int = 3  # Nav2 failures to the final goal before the mission fails
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Everything the mission tree needs. Poses in the map frame (m, rad)."""
+
+    start: Pose2D = Pose2D(0.0, 0.0, 0.0)
+    goal: Pose2D = Pose2D(0.0, 0.0, 0.0)
+    tick_rate_hz: float = 10.0  # the seed looped at 2 Hz
+    waypoints: WaypointConfig = WaypointConfig()
+    view_around: ViewAroundConfig = ViewAroundConfig()
+    relocalize: RelocalizeConfig = RelocalizeConfig()
+    costmap: CostmapConfig = CostmapConfig()
+    final_goal: FinalGoalConfig = FinalGoalConfig()
+    sides: Mapping[str, Side] = field(default_factory=lambda: dict(DEFAULT_SIDES))
+    source: Optional[str] = None
+
+
+SECTIONS = {
+    "waypoints": WaypointConfig,
+    "view_around": ViewAroundConfig,
+    "relocalize": RelocalizeConfig,
+    "costmap": CostmapConfig,
+    "final_goal": FinalGoalConfig,
+}
+
+_POSE_STRING = re.compile(r"^\s*([^,]+),\s*([^,]+),\s*TurtleBot4Directions\.(\w+)\s*$")
+
+
+def parse_pose_string(text: str, file: Optional[str], line: Optional[int], fld: str) -> Pose2D:
+    """Parse ``x, y, TurtleBot4Directions.NAME`` (the seed's path_config.txt line)."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 3:
+        raise ConfigError(f"expected 'x, y, TurtleBot4Directions.NAME' (3 fields), got {len(parts)}",
+                          file, line, fld)
+    m = _POSE_STRING.match(text)
+    if not m:
+        raise ConfigError(f"third field must be TurtleBot4Directions.NAME, got {parts[2]!r}", file, line, fld)
+    x = _finite(m.group(1), file, line, f"{fld}.x")
+    y = _finite(m.group(2), file, line, f"{fld}.y")
+    name = m.group(3)
+    if name not in TURTLEBOT4_DIRECTIONS_DEG:
+        raise ConfigError(f"unknown direction {name!r} (one of {', '.join(TURTLEBOT4_DIRECTIONS_DEG)})",
+                          file, line, fld)
+    return Pose2D(x, y, math.radians(TURTLEBOT4_DIRECTIONS_DEG[name]))
+
+
+def _finite(value: Any, file: Optional[str], line: Optional[int], fld: str) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(f"expected a number, got {value!r}", file, line, fld)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"expected a number, got {value!r}", file, line, fld) from None
+    if not math.isfinite(number):
+        raise ConfigError(f"must be finite, got {value!r}", file, line, fld)
+    return number
+
+
+def load_path_config(path: str | Path) -> tuple[Pose2D, Pose2D]:
+    """Read the seed's path_config.txt: the first pose line is the start, the second the goal."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError(f"cannot read: {err.strerror or err}", str(path)) from None
+    poses = []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        if not raw.strip() or raw.lstrip().startswith("#"):
+            continue
+        fld = "start" if not poses else "goal"
+        if len(poses) == 2:
+            raise ConfigError("more than two poses (expected start, then goal)", str(path), number)
+        poses.append(parse_pose_string(raw, str(path), number, fld))
+    if len(poses) != 2:
+        raise ConfigError(f"expected 2 pose lines (start, goal), found {len(poses)}", str(path))
+    return poses[0], poses[1]
+
+
+def _line_map(node: yaml.Node, prefix: str = "", out: Optional[dict] = None) -> dict:
+    """Map dotted keys of a composed YAML mapping to 1-based line numbers."""
+    out = {} if out is None else out
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            key = f"{prefix}{key_node.value}"
+            out[key] = key_node.start_mark.line + 1
+            _line_map(value_node, key + ".", out)
+    return out
+
+
+def _pose_field(value: Any, file: str, line: Optional[int], fld: str) -> Pose2D:
+    if isinstance(value, str):
+        return parse_pose_string(value, file, line, fld)
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise ConfigError("expected [x, y, yaw_deg] or 'x, y, TurtleBot4Directions.NAME'", file, line, fld)
+    x, y, yaw_deg = (_finite(v, file, line, f"{fld}[{i}]") for i, v in enumerate(value))
+    return Pose2D(x, y, math.radians(yaw_deg))
+
+
+def _section(cls: type, data: Any, file: str, lines: dict, name: str) -> Any:
+    line = lines.get(name)
+    if data is None:
+        return cls()
+    if not isinstance(data, Mapping):
+        raise ConfigError("expected a mapping", file, line, name)
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in data.items():
+        fld = f"{name}.{key}"
+        kline = lines.get(fld, line)
+        if key not in known:
+            raise ConfigError(f"unknown key (known: {', '.join(known)})", file, kline, fld)
+        default = known[key].default
+        values[key] = _coerce(value, default, file, kline, fld)
+    return cls(**values)
+
+
+def _coerce(value: Any, default: Any, file: str, line: Optional[int], fld: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"expected true or false, got {value!r}", file, line, fld)
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"expected an integer, got {value!r}", file, line, fld)
+        if value < 0:
+            raise ConfigError(f"must not be negative, got {value}", file, line, fld)
+        return value
+    if isinstance(default, float):
+        number = _finite(value, file, line, fld)
+        if number < 0 and not fld.endswith("_deg"):
+            raise ConfigError(f"must not be negative, got {value!r}", file, line, fld)
+        return number
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError("expected a non-empty list of numbers", file, line, fld)
+        return tuple(_finite(v, file, line, f"{fld}[{i}]") for i, v in enumerate(value))
+    raise ConfigError("unsupported field", file, line, fld)  # pragma: no cover - schema bug
+
+
+def _sides(data: Any, file: str, lines: dict) -> dict:
+    sides = dict(DEFAULT_SIDES)
+    if data is None:
+        return sides
+    if not isinstance(data, Mapping):
+        raise ConfigError("expected a mapping colour: left|right|none", file, lines.get("sides"), "sides")
+    for colour, side in data.items():
+        fld = f"sides.{colour}"
+        if colour not in DEFAULT_SIDES:
+            raise ConfigError(f"unknown colour (one of {', '.join(DEFAULT_SIDES)})", file, lines.get(fld), fld)
+        try:
+            sides[colour] = Side(str(side))
+        except ValueError:
+            raise ConfigError(f"expected left, right or none, got {side!r}", file, lines.get(fld), fld) from None
+    return sides
+
+
+def load_config(path: str | Path) -> MissionConfig:
+    """Load a mission YAML, or a seed path_config.txt (by its ``.txt`` suffix)."""
+    path = Path(path)
+    file = str(path)
+    if path.suffix == ".txt":
+        start, goal = load_path_config(path)
+        return MissionConfig(start=start, goal=goal, source=file)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError(f"cannot read: {err.strerror or err}", file) from None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        line = mark.line + 1 if mark else None
+        problem = getattr(err, "problem", None) or "invalid YAML"
+        raise ConfigError(f"invalid YAML: {problem}", file, line) from None
+    if not isinstance(data, Mapping):
+        raise ConfigError("expected a mapping at the top level", file, 1)
+    lines = _line_map(node) if node is not None else {}
+    top = {"start", "goal", "tick_rate_hz", "sides", *SECTIONS}
+    for key in data:
+        if key not in top:
+            raise ConfigError(f"unknown key (known: {', '.join(sorted(top))})", file, lines.get(str(key)), str(key))
+    for required in ("start", "goal"):
+        if required not in data:
+            raise ConfigError("missing (the mission needs a start and a goal pose)", file, None, required)
+    kwargs: dict[str, Any] = {
+        "start": _pose_field(data["start"], file, lines.get("start"), "start"),
+        "goal": _pose_field(data["goal"], file, lines.get("goal"), "goal"),
+        "sides": _sides(data.get("sides"), file, lines),
+        "source": file,
+    }
+    if "tick_rate_hz" in data:
+        rate = _finite(data["tick_rate_hz"], file, lines.get("tick_rate_hz"), "tick_rate_hz")
+        if rate <= 0:
+            raise ConfigError(f"must be positive, got {rate}", file, lines.get("tick_rate_hz"), "tick_rate_hz")
+        kwargs["tick_rate_hz"] = rate
+    for name, cls in SECTIONS.items():
+        kwargs[name] = _section(cls, data.get(name), file, lines, name)
+    return MissionConfig(**kwargs)
+
+
+def config_to_dict(config: MissionConfig) -> dict:
+    """A plain, YAML-ready view of a config (angles in degrees), for logs and run folders."""
+
+    def pose(p: Pose2D) -> list:
+        return [p.x, p.y, math.degrees(p.yaw)]
+
+    out: dict[str, Any] = {"start": pose(config.start), "goal": pose(config.goal),
+                           "tick_rate_hz": config.tick_rate_hz}
+    for name in SECTIONS:
+        section = dataclasses.asdict(getattr(config, name))
+        out[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in section.items()}
+    out["sides"] = {c: s.value for c, s in config.sides.items()}
+    return out

@@ -1,0 +1,163 @@
+"""Ticking the mission tree on a backend, and what runners show and log of it.
+
+:class:`MissionRunner` is what every runner (simulator loop, ROS timer) drives: one
+``tick()`` per tree period on the backend clock. It owns ``mission_phase`` on the
+blackboard, turns the root's status into the mission outcome, renders the live text view
+of the tree state, and builds the per-tick record that run folders log (``ticks.jsonl``).
+An exception inside a tick is logged, the base is stopped, and the mission goes on; too
+many in a row end it with reason ``error``.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import py_trees
+from py_trees.common import Status
+
+from behaviours.base import EventSink
+from behaviours.fusion import Fusion
+from mission import blackboard
+from mission.config import MissionConfig
+from mission.robot import Robot
+from trees.mission_tree import active_branch, build_tree
+
+log = logging.getLogger("cone_mission.runner")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How the mission stands: ``done`` once the root returned SUCCESS or FAILURE."""
+
+    done: bool
+    success: bool
+    reason: str  # "" while running; goal_reached | no_legal_path | localization_lost | error
+
+
+def _ignore(event: dict) -> None:
+    return None
+
+
+class MissionRunner:
+    """The mission tree over one robot backend."""
+
+    MAX_CONSECUTIVE_ERRORS = 10
+
+    def __init__(self, config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+                 fuse: Optional[Fusion] = None):
+        self.config = config
+        self.robot = robot
+        self.emit = emit
+        self.tree = build_tree(config, robot, emit, fuse)
+        self.root = self.tree.root
+        self.snapshot = py_trees.visitors.SnapshotVisitor()
+        self.tree.visitors.append(self.snapshot)
+        self._phase = blackboard.attach("MissionRunner", writes=("mission_phase",))
+        self.ticks = 0
+        self.errors = 0
+        self._consecutive_errors = 0
+        self._outcome = Outcome(False, False, "")
+        self.last_phase = ""
+        self.phase_changed = False
+
+    @property
+    def period(self) -> float:
+        """Tick period on the backend clock (s)."""
+        return 1.0 / self.config.tick_rate_hz
+
+    def tick(self) -> Outcome:
+        """Tick the tree once; returns the outcome after it."""
+        if self._outcome.done:
+            return self._outcome
+        self.ticks += 1
+        try:
+            self.tree.tick()
+            self._consecutive_errors = 0
+        except Exception as err:  # nothing crashes the mission: log, stop, go on
+            self.errors += 1
+            self._consecutive_errors += 1
+            log.exception("tick %d failed", self.ticks)
+            self.emit({"t": self.robot.now(), "type": "error", "where": "tick", "error": repr(err)})
+            try:
+                self.robot.stop()
+            except Exception:
+                log.exception("stop after a failed tick failed")
+            if self._consecutive_errors >= self.MAX_CONSECUTIVE_ERRORS:
+                self._outcome = Outcome(True, False, "error")
+            return self._outcome
+        phase = active_branch(self.root)
+        self.phase_changed = phase != self.last_phase
+        if self.phase_changed:
+            self.emit({"t": self.robot.now(), "type": "branch", "branch": phase, "previous": self.last_phase})
+            self.last_phase = phase
+        self._phase.mission_phase = phase
+        self._outcome = self._read_outcome()
+        if self._outcome.done:
+            self.robot.stop()
+            self.emit({"t": self.robot.now(), "type": "mission_end", "success": self._outcome.success,
+                       "reason": self._outcome.reason})
+        return self._outcome
+
+    def _read_outcome(self) -> Outcome:
+        status = self.root.status
+        if status == Status.SUCCESS:
+            return Outcome(True, True, "goal_reached")
+        if status == Status.FAILURE:
+            if blackboard.read("relocalization_failed"):
+                return Outcome(True, False, "localization_lost")
+            if blackboard.read("final_goal_failed"):
+                return Outcome(True, False, "no_legal_path")
+            return Outcome(True, False, "error")
+        return Outcome(False, False, "")
+
+    @property
+    def outcome(self) -> Outcome:
+        return self._outcome
+
+    # -- views ------------------------------------------------------------------------
+    def tree_text(self, unicode: bool = True) -> str:
+        """The tree with each node's status on the last tick; the ticked (active) path is
+        marked as py_trees' display marks visited nodes."""
+        text = py_trees.display.unicode_tree(
+            self.root, show_status=True, visited=self.snapshot.visited,
+            previously_visited=self.snapshot.previously_visited)
+        return text if unicode else py_trees.display.ascii_tree(
+            self.root, show_status=True, visited=self.snapshot.visited,
+            previously_visited=self.snapshot.previously_visited)
+
+    def tick_record(self) -> dict[str, Any]:
+        """One line of ``ticks.jsonl``: tick, time, every node's status, key blackboard values."""
+        return {
+            "t": round(self.robot.now(), 4),
+            "tick": self.ticks,
+            "active_branch": self.last_phase,
+            "status": {node.name: node.status.name for node in self.root.iterate()},
+            "blackboard": blackboard_summary(),
+        }
+
+
+def _num(x: float, digits: int = 3) -> Optional[float]:
+    return round(x, digits) if math.isfinite(x) else None
+
+
+def blackboard_summary() -> dict[str, Any]:
+    """The key blackboard values, JSON-ready (map frame, m, rad)."""
+    pose = blackboard.read("pose")
+    target = blackboard.read("current_target")
+    finished = blackboard.read("finished_targets")
+    return {
+        "pose": None if pose is None else [_num(pose.pose.x), _num(pose.pose.y), _num(pose.pose.yaw)],
+        "localization_health": _num(blackboard.read("localization_health")),
+        "lost": blackboard.read("lost"),
+        "kidnapped": blackboard.read("kidnapped"),
+        "relocalization_needed": blackboard.read("relocalization_needed"),
+        "observations": len(blackboard.read("observations")),
+        "current_target": None if target is None else {
+            "id": target.target_id, "x": _num(target.point.x), "y": _num(target.point.y)},
+        "reached": sum(f.outcome == "reached" for f in finished),
+        "failed": sum(f.outcome == "failed" for f in finished),
+        "known_cones": len(blackboard.read("known_cones")),
+        "mission_phase": blackboard.read("mission_phase"),
+    }

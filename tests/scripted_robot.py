@@ -1,0 +1,154 @@
+"""A scripted test backend: the project's own implementation of its own port, for tests.
+
+Time only moves when a test calls :meth:`ScriptedRobot.advance`; goals, service calls and
+observations change only when the test says so. Velocity commands are integrated into the
+pose (unicycle, no noise) so that manoeuvres can be checked.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+from mission.robot import (CallStatus, GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
+                           ScanSummary, ServiceCall)
+from perception.observation import ConeSighting, GateObservation
+from planning.geometry import Point2D, Pose2D, wrap_angle
+
+
+@dataclass
+class GoalRecord:
+    goal_id: int
+    goal: Pose2D
+    sent_at: float
+    status: GoalStatus = GoalStatus.ACTIVE
+    distance_remaining: Optional[float] = None
+
+
+@dataclass
+class ScriptedRobot:
+    t: float = 0.0
+    pose: Pose2D = Pose2D(0.0, 0.0, 0.0)
+    health: float = 1.0
+    localized: bool = True
+    lifted: bool = False
+    clearance: Optional[float] = 3.0
+    service_mode: str = "succeed"  # succeed | fail | hang | raise (clear costmap + relocalize)
+    integrate_motion: bool = True
+    goals: dict[int, GoalRecord] = field(default_factory=dict)
+    canceled: list[int] = field(default_factory=list)
+    commands: list[tuple[float, float, float]] = field(default_factory=list)  # (t, v, w)
+    clear_calls: list[ServiceCall] = field(default_factory=list)
+    reloc_calls: list[tuple[ServiceCall, Optional[Pose2D]]] = field(default_factory=list)
+    constraints: list[PlanningConstraints] = field(default_factory=list)
+    _observations: list[GateObservation] = field(default_factory=list)
+    _next_goal: int = 1
+    _v: float = 0.0
+    _w: float = 0.0
+
+    # -- the port -------------------------------------------------------------------
+    def now(self) -> float:
+        return self.t
+
+    def navigate_to(self, goal: Pose2D) -> int:
+        for record in self.goals.values():
+            if record.status in (GoalStatus.ACTIVE, GoalStatus.PENDING):
+                record.status = GoalStatus.CANCELED  # Nav2: a new goal preempts the running one
+        goal_id = self._next_goal
+        self._next_goal += 1
+        self.goals[goal_id] = GoalRecord(goal_id, goal, self.t, distance_remaining=self.pose.distance_to(goal))
+        self._v = self._w = 0.0
+        return goal_id
+
+    def goal_state(self, goal_id: int) -> GoalState:
+        record = self.goals.get(goal_id)
+        if record is None:
+            return GoalState(goal_id, GoalStatus.UNKNOWN)
+        return GoalState(goal_id, record.status, record.distance_remaining)
+
+    def cancel_goal(self, goal_id: int) -> None:
+        record = self.goals.get(goal_id)
+        if record is not None and not record.status.done:
+            record.status = GoalStatus.CANCELED
+            self.canceled.append(goal_id)
+
+    def drive(self, v: float, w: float) -> None:
+        self.commands.append((self.t, v, w))
+        self._v, self._w = v, w
+
+    def stop(self) -> None:
+        self.drive(0.0, 0.0)
+
+    def _call(self, name: str) -> ServiceCall:
+        if self.service_mode == "raise":
+            raise RuntimeError(f"{name} service unavailable")
+        call = ServiceCall(name, self.t)
+        if self.service_mode == "succeed":
+            call.succeed()
+        elif self.service_mode == "fail":
+            call.fail("service reported failure")
+        return call
+
+    def clear_local_costmap(self) -> ServiceCall:
+        call = self._call("clear_local_costmap")
+        self.clear_calls.append(call)
+        return call
+
+    def request_relocalization(self, around: Optional[Pose2D] = None, std_xy: float = 0.5,
+                               std_yaw: float = 0.5) -> ServiceCall:
+        call = self._call("relocalize")
+        self.reloc_calls.append((call, around))
+        return call
+
+    def pose_estimate(self) -> Optional[PoseEstimate]:
+        return PoseEstimate(self.pose, self.health, self.localized, self.t)
+
+    def kidnapped(self) -> bool:
+        return self.lifted
+
+    def scan_summary(self) -> Optional[ScanSummary]:
+        return None if self.clearance is None else ScanSummary(self.clearance, self.t)
+
+    def take_gate_observations(self) -> list[GateObservation]:
+        out, self._observations = self._observations, []
+        return out
+
+    def set_planning_constraints(self, constraints: PlanningConstraints) -> None:
+        self.constraints.append(constraints)
+
+    # -- scripting ------------------------------------------------------------------
+    def advance(self, dt: float) -> None:
+        """Move time on by ``dt`` s, integrating the last velocity command when no goal runs."""
+        if self.integrate_motion and not self.active_goal() and not self.lifted:
+            yaw = self.pose.yaw + self._w * dt
+            self.pose = Pose2D(self.pose.x + self._v * dt * math.cos(self.pose.yaw),
+                               self.pose.y + self._v * dt * math.sin(self.pose.yaw), wrap_angle(yaw))
+        self.t = round(self.t + dt, 9)
+
+    def active_goal(self) -> Optional[GoalRecord]:
+        for record in self.goals.values():
+            if record.status in (GoalStatus.ACTIVE, GoalStatus.PENDING):
+                return record
+        return None
+
+    def finish_active(self, status: GoalStatus) -> GoalRecord:
+        record = self.active_goal()
+        assert record is not None, "no active goal"
+        record.status = status
+        return record
+
+    def see_gate(self, x: float, y: float, direction: float = 0.0, reversed_: bool = False,
+                 stamp: Optional[float] = None, width: float = 1.0, single: bool = False) -> GateObservation:
+        """Queue one observation of a gate centred at (x, y) with the given legal direction."""
+        half = width / 2.0
+        lx, ly = x - half * math.sin(direction), y + half * math.cos(direction)
+        rx, ry = x + half * math.sin(direction), y - half * math.cos(direction)
+        obs = GateObservation(
+            stamp=self.t if stamp is None else stamp, target=Point2D(x, y), direction=direction,
+            left=ConeSighting(lx, ly, "red"), right=ConeSighting(rx, ry, "yellow", virtual=single),
+            distance=self.pose.distance_to(Point2D(x, y)), reversed=reversed_)
+        self._observations.append(obs)
+        return obs
+
+    def last_command(self) -> tuple[float, float]:
+        return (self.commands[-1][1], self.commands[-1][2]) if self.commands else (0.0, 0.0)

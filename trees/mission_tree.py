@@ -1,0 +1,118 @@
+"""The mission tree: one factory that builds it from the config.
+
+Shape (memoryless unless noted; the README shows it rendered)::
+
+    mission (Sequence)
+    ├── gather (Sequence): backend -> blackboard, always SUCCESS
+    ├── mission alive?                      relocalization has not given up
+    └── priorities (Selector), highest first
+        ├── kidnap guard (Sequence)         kidnap detected? -> handle kidnap (RUNNING)
+        ├── relocalize (Sequence, memory)   needed? -> clear local costmap -> relocalize
+        ├── follow waypoint (Sequence)      waypoint ready? -> select -> navigate
+        ├── view around (Sequence)          due? -> view around (clock-bounded)
+        └── final goal                      navigate to final goal: SUCCESS ends the mission
+
+Branches above the final goal never return SUCCESS to the root: their success becomes
+RUNNING for one tick (``SuccessIsRunning``) and the priorities are re-evaluated on the next.
+A higher branch that becomes active invalidates the running lower one in the same tick,
+whose ``terminate()`` cancels its goal or stops the base.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import py_trees
+from py_trees.composites import Selector, Sequence
+from py_trees.decorators import FailureIsSuccess, Inverter, SuccessIsRunning
+
+from behaviours.base import EventSink, MissionContext
+from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRelocalizationNeeded,
+                                   IsViewAroundDue, IsWaypointReady)
+from behaviours.costmap import ClearLocalCostmap
+from behaviours.fusion import Fusion, SelectWaypoint, fuse_observations
+from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherScan,
+                               LatchRelocalization, SetMissionPoses, ShareKnownCones)
+from behaviours.kidnap import HandleKidnap
+from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
+from behaviours.relocalize import Relocalize
+from behaviours.timeout import ClockTimeout
+from behaviours.view_around import ViewAround
+from mission import blackboard
+from mission.config import MissionConfig
+from mission.robot import Robot
+
+BRANCHES = ("kidnap guard", "relocalize", "follow waypoint", "view around", "final goal")
+
+
+def _ignore(event: dict) -> None:
+    return None
+
+
+def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+               fuse: Fusion = fuse_observations) -> py_trees.behaviour.Behaviour:
+    """Build the mission tree's root for ``config`` over ``robot`` (and reset the blackboard)."""
+    blackboard.reset()
+    ctx = MissionContext(robot=robot, config=config, emit=emit)
+    clock = robot.now
+
+    gather = Sequence("gather", memory=False, children=[
+        SetMissionPoses(ctx), GatherLocalization(ctx), GatherKidnap(ctx), GatherScan(ctx),
+        GatherObservations(ctx), LatchRelocalization(ctx), ShareKnownCones(ctx),
+    ])
+
+    silent = Sequence("silent kidnap?", memory=False, children=[
+        IsLost(ctx), Inverter("not yet relocalizing?", IsRelocalizationNeeded(ctx, name="relocalizing?")),
+    ])
+    kidnap_guard = Sequence("kidnap guard", memory=False, children=[
+        Selector("kidnap detected?", memory=False, children=[IsKidnapped(ctx), silent]),
+        HandleKidnap(ctx),
+    ])
+
+    clear = FailureIsSuccess("clear costmap, go on", ClockTimeout(
+        "clear costmap timeout", ClearLocalCostmap(ctx), config.costmap.clear_timeout_s, clock))
+    relocalize = SuccessIsRunning("relocalize done", Sequence("relocalize", memory=True, children=[
+        IsRelocalizationNeeded(ctx), clear, Relocalize(ctx, name="relocalize manoeuvre"),
+    ]))
+
+    follow = SuccessIsRunning("waypoint done", Sequence("follow waypoint", memory=False, children=[
+        IsWaypointReady(ctx), SelectWaypoint(ctx, fuse=fuse), NavigateToWaypoint(ctx),
+    ]))
+
+    view = SuccessIsRunning("view around done", Sequence("view around", memory=False, children=[
+        IsViewAroundDue(ctx), ClockTimeout("view around timeout", ViewAround(ctx, name="look around"),
+                                           config.view_around.time_limit_s, clock),
+    ]))
+
+    final = Sequence("final goal", memory=False, children=[NavigateToFinalGoal(ctx)])
+
+    priorities = Selector("priorities", memory=False, children=[kidnap_guard, relocalize, follow, view, final])
+    return Sequence("mission", memory=False, children=[gather, IsMissionAlive(ctx), priorities])
+
+
+def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+               fuse: Optional[Fusion] = None) -> py_trees.trees.BehaviourTree:
+    """The mission tree wrapped in a py_trees ``BehaviourTree`` (setup done)."""
+    root = build_root(config, robot, emit, fuse or fuse_observations)
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(timeout=15.0)
+    return tree
+
+
+def branch_node(root: py_trees.behaviour.Behaviour, name: str) -> py_trees.behaviour.Behaviour:
+    """Find a node by name (names are unique in the mission tree)."""
+    for node in root.iterate():
+        if node.name == name:
+            return node
+    raise KeyError(name)
+
+
+def active_branch(root: py_trees.behaviour.Behaviour) -> str:
+    """Name of the priority branch that ran last tick ('' before the first tick)."""
+    priorities = branch_node(root, "priorities")
+    child = priorities.current_child
+    if child is None:
+        return ""
+    # the decorated branches carry the branch's sequence as their child
+    if child.name not in BRANCHES and getattr(child, "decorated", None) is not None:
+        return child.decorated.name
+    return child.name
