@@ -1,6 +1,6 @@
 """A timeout decorator on the backend clock.
 
-py_trees' own ``decorators.Timeout`` reads ``time.monotonic()`` (wall time), which breaks
+py_trees' own ``decorators.Timeout`` reads the monotonic wall clock, which breaks
 simulated time and ``use_sim_time`` on the robot. :class:`ClockTimeout` takes the clock.
 """
 from __future__ import annotations

@@ -1,0 +1,79 @@
+"""navigate to waypoint / final goal: outcomes, progress timeout on the backend clock, preemption."""
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours.fusion import goal_beyond
+from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
+from mission import blackboard
+from mission.blackboard import Target
+from mission.robot import GoalStatus
+from planning.geometry import Point2D
+from tests.scripted_robot import ScriptedRobot
+from tests.support import GOAL, context, set_bb, tick_behaviour
+
+
+def target(x=3.0, y=0.0, tid=0):
+    return Target(tid, Point2D(x, y), 0.0, goal_beyond(Point2D(x, y), 0.0, 0.35), 2)
+
+
+def waypoint_node(robot):
+    ctx = context(robot)
+    set_bb(current_target=target())
+    return NavigateToWaypoint(ctx)
+
+
+def test_success_records_reached():
+    robot = ScriptedRobot()
+    node = waypoint_node(robot)
+    assert tick_behaviour(node, robot) == Status.RUNNING
+    robot.finish_active(GoalStatus.SUCCEEDED)
+    assert tick_behaviour(node, robot) == Status.SUCCESS
+    assert [f.outcome for f in blackboard.read("finished_targets")] == ["reached"]
+
+
+def test_nav2_failure_records_failed():
+    robot = ScriptedRobot()
+    node = waypoint_node(robot)
+    tick_behaviour(node, robot)
+    robot.finish_active(GoalStatus.FAILED)
+    assert tick_behaviour(node, robot) == Status.FAILURE
+    assert [f.outcome for f in blackboard.read("finished_targets")] == ["failed"]
+
+
+def test_no_progress_timeout_counts_backend_time_from_the_last_progress():
+    robot = ScriptedRobot()
+    node = waypoint_node(robot)
+    tick_behaviour(node, robot)
+    goal = robot.active_goal()
+    goal.distance_remaining = 3.0
+    assert tick_behaviour(node, robot, dt=1.0, n=10) == Status.RUNNING
+    goal.distance_remaining = 2.5  # progress seen at t = 11.1 s restarts the count
+    assert tick_behaviour(node, robot, dt=1.0, n=15) == Status.RUNNING  # t = 25.1: 14 s without progress
+    assert tick_behaviour(node, robot, dt=1.0, n=1) == Status.FAILURE  # t = 26.1: 15 s
+    assert goal.status is GoalStatus.CANCELED
+
+
+def test_preemption_cancels_the_goal():
+    robot = ScriptedRobot()
+    node = waypoint_node(robot)
+    tick_behaviour(node, robot)
+    goal = robot.active_goal()
+    node.stop(Status.INVALID)
+    assert goal.status is GoalStatus.CANCELED
+    assert robot.canceled == [goal.goal_id]
+
+
+def test_final_goal_success_and_retries():
+    robot = ScriptedRobot()
+    ctx = context(robot)
+    set_bb(goal=GOAL)
+    node = NavigateToFinalGoal(ctx)
+    tick_behaviour(node, robot)
+    assert robot.active_goal().goal == GOAL
+    robot.finish_active(GoalStatus.FAILED)
+    assert tick_behaviour(node, robot) == Status.RUNNING
+    assert len(robot.goals) == 2, "re-sent after a failure"
+    robot.finish_active(GoalStatus.SUCCEEDED)
+    assert tick_behaviour(node, robot) == Status.SUCCESS
+    assert blackboard.read("final_goal_failed") is False

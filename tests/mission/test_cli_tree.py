@@ -1,0 +1,72 @@
+"""`cone-mission tree`: text and dot renderings, Graphviz handling, one-line errors with exit 2."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import ROOT
+
+BRANCHES = ["kidnap guard", "relocalize", "follow waypoint", "view around", "final goal"]
+
+
+def cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "mission.cli", *args], capture_output=True, text=True,
+                          cwd=ROOT, env=env, timeout=60)
+
+
+def test_unicode_shows_the_five_branches_in_priority_order():
+    done = cli("tree", "--format", "unicode")
+    assert done.returncode == 0, done.stderr
+    positions = [done.stdout.index(name) for name in BRANCHES]
+    assert positions == sorted(positions)
+    assert "gather" in done.stdout.split("priorities")[0], "data gathering comes first"
+
+
+def test_dot_is_accepted_by_graphviz(tmp_path):
+    done = cli("tree", "--format", "dot")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.lstrip().startswith("digraph")
+    dot = shutil.which("dot")
+    if dot is None:
+        pytest.skip("Graphviz 'dot' not installed")
+    rendered = subprocess.run([dot, "-Tsvg"], input=done.stdout, capture_output=True, text=True, timeout=60)
+    assert rendered.returncode == 0, rendered.stderr
+    assert "<svg" in rendered.stdout
+
+
+def test_svg_to_file_with_graphviz(tmp_path):
+    if shutil.which("dot") is None:
+        pytest.skip("Graphviz 'dot' not installed")
+    out = tmp_path / "tree.svg"
+    done = cli("tree", "--format", "svg", "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "<svg" in out.read_text()
+
+
+def test_svg_without_graphviz_is_one_line_and_exit_2(tmp_path):
+    env = dict(os.environ, PATH=str(tmp_path))  # no dot on this PATH
+    done = subprocess.run([sys.executable, "-m", "mission.cli", "tree", "--format", "png"], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=60)
+    assert done.returncode == 2
+    assert len(done.stderr.strip().splitlines()) == 1
+    assert "Graphviz" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_bad_config_is_one_line_naming_file_and_line(tmp_path):
+    bad = tmp_path / "path_config.txt"
+    bad.write_text("1, 2, TurtleBot4Directions.NORTH\n3, 4, TurtleBot4Directions.UPWARDS\n")
+    done = cli("tree", "--config", str(bad))
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr
+    assert f"{bad}:2:" in lines[0] and "UPWARDS" in lines[0]
+
+
+def test_help_on_each_subcommand():
+    done = cli("--help")
+    assert done.returncode == 0
+    assert cli("tree", "--help").returncode == 0
