@@ -1,0 +1,48 @@
+"""``cone-mission sim``: run a whole mission in the headless simulator and write its run folder."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def run(args: argparse.Namespace) -> int:
+    from mission.scenario import default_scenario, load_scenario
+    from mission.sim.run import run_scenario
+
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    seed = scenario.seed if args.seed is None else args.seed
+    name = Path(args.scenario).stem if args.scenario else "default"
+    out = Path(args.out) if args.out else Path("runs") / f"{name}-seed{seed}"
+    quiet = args.quiet
+    summary = run_scenario(scenario, seed=seed, out_dir=out, quiet=quiet, realtime=args.realtime,
+                           show_tree=args.show_tree, localization=args.localization, stream=sys.stderr)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        verdict = "SUCCESS" if summary["success"] else "FAILED"
+        print(f"{verdict}: {summary['reason']} after {summary['sim_time_s']:.1f} s sim "
+              f"({summary['wall_time_s']:.1f} s wall, x{summary['realtime_factor']:.0f}); "
+              f"gates {summary['gates_passed']}, violations {summary['cone_violations']}, "
+              f"collisions {summary['collisions']}, kidnaps {summary['kidnaps']} "
+              f"({summary['kidnaps_recovered']} recovered); run folder {out}")
+    return 0 if summary["success"] else 1
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("sim", help="run a mission in the headless simulator",
+                            description="Run the mission tree against a simulated TurtleBot4 in a scenario "
+                                        "(default: the bundled mission) and write a run folder. Exit 0 on "
+                                        "success, 1 on failure, 2 on bad input.")
+    parser.add_argument("scenario", nargs="?", help="scenario YAML (default: the bundled mission)")
+    parser.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
+    parser.add_argument("--out", metavar="DIR", help="run folder (default runs/<scenario>-seed<N>)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    parser.add_argument("--realtime", type=float, default=0.0, metavar="FACTOR",
+                        help="pace at FACTOR x real time (default: as fast as possible)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.add_argument("--show-tree", action="store_true", help="print the tree whenever the active branch changes")
+    parser.add_argument("--localization", choices=("truth", "mcl"), default="truth",
+                        help="pose estimate: truth (+ odometry drift) or Monte Carlo localization")
+    parser.set_defaults(func=run)
