@@ -61,6 +61,7 @@ class MissionRunner:
         self._outcome = Outcome(False, False, "")
         self.last_phase = ""
         self.phase_changed = False
+        self.tick_time = float("nan")
 
     @property
     def period(self) -> float:
@@ -72,6 +73,7 @@ class MissionRunner:
         if self._outcome.done:
             return self._outcome
         self.ticks += 1
+        self.tick_time = self.robot.now()
         try:
             self.tree.tick()
             self._consecutive_errors = 0
@@ -130,7 +132,7 @@ class MissionRunner:
     def tick_record(self) -> dict[str, Any]:
         """One line of ``ticks.jsonl``: tick, time, every node's status, key blackboard values."""
         return {
-            "t": round(self.robot.now(), 4),
+            "t": round(self.tick_time, 4),
             "tick": self.ticks,
             "active_branch": self.last_phase,
             "status": {node.name: node.status.name for node in self.root.iterate()},

@@ -70,3 +70,35 @@ def test_help_on_each_subcommand():
     done = cli("--help")
     assert done.returncode == 0
     assert cli("tree", "--help").returncode == 0
+
+
+def test_tree_state_from_a_run_folder(tmp_path):
+    from mission.robot import GoalStatus
+    from tests.support import Harness
+
+    h = Harness()
+    lines = []
+    for _ in range(3):
+        h.tick()
+        lines.append(h.runner.tick_record())
+    h.robot.finish_active(GoalStatus.SUCCEEDED)
+    h.tick()
+    lines.append(h.runner.tick_record())
+    import json
+    (tmp_path / "ticks.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines))
+    done = cli("tree", "--run", str(tmp_path), "--at", "0.15", "--format", "unicode")
+    assert done.returncode == 0, done.stderr
+    assert "tick 2 at t = 0.1 s" in done.stderr
+    assert "navigate to final goal [*]" in done.stdout  # RUNNING at that time
+    end = cli("tree", "--run", str(tmp_path), "--format", "dot")
+    assert end.returncode == 0
+    assert 'xlabel=success' in end.stdout
+    bad = cli("tree", "--run", str(tmp_path / "missing"))
+    assert bad.returncode == 2 and "no ticks.jsonl" in bad.stderr
+
+
+def test_scripted_robot_implements_the_port():
+    from mission.robot import Robot
+    from tests.scripted_robot import ScriptedRobot
+
+    assert isinstance(ScriptedRobot(), Robot)
