@@ -1,0 +1,502 @@
+"""Global path planning on a :class:`planning.costmap.Costmap`, NavFn-like.
+
+Owns :func:`plan_path` (A* or Dijkstra, 8-connected, goal tolerance), :class:`Plan`, and the
+path helpers :func:`prune_path` and :func:`resample_path`.
+
+Cost model (NavFn's): entering a cell of Nav2 cost ``c`` (< ``INSCRIBED``) costs
+``step * (1 + c * COST_FACTOR / NEUTRAL_COST)`` metres-equivalent, ``step`` the move length in
+metres (resolution, or sqrt(2) x resolution on a diagonal); cells of cost >= ``INSCRIBED``
+are blocked. A path through free cells therefore costs its length in metres.
+
+Backends:
+
+- ``"exact"``: the project's own A* (octile heuristic, admissible and consistent) or
+  Dijkstra (``use_astar=False``), with exact sqrt(2) diagonal steps. Pure Python: exact but
+  slow on large maps (about a second across DIEM).
+- ``"pyastar2d"``: the C++ A* of the optional ``pyastar2d`` package on the same weights; it
+  charges a diagonal step like a straight one, so its path may be a little longer than the
+  exact optimum (its ``Plan.cost`` is still evaluated with the exact model). Used by
+  ``method="auto"`` for A* when the package is importable; without it ``auto`` falls back
+  to ``"exact"``.
+
+Shared by both: a start inside the inscribed zone (or on any blocked cell) may leave it
+through inscribed (not lethal) cells within ``robot_radius`` + 2 cells; when the goal cell is
+blocked or unreachable, the plan goes to the reachable traversable cell nearest to the goal
+within ``tolerance`` (reachability from 8-connected components). Frames: map frame, metres.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from planning.costmap import INSCRIBED, LETHAL, Costmap
+
+NEUTRAL_COST = 50.0
+COST_FACTOR = 0.8
+SQRT2 = math.sqrt(2.0)
+METHODS = ("auto", "exact", "pyastar2d")
+
+_WEIGHT_LUT = np.full(256, np.inf, dtype=np.float32)
+_WEIGHT_LUT[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
+_WEIGHT_LUT64 = _WEIGHT_LUT.astype(np.float64)
+_WEIGHT_LUT64[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
+ESCAPE_WEIGHT = float(1.0 + INSCRIBED * (COST_FACTOR / NEUTRAL_COST))
+
+
+def weights_from_cost(cost: np.ndarray) -> np.ndarray:
+    """Per-cell traversal weight (float32, >= 1; inf for cost >= INSCRIBED).
+
+    float32 is what pyastar2d takes; exact costs use the float64 table.
+    """
+    return _WEIGHT_LUT[np.asarray(cost, dtype=np.uint8)]
+
+
+def cached_weights(costmap: Costmap) -> np.ndarray:
+    """The costmap's weight array (height, width), computed once per costmap."""
+    w = costmap._cache.get("weights")
+    if w is None:
+        w = weights_from_cost(costmap.cost)
+        w.flags.writeable = False
+        costmap._cache["weights"] = w
+    return w
+
+
+def _labels(costmap: Costmap) -> np.ndarray:
+    """8-connected component labels of the traversable cells (0 = blocked)."""
+    lab = costmap._cache.get("labels")
+    if lab is None:
+        import cv2
+
+        passable = np.isfinite(cached_weights(costmap)).astype(np.uint8)
+        _, lab = cv2.connectedComponents(passable, connectivity=8, ltype=cv2.CV_32S)
+        costmap._cache["labels"] = lab
+    return lab
+
+
+try:  # optional C++ A*
+    import pyastar2d as _pyastar2d
+except Exception:  # pragma: no cover - depends on the environment
+    _pyastar2d = None
+
+_PYASTAR_RAW: Optional[bool] = None
+
+
+def pyastar2d_available() -> bool:
+    """Whether the optional ``pyastar2d`` package can be used."""
+    return _pyastar2d is not None
+
+
+def _pyastar_search(weights: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int]):
+    """pyastar2d on (row, col) = (iy, ix); returns an (N, 2) array of (iy, ix) or None."""
+    global _PYASTAR_RAW
+    h, w = weights.shape
+    if _PYASTAR_RAW is None:
+        _PYASTAR_RAW = False
+        try:  # the raw entry point skips the wrapper's copy and min() check
+            probe = _pyastar2d.astar.astar(np.ones(4, np.float32), 2, 2, 0, 3, True, 0)
+            _PYASTAR_RAW = probe is not None and len(probe) == 2
+        except Exception:
+            _PYASTAR_RAW = False
+    if _PYASTAR_RAW:
+        flat = weights.reshape(-1)
+        if not flat.flags.c_contiguous:
+            flat = np.ascontiguousarray(flat)
+        return _pyastar2d.astar.astar(flat, h, w, start[0] * w + start[1], goal[0] * w + goal[1], True, 0)
+    return _pyastar2d.astar_path(np.ascontiguousarray(weights), start, goal, allow_diagonal=True)
+
+
+def _exact_list(costmap: Costmap) -> list:
+    """Padded (1-cell inf border) flat Python list of weights, cached per costmap."""
+    wl = costmap._cache.get("wlist")
+    if wl is None:
+        w = _WEIGHT_LUT64[costmap.cost]
+        wl = np.pad(w, 1, mode="constant", constant_values=np.inf).ravel().tolist()
+        costmap._cache["wlist"] = wl
+    return wl
+
+
+def _exact_search(wl: list, width: int, height: int, start: Tuple[int, int],
+                  goal: Tuple[int, int], use_astar: bool) -> Optional[List[Tuple[int, int]]]:
+    """Exact 8-connected A*/Dijkstra on the padded weight list. Cells are (iy, ix)."""
+    W = width + 2
+    s = (start[0] + 1) * W + start[1] + 1
+    t = (goal[0] + 1) * W + goal[1] + 1
+    tx, ty = goal[1] + 1, goal[0] + 1
+    n = len(wl)
+    inf = math.inf
+    g = [inf] * n
+    closed = bytearray(n)
+    parent = {}
+    nbrs = ((1, 1.0), (-1, 1.0), (W, 1.0), (-W, 1.0),
+            (W + 1, SQRT2), (W - 1, SQRT2), (-W + 1, SQRT2), (-W - 1, SQRT2))
+    k = SQRT2 - 2.0
+    g[s] = 0.0
+    heap = [(0.0, 0.0, s)]
+    push, pop = heapq.heappush, heapq.heappop
+    found = False
+    while heap:
+        _, ng_neg, u = pop(heap)
+        if closed[u]:
+            continue
+        if u == t:
+            found = True
+            break
+        closed[u] = 1
+        gu = g[u]
+        for off, step in nbrs:
+            v = u + off
+            wv = wl[v]
+            if wv == inf or closed[v]:
+                continue
+            ng = gu + step * wv
+            if ng < g[v]:
+                g[v] = ng
+                parent[v] = u
+                if use_astar:
+                    dx = v % W - tx
+                    dy = v // W - ty
+                    if dx < 0:
+                        dx = -dx
+                    if dy < 0:
+                        dy = -dy
+                    f = ng + dx + dy + k * (dx if dx < dy else dy)
+                else:
+                    f = ng
+                push(heap, (f, -ng, v))
+    if not found:
+        return None
+    cells = []
+    u = t
+    while u != s:
+        cells.append((u // W - 1, u % W - 1))
+        u = parent[u]
+    cells.append((start[0], start[1]))
+    cells.reverse()
+    return cells
+
+
+@dataclass
+class Plan:
+    """A global plan: ``points`` (N, 2) map-frame metres from the start to the goal.
+
+    ``points[0]`` is the start position itself, then the centres of the path's cells;
+    the last point is the goal itself when its cell was reached, else the centre of
+    ``reached_goal_cell`` (ix, iy) (goal tolerance). ``cost`` is the exact NavFn-like cost
+    of the cell path (metres-equivalent: a path over free cells costs its length).
+    ``cells`` (N, 2) holds the path's (ix, iy) cells; ``method`` the backend used.
+    """
+
+    points: np.ndarray
+    cost: float
+    reached_goal_cell: tuple
+    cells: Optional[np.ndarray] = None
+    method: str = "exact"
+
+    @property
+    def length_m(self) -> float:
+        """Polyline length of ``points``, metres."""
+        if len(self.points) < 2:
+            return 0.0
+        return float(np.sum(np.hypot(*np.diff(self.points, axis=0).T)))
+
+
+def path_cost(costmap: Costmap, cells_iy_ix: np.ndarray) -> float:
+    """Exact cost (metres-equivalent) of an 8-connected cell path given as (iy, ix) rows."""
+    cells = np.asarray(cells_iy_ix, dtype=np.int64).reshape(-1, 2)
+    if len(cells) < 2:
+        return 0.0
+    steps = np.abs(np.diff(cells, axis=0))
+    if np.any(steps > 1):
+        raise ValueError("cells are not 8-connected")
+    length = np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)
+    entered = _WEIGHT_LUT64[costmap.cost[cells[1:, 0], cells[1:, 1]]]
+    return float(np.sum(length * entered) * costmap.resolution)
+
+
+def _escape_cells(costmap: Costmap, start: Tuple[int, int]) -> Tuple[np.ndarray, np.ndarray]:
+    """Blocked-but-not-lethal cells near the start that the robot may leave through."""
+    res = costmap.resolution
+    r = costmap.robot_radius + 2.0 * res
+    n = int(math.ceil(r / res))
+    iy0, ix0 = start
+    ys = np.arange(max(iy0 - n, 0), min(iy0 + n + 1, costmap.height))
+    xs = np.arange(max(ix0 - n, 0), min(ix0 + n + 1, costmap.width))
+    gy, gx = np.meshgrid(ys, xs, indexing="ij")
+    near = ((gy - iy0) ** 2 + (gx - ix0) ** 2) * res * res <= r * r
+    c = costmap.cost[gy, gx]
+    keep = near & (c >= INSCRIBED) & (c < LETHAL)
+    return gy[keep], gx[keep]
+
+
+def _goal_candidates(costmap: Costmap, weights: np.ndarray, goal_xy, tolerance: float):
+    """Traversable cells (iy, ix) within ``tolerance`` of the goal, nearest first.
+
+    The goal's own cell, when traversable, always comes first.
+    """
+    grid = costmap.grid
+    gx, gy = float(goal_xy[0]), float(goal_xy[1])
+    gix, giy = grid.world_to_cell(gx, gy)
+    res = costmap.resolution
+    n = int(math.ceil(max(tolerance, 0.0) / res)) + 1
+    ys = np.arange(max(giy - n, 0), min(giy + n + 1, costmap.height))
+    xs = np.arange(max(gix - n, 0), min(gix + n + 1, costmap.width))
+    if ys.size == 0 or xs.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    cy, cx = np.meshgrid(ys, xs, indexing="ij")
+    wx, wy = grid.cell_to_world(cx, cy)
+    d = np.hypot(wx - gx, wy - gy)
+    own = (cx == gix) & (cy == giy)
+    keep = ((d <= tolerance) | own) & np.isfinite(weights[cy, cx])
+    cy, cx, d, own = cy[keep], cx[keep], d[keep], own[keep]
+    order = np.lexsort((cx, cy, d, ~own))
+    return np.stack([cy[order], cx[order]], axis=1)
+
+
+def plan_path(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[float],
+              tolerance: float = 0.5, use_astar: bool = True, *, method: str = "auto",
+              smooth: Optional[bool] = None) -> Optional[Plan]:
+    """Plan from ``start_xy`` to ``goal_xy`` (map frame, m) on ``costmap``; None if unreachable.
+
+    8-connected, cost-aware like NavFn (module doc). ``use_astar=False`` runs Dijkstra
+    (always the exact backend). ``tolerance`` (m): when the goal cell is blocked or
+    unreachable, plan to the reachable traversable cell nearest to the goal within it.
+    ``method``: ``"auto"`` (pyastar2d for A* when installed, else exact), ``"exact"`` or
+    ``"pyastar2d"`` (raises RuntimeError when the package is missing).
+    ``smooth``: string-pull the cell path (:func:`prune_path`) and resample it every
+    resolution; ``None`` (default) smooths the pyastar2d backend's paths only, whose
+    equal-cost diagonals zigzag. A smoothed plan's ``cost`` is :func:`polyline_cost` of its
+    points; ``cells`` always holds the searched cell path.
+    Raises ValueError for non-finite coordinates or an unknown method.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    sx, sy, gx, gy = (float(v) for v in (start_xy[0], start_xy[1], goal_xy[0], goal_xy[1]))
+    if not all(math.isfinite(v) for v in (sx, sy, gx, gy, float(tolerance))):
+        raise ValueError(f"plan_path: non-finite start {start_xy!r} / goal {goal_xy!r} / tolerance")
+    if method == "pyastar2d" and _pyastar2d is None:
+        raise RuntimeError("plan_path(method='pyastar2d'): the pyastar2d package is not installed")
+    fast = use_astar and _pyastar2d is not None and method in ("auto", "pyastar2d")
+    grid = costmap.grid
+    six, siy = grid.world_to_cell(sx, sy)
+    if not grid.in_bounds(six, siy):
+        return None
+    start = (siy, six)
+    weights = cached_weights(costmap)
+    candidates = _goal_candidates(costmap, weights, (gx, gy), tolerance)
+    if len(candidates) == 0:
+        return None
+    gcell = grid.world_to_cell(gx, gy)
+    goal_cell = (gcell[1], gcell[0])
+
+    esc_y, esc_x = (np.zeros(0, np.int64),) * 2
+    if not np.isfinite(weights[start]):
+        esc_y, esc_x = _escape_cells(costmap, start)
+
+    def reachable_labels() -> set:
+        lab = _labels(costmap)
+        if np.isfinite(weights[start]):
+            return {int(lab[start])}
+        # Labels of traversable cells touching the escape zone (or the start cell).
+        ys = np.concatenate([esc_y, [start[0]]])
+        xs = np.concatenate([esc_x, [start[1]]])
+        found = set()
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                yy, xx = ys + dy, xs + dx
+                ok = (yy >= 0) & (yy < costmap.height) & (xx >= 0) & (xx < costmap.width)
+                found.update(int(v) for v in np.unique(lab[yy[ok], xx[ok]]))
+        found.discard(0)
+        return found
+
+    # Search backend, with the escape cells opened when the start is blocked.
+    if fast:
+        if esc_y.size:
+            w_search = weights.copy()
+            w_search[esc_y, esc_x] = ESCAPE_WEIGHT
+        else:
+            w_search = weights
+
+        def search(target):
+            path = _pyastar_search(w_search, start, target)
+            return None if path is None else np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    else:
+        wl = _exact_list(costmap)
+        W = costmap.width + 2
+
+        def search(target):
+            saved = []
+            for yy, xx in zip(esc_y.tolist(), esc_x.tolist()):
+                i = (yy + 1) * W + xx + 1
+                saved.append((i, wl[i]))
+                wl[i] = ESCAPE_WEIGHT
+            try:
+                cells = _exact_search(wl, costmap.width, costmap.height, start, target, use_astar)
+            finally:
+                for i, v in saved:
+                    wl[i] = v
+            return None if cells is None else np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+
+    cells = None
+    target = None
+    first = (int(candidates[0][0]), int(candidates[0][1]))
+    if first == goal_cell and costmap._cache.get("labels") is None:
+        # Common case: the goal cell itself is traversable; try it before labelling.
+        cells = search(first)
+        target = first
+    if cells is None:
+        labels = _labels(costmap)
+        ok = reachable_labels()
+        tried = 0
+        for cy, cx in candidates:
+            cand = (int(cy), int(cx))
+            if int(labels[cand]) not in ok or cand == target:
+                continue
+            cells = search(cand)
+            tried += 1
+            if cells is not None:
+                target = cand
+                break
+            if tried >= 4:  # the escape zone can over-estimate reachability; stop early
+                break
+    if cells is None:
+        return None
+
+    if fast if smooth is None else smooth:
+        cost = 0.0  # evaluated on the smoothed points below
+    elif esc_y.size:  # cost with the escape cells' weight, as searched
+        c = costmap.cost[cells[1:, 0], cells[1:, 1]]
+        entered = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, _WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
+        steps = np.abs(np.diff(cells, axis=0))
+        length = np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)
+        cost = float(np.sum(length * entered) * costmap.resolution)
+    else:
+        cost = path_cost(costmap, cells)
+    wx, wy = grid.cell_to_world(cells[:, 1], cells[:, 0])
+    pts = np.stack([np.atleast_1d(wx), np.atleast_1d(wy)], axis=1)
+    if len(pts) == 1:
+        pts = np.vstack([pts, pts])
+    pts[0] = (sx, sy)
+    pts[-1] = (gx, gy) if target == goal_cell else pts[-1]
+    if fast if smooth is None else smooth:
+        pts = resample_path(prune_path(costmap, pts), costmap.resolution)
+        cost = polyline_cost(costmap, pts)
+    return Plan(points=pts, cost=cost, reached_goal_cell=(target[1], target[0]),
+                cells=np.stack([cells[:, 1], cells[:, 0]], axis=1),
+                method="pyastar2d" if fast else "exact")
+
+
+# ------------------------------------------------------------------ path helpers
+
+
+def polyline_cost(costmap: Costmap, points: np.ndarray) -> float:
+    """NavFn-like cost of a polyline (metres-equivalent): integral of the cell weight.
+
+    Sampled every half cell; inscribed cells count with the escape weight, lethal or
+    off-map ones make the cost infinite.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return 0.0
+    seg = np.diff(pts, axis=0)
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    n = np.maximum(np.ceil(lengths / (0.5 * costmap.resolution)).astype(np.int64), 1)
+    idx = np.repeat(np.arange(len(seg)), n)
+    frac = (np.arange(idx.size) - np.repeat(np.cumsum(n) - n, n) + 0.5) / np.repeat(n, n)
+    xs = pts[idx, 0] + seg[idx, 0] * frac
+    ys = pts[idx, 1] + seg[idx, 1] * frac
+    c = costmap.costs_at_world(xs, ys)
+    w = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, _WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
+    w = np.where(c >= LETHAL, np.inf, w)
+    return float(np.sum(w * np.repeat(lengths / n, n)))
+
+
+_PROBES = 3
+
+
+def _clear_batch(cost: np.ndarray, p0: np.ndarray, ends: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """For segments p0 -> ends[k] (cell coordinates, floats), whether every cell crossed
+    (sampled every half cell) is in the grid with cost <= limits[k]."""
+    d = ends - p0
+    n = np.ceil(np.hypot(d[:, 0], d[:, 1]) * 2.0).astype(np.int64) + 2
+    seg = np.repeat(np.arange(len(ends)), n)
+    starts = np.cumsum(n) - n
+    t = (np.arange(seg.size) - starts[seg]) / (n[seg] - 1)
+    fx = np.floor(p0[0] + d[seg, 0] * t).astype(np.int64)
+    fy = np.floor(p0[1] + d[seg, 1] * t).astype(np.int64)
+    h, w = cost.shape
+    inside = (fx >= 0) & (fx < w) & (fy >= 0) & (fy < h)
+    c = np.full(seg.size, LETHAL + 1, dtype=np.int64)
+    c[inside] = cost[fy[inside], fx[inside]]
+    return np.maximum.reduceat(c, starts) <= limits
+
+
+def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = None) -> np.ndarray:
+    """Drop intermediate points where a straight segment is as safe as the path it replaces.
+
+    Greedy string pulling: from each kept point, jump to the farthest later point whose
+    straight segment crosses no cell costlier than ``max_cost`` (default: the highest cost
+    on the replaced stretch of the path, so the pruned path never gets closer to
+    obstacles than the original). Endpoints are kept. Returns an (M, 2) array, map frame.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) <= 2:
+        return pts.copy()
+    res = costmap.resolution
+    ox, oy = costmap.origin
+    cpts = np.stack([(pts[:, 0] - ox) / res, (pts[:, 1] - oy) / res], axis=1)
+    cost = costmap.cost
+    own = costmap.costs_at_world(pts[:, 0], pts[:, 1]).astype(np.int64)
+    last = len(pts) - 1
+    keep = [0]
+    i = 0
+    while i < last:
+        if max_cost is None:
+            lim = np.maximum.accumulate(own[i:])  # lim[j - i]: highest cost on i..j
+        else:
+            lim = np.full(last - i + 1, int(max_cost), dtype=np.int64)
+        # gallop: i+1, i+2, i+4, ... and the last point, in one batch
+        js = i + (1 << np.arange(int(math.log2(last - i)) + 1))
+        js = js[js < last]
+        js = np.append(js, last)
+        ok = _clear_batch(cost, cpts[i], cpts[js], lim[js - i])
+        ok[0] = True  # the next point of the path itself is always accepted
+        bad = np.flatnonzero(~ok)
+        if bad.size == 0:
+            keep.append(last)
+            break
+        lo, hi = int(js[bad[0] - 1]), int(js[bad[0]])
+        while hi - lo > 1:  # refine with up to 16 probes per batch
+            if hi - lo <= _PROBES + 1:
+                probe = np.arange(lo + 1, hi)
+            else:
+                probe = np.unique(np.linspace(lo, hi, _PROBES + 2).astype(np.int64)[1:-1])
+            okp = _clear_batch(cost, cpts[i], cpts[probe], lim[probe - i])
+            badp = np.flatnonzero(~okp)
+            if badp.size == 0:
+                lo = int(probe[-1])
+            else:
+                hi = int(probe[badp[0]])
+                if badp[0] > 0:
+                    lo = int(probe[badp[0] - 1])
+        keep.append(lo)
+        i = lo
+    return pts[keep]
+
+
+def resample_path(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` metres along the polyline (endpoints kept), map frame."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2 or spacing <= 0.0:
+        return pts.copy()
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    if total <= 0.0:
+        return pts[[0, -1]].copy()
+    n = max(int(math.ceil(total / spacing)), 1)
+    q = np.linspace(0.0, total, n + 1)
+    return np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=1)
