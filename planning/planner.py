@@ -13,11 +13,13 @@ Backends:
 - ``"exact"``: the project's own A* (octile heuristic, admissible and consistent) or
   Dijkstra (``use_astar=False``), with exact sqrt(2) diagonal steps. Pure Python: exact but
   slow on large maps (about a second across DIEM).
-- ``"pyastar2d"``: the C++ A* of the optional ``pyastar2d`` package on the same weights; it
-  charges a diagonal step like a straight one, so its path may be a little longer than the
-  exact optimum (its ``Plan.cost`` is still evaluated with the exact model). Used by
-  ``method="auto"`` for A* when the package is importable; without it ``auto`` falls back
-  to ``"exact"``.
+- ``"pyastar2d"``: the C++ A* of the optional ``pyastar2d`` package on the same weights
+  (about 20x faster). It charges a diagonal step like a straight one, so its cell path
+  zigzags between equal-cost diagonals; plan_path therefore string-pulls it against the
+  costmap (:func:`prune_path`, never into costlier cells than the cell path visited) and
+  resamples it every resolution, which makes it about as short as the exact optimum or
+  shorter (any-angle). Used by ``method="auto"`` for A* when the package is importable;
+  without it ``auto`` falls back to ``"exact"``.
 
 Shared by both: a start inside the inscribed zone (or on any blocked cell) may leave it
 through inscribed (not lethal) cells within ``robot_radius`` + 2 cells; when the goal cell is
@@ -27,6 +29,7 @@ within ``tolerance`` (reachability from 8-connected components). Frames: map fra
 from __future__ import annotations
 
 import heapq
+import logging
 import math
 from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
@@ -34,6 +37,8 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from planning.costmap import INSCRIBED, LETHAL, Costmap
+
+_log = logging.getLogger(__name__)
 
 NEUTRAL_COST = 50.0
 COST_FACTOR = 0.8
@@ -52,7 +57,8 @@ def weights_from_cost(cost: np.ndarray) -> np.ndarray:
 
     float32 is what pyastar2d takes; exact costs use the float64 table.
     """
-    return _WEIGHT_LUT[np.asarray(cost, dtype=np.uint8)]
+    c = np.asarray(cost, dtype=np.uint8)
+    return _WEIGHT_LUT.take(c.ravel()).reshape(c.shape)  # take: ~3x faster than c-indexing
 
 
 def cached_weights(costmap: Costmap) -> np.ndarray:
@@ -113,7 +119,7 @@ def _exact_list(costmap: Costmap) -> list:
     """Padded (1-cell inf border) flat Python list of weights, cached per costmap."""
     wl = costmap._cache.get("wlist")
     if wl is None:
-        w = _WEIGHT_LUT64[costmap.cost]
+        w = _WEIGHT_LUT64.take(costmap.cost.ravel()).reshape(costmap.cost.shape)
         wl = np.pad(w, 1, mode="constant", constant_values=np.inf).ravel().tolist()
         costmap._cache["wlist"] = wl
     return wl
@@ -270,13 +276,17 @@ def plan_path(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[flo
     resolution; ``None`` (default) smooths the pyastar2d backend's paths only, whose
     equal-cost diagonals zigzag. A smoothed plan's ``cost`` is :func:`polyline_cost` of its
     points; ``cells`` always holds the searched cell path.
-    Raises ValueError for non-finite coordinates or an unknown method.
+    Non-finite coordinates give None (logged); an unknown method raises ValueError.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     sx, sy, gx, gy = (float(v) for v in (start_xy[0], start_xy[1], goal_xy[0], goal_xy[1]))
     if not all(math.isfinite(v) for v in (sx, sy, gx, gy, float(tolerance))):
-        raise ValueError(f"plan_path: non-finite start {start_xy!r} / goal {goal_xy!r} / tolerance")
+        # bad data in a running pipeline: no plan, never a crash
+        _log.warning("plan_path: non-finite start %r / goal %r / tolerance %r: no plan",
+                     start_xy, goal_xy, tolerance)
+        return None
+    tolerance = max(float(tolerance), 0.0)
     if method == "pyastar2d" and _pyastar2d is None:
         raise RuntimeError("plan_path(method='pyastar2d'): the pyastar2d package is not installed")
     fast = use_astar and _pyastar2d is not None and method in ("auto", "pyastar2d")
@@ -382,7 +392,11 @@ def plan_path(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[flo
     pts[0] = (sx, sy)
     pts[-1] = (gx, gy) if target == goal_cell else pts[-1]
     if fast if smooth is None else smooth:
-        pts = resample_path(prune_path(costmap, pts), costmap.resolution)
+        # leave the escape from a blocked start as searched, smooth from the first free cell
+        own = costmap.costs_at_world(pts[:, 0], pts[:, 1])
+        k = int(np.argmax(own < INSCRIBED)) if np.any(own < INSCRIBED) else len(pts) - 1
+        tail = resample_path(prune_path(costmap, pts[k:]), costmap.resolution)
+        pts = np.vstack([pts[:k], tail])
         cost = polyline_cost(costmap, pts)
     return Plan(points=pts, cost=cost, reached_goal_cell=(target[1], target[0]),
                 cells=np.stack([cells[:, 1], cells[:, 0]], axis=1),
@@ -414,24 +428,56 @@ def polyline_cost(costmap: Costmap, points: np.ndarray) -> float:
     return float(np.sum(w * np.repeat(lengths / n, n)))
 
 
-_PROBES = 3
+_PROBES = 8
 
 
 def _clear_batch(cost: np.ndarray, p0: np.ndarray, ends: np.ndarray, limits: np.ndarray) -> np.ndarray:
-    """For segments p0 -> ends[k] (cell coordinates, floats), whether every cell crossed
-    (sampled every half cell) is in the grid with cost <= limits[k]."""
-    d = ends - p0
-    n = np.ceil(np.hypot(d[:, 0], d[:, 1]) * 2.0).astype(np.int64) + 2
-    seg = np.repeat(np.arange(len(ends)), n)
-    starts = np.cumsum(n) - n
-    t = (np.arange(seg.size) - starts[seg]) / (n[seg] - 1)
-    fx = np.floor(p0[0] + d[seg, 0] * t).astype(np.int64)
-    fy = np.floor(p0[1] + d[seg, 1] * t).astype(np.int64)
+    """For segments p0 -> ends[k] (cell coordinates, floats), whether every cell the segment
+    passes through is in the grid with cost <= limits[k].
+
+    Exact traversal without sorting: a segment's cells are its end cells plus, for each
+    crossing of a grid line, the two cells on either side of the crossing point (at a
+    corner crossing this adds a diagonal neighbour: conservative).
+    """
     h, w = cost.shape
-    inside = (fx >= 0) & (fx < w) & (fy >= 0) & (fy < h)
-    c = np.full(seg.size, LETHAL + 1, dtype=np.int64)
-    c[inside] = cost[fy[inside], fx[inside]]
-    return np.maximum.reduceat(c, starts) <= limits
+    m = len(ends)
+    x0, y0 = float(p0[0]), float(p0[1])
+    ex, ey = ends[:, 0], ends[:, 1]
+    dx, dy = ex - x0, ey - y0
+    fx0, fy0 = math.floor(x0), math.floor(y0)
+    nx = np.abs(np.floor(ex).astype(np.int64) - fx0)
+    ny = np.abs(np.floor(ey).astype(np.int64) - fy0)
+    cnt = 1 + 2 * nx + 2 * ny
+    off = np.cumsum(cnt) - cnt
+    cx = np.empty(int(cnt.sum()), dtype=np.int64)
+    cy = np.empty_like(cx)
+    cx[off] = np.floor(ex).astype(np.int64)
+    cy[off] = np.floor(ey).astype(np.int64)
+    if nx.any():
+        seg = np.repeat(np.arange(m), nx)
+        j = np.arange(seg.size) - np.repeat(np.cumsum(nx) - nx, nx)
+        k = np.where(dx[seg] > 0, fx0 + 1 + j, fx0 - j)
+        yc = np.floor(y0 + dy[seg] * ((k - x0) / dx[seg])).astype(np.int64)
+        pos = off[seg] + 1 + 2 * j
+        cx[pos], cy[pos] = k - 1, yc
+        cx[pos + 1], cy[pos + 1] = k, yc
+    if ny.any():
+        seg = np.repeat(np.arange(m), ny)
+        j = np.arange(seg.size) - np.repeat(np.cumsum(ny) - ny, ny)
+        k = np.where(dy[seg] > 0, fy0 + 1 + j, fy0 - j)
+        xc = np.floor(x0 + dx[seg] * ((k - y0) / dy[seg])).astype(np.int64)
+        pos = off[seg] + 1 + 2 * nx[seg] + 2 * j
+        cx[pos], cy[pos] = xc, k - 1
+        cx[pos + 1], cy[pos + 1] = xc, k
+    inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+    c = np.full(cx.size, LETHAL + 1, dtype=np.int64)
+    c[inside] = cost[cy[inside], cx[inside]]
+    worst = np.maximum.reduceat(c, off)
+    if 0 <= fx0 < w and 0 <= fy0 < h:
+        worst = np.maximum(worst, int(cost[fy0, fx0]))
+    else:
+        worst[:] = LETHAL + 1
+    return worst <= limits
 
 
 def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = None) -> np.ndarray:
@@ -461,14 +507,19 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
         # gallop: i+1, i+2, i+4, ... and the last point, in one batch
         js = i + (1 << np.arange(int(math.log2(last - i)) + 1))
         js = js[js < last]
-        js = np.append(js, last)
+        if js.size == 0:
+            keep.append(last)
+            break
         ok = _clear_batch(cost, cpts[i], cpts[js], lim[js - i])
         ok[0] = True  # the next point of the path itself is always accepted
         bad = np.flatnonzero(~ok)
         if bad.size == 0:
-            keep.append(last)
-            break
-        lo, hi = int(js[bad[0] - 1]), int(js[bad[0]])
+            if _clear_batch(cost, cpts[i], cpts[last:last + 1], lim[last - i:])[0]:
+                keep.append(last)
+                break
+            lo, hi = int(js[-1]), last
+        else:
+            lo, hi = int(js[bad[0] - 1]), int(js[bad[0]])
         while hi - lo > 1:  # refine with up to 16 probes per batch
             if hi - lo <= _PROBES + 1:
                 probe = np.arange(lo + 1, hi)

@@ -162,6 +162,12 @@ def test_start_in_inflated_and_inscribed_area():
             p = plan_path(cm, start, (2.0, 2.0), method=method)
             assert p is not None, (start, method)
             assert np.allclose(p.points[0], start) and np.allclose(p.points[-1], (2.0, 2.0))
+    # smoothing leaves the escape as searched: after it, no inscribed cell is crossed
+    p = plan_path(cm, (0.15, 2.0), (2.5, 0.8), method="exact", smooth=True)
+    c = cm.costs_at_world(p.points[:, 0], p.points[:, 1])
+    first_free = int(np.argmax(c < INSCRIBED))
+    assert np.all(c[first_free:] < INSCRIBED)
+    assert np.all(c[:first_free] < LETHAL)
     # the start on the outer wall's cell itself: leaves through the inscribed band
     for method in ("exact", "auto"):
         p = plan_path(cm, (0.02, 2.0), (2.0, 2.0), method=method, smooth=False)
@@ -267,8 +273,8 @@ def test_trivial_off_map_and_bad_input():
     assert p.cost == pytest.approx(math.hypot(0.01, 0.01))
     assert plan_path(cm, (-5.0, 1.0), (1.0, 1.0)) is None
     assert plan_path(cm, (1.0, 1.0), (50.0, 1.0)) is None
-    with pytest.raises(ValueError):
-        plan_path(cm, (math.nan, 1.0), (1.0, 1.0))
+    assert plan_path(cm, (math.nan, 1.0), (1.0, 1.0)) is None  # bad data: no plan, no crash
+    assert plan_path(cm, (1.0, 1.0), (1.0, math.inf)) is None
     with pytest.raises(ValueError):
         plan_path(cm, (1.0, 1.0), (2.0, 1.0), method="magic")
 
@@ -290,13 +296,18 @@ def test_default_map_plans_and_smoothing():
     assert exact is not None and 26.0 < exact.length_m < 40.0
     smooth = plan_path(cm, start, goal, method="exact", smooth=True)
     assert smooth.length_m <= exact.length_m + 1e-6
-    assert np.all(cm.costs_at_world(smooth.points[:, 0], smooth.points[:, 1]) < INSCRIBED)
+    dense = resample_path(smooth.points, 0.005)
+    assert np.all(cm.costs_at_world(dense[:, 0], dense[:, 1]) < INSCRIBED)
     assert np.max(np.hypot(*np.diff(smooth.points, axis=0).T)) <= RES + 1e-9
     if HAVE_PYASTAR:
         fast = plan_path(cm, start, goal)
         assert fast.method == "pyastar2d"
         assert fast.length_m < exact.length_m * 1.05
-        assert np.all(cm.costs_at_world(fast.points[:, 0], fast.points[:, 1]) < INSCRIBED)
+        dense = resample_path(fast.points, 0.005)
+        assert np.all(cm.costs_at_world(dense[:, 0], dense[:, 1]) < INSCRIBED)
+        # never costlier cells than the searched cell path visited
+        raw_max = cm.cost[fast.cells[:, 1], fast.cells[:, 0]].max()
+        assert cm.costs_at_world(dense[:, 0], dense[:, 1]).max() <= raw_max
 
 
 def test_prune_and_resample():
