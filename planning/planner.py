@@ -12,7 +12,8 @@ Backends:
 
 - ``"exact"``: the project's own A* (octile heuristic, admissible and consistent) or
   Dijkstra (``use_astar=False``), with exact sqrt(2) diagonal steps. Pure Python: exact but
-  slow on large maps (about a second across DIEM).
+  about 20x slower than pyastar2d (DIEM seed route: ~0.15 s A*, ~0.3 s Dijkstra on a
+  2-core Xeon; the default map: ~35 ms A*).
 - ``"pyastar2d"``: the C++ A* of the optional ``pyastar2d`` package on the same weights
   (about 20x faster). It charges a diagonal step like a straight one, so its cell path
   zigzags between equal-cost diagonals; plan_path therefore string-pulls it against the
@@ -119,8 +120,10 @@ def _exact_list(costmap: Costmap) -> list:
     """Padded (1-cell inf border) flat Python list of weights, cached per costmap."""
     wl = costmap._cache.get("wlist")
     if wl is None:
-        w = _WEIGHT_LUT64.take(costmap.cost.ravel()).reshape(costmap.cost.shape)
-        wl = np.pad(w, 1, mode="constant", constant_values=np.inf).ravel().tolist()
+        # one shared float object per cost value: 4x less memory than ndarray.tolist()
+        table = _WEIGHT_LUT64.tolist()
+        codes = np.pad(costmap.cost, 1, mode="constant", constant_values=LETHAL).ravel().tolist()
+        wl = list(map(table.__getitem__, codes))
         costmap._cache["wlist"] = wl
     return wl
 

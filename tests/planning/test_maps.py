@@ -10,8 +10,6 @@ import pytest
 
 from planning.maps import MapError, OccupancyGrid, default_map_path, load_map, save_map
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 def write_map(tmp_path: Path, pixels: np.ndarray, name="m", ext="pgm", **keys) -> Path:
     img = tmp_path / f"{name}.{ext}"
