@@ -11,7 +11,7 @@ value 0-255.
   mean colour, so background and the white band pull it towards grey.
 - ``classify_colour``: votes per pixel instead of averaging. Only *chromatic* pixels vote
   (saturation and value above thresholds: the white band, black band, asphalt and glare do
-  not), each in its hue band, weighted by saturation; the winner must hold a clear majority
+  not), each in its hue band; the winner must hold a clear majority
   of the votes and enough of the region must be chromatic, otherwise the answer is
   "unknown" rather than a guess. Bright light lowers saturation and raises value: the
   saturation threshold falls with value (``s_min_bright`` above ``v_bright``), so washed-out
@@ -20,8 +20,9 @@ value 0-255.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -94,7 +95,7 @@ class ColourParams:
     v_min: int = 45             # darker pixels (black band, shadow) do not vote
     min_chromatic_fraction: float = 0.05   # of the region's pixels
     min_chromatic_px: int = 2
-    min_majority: float = 0.6   # winner's share of the (saturation-weighted) votes
+    min_majority: float = 0.6   # winner's share of the votes (red and orange count together)
     merge_orange: bool = False  # report orange as red (the seed's habit)
     top_fraction: float = 0.4   # region: from this fraction of the height down to ...
     bottom_fraction: float = 0.95   # ... this one (skips the shadowed foot)
@@ -104,34 +105,31 @@ class ColourParams:
 DEFAULT_COLOUR_PARAMS = ColourParams()
 
 
-def _hue_lut(p: ColourParams) -> np.ndarray:
-    """Hue (0-179) -> index into VOTE_COLOURS, or len(VOTE_COLOURS) for "no vote"."""
-    lut = np.full(180, len(VOTE_COLOURS), dtype=np.intp)
-    lut[:p.red_high] = 0
-    lut[p.red_low_end:] = 0
-    lut[p.red_high:p.orange_high] = 1
-    lut[p.orange_high:p.yellow_high] = 2
-    lut[p.yellow_high:p.green_high] = 3
-    lut[p.green_high:p.blue_high] = 4
-    return lut
+def _band_edges(p: ColourParams) -> np.ndarray:
+    return np.array([0, p.red_high, p.orange_high, p.yellow_high, p.green_high, p.blue_high, p.red_low_end],
+                    dtype=np.intp)
 
 
-_LUT_CACHE: dict = {}
+_EDGES_CACHE: dict = {}
 
 
-def colour_votes(hsv_region: np.ndarray, params: ColourParams = DEFAULT_COLOUR_PARAMS) -> Tuple[np.ndarray, int, int]:
-    """Saturation-weighted votes per VOTE_COLOURS (+ a last "no vote" bin) of an HSV region,
-    with the number of chromatic pixels and of all pixels."""
-    lut = _LUT_CACHE.get(params)
-    if lut is None:
-        lut = _LUT_CACHE.setdefault(params, _hue_lut(params))
-    pix = hsv_region.reshape(-1, 3)
-    h, s, v = pix[:, 0], pix[:, 1], pix[:, 2]
-    chromatic = (v >= params.v_min) & ((s >= params.s_min) | ((s >= params.s_min_bright) & (v >= params.v_bright)))
-    hs = h[chromatic]
-    votes = np.bincount(lut[np.minimum(hs, 179)], weights=s[chromatic].astype(np.float64),
-                        minlength=len(VOTE_COLOURS) + 1)
-    return votes, int(hs.size), int(pix.shape[0])
+def colour_votes(hsv_region: np.ndarray, params: ColourParams = DEFAULT_COLOUR_PARAMS) -> Tuple[List[float], int, int]:
+    """Votes of the chromatic pixels of an HSV region per VOTE_COLOURS (red, orange, yellow,
+    green, blue) plus a last "no vote" bin (purple hues), the number of chromatic pixels
+    and of all pixels. OpenCV does the per-pixel work (inRange, calcHist)."""
+    p = params
+    region = np.ascontiguousarray(hsv_region)
+    chroma = cv2.inRange(region, (0, p.s_min, p.v_min), (179, 255, 255))
+    if p.s_min_bright < p.s_min:
+        bright = cv2.inRange(region, (0, p.s_min_bright, max(p.v_min, p.v_bright)), (179, 255, 255))
+        chroma = cv2.bitwise_or(chroma, bright)
+    hist = cv2.calcHist([region], [0], chroma, [180], [0, 180]).reshape(-1)
+    edges = _EDGES_CACHE.get(p)
+    if edges is None:
+        edges = _EDGES_CACHE.setdefault(p, _band_edges(p))
+    b = np.add.reduceat(hist, edges).tolist()  # [0,rh) [rh,oh) [oh,yh) [yh,gh) [gh,bh) [bh,rl) [rl,180)
+    votes = [b[0] + b[6], b[1], b[2], b[3], b[4], b[5]]
+    return votes, int(sum(b)), int(region.shape[0] * region.shape[1])
 
 
 def classify_region(bbox: Sequence[float], shape,
@@ -140,16 +138,18 @@ def classify_region(bbox: Sequence[float], shape,
     return _region(bbox, shape, params)
 
 
+def _clamp(v: int, hi: int) -> int:
+    return 0 if v < 0 else (hi if v > hi else v)
+
+
 def _region(bbox, shape, p: ColourParams) -> Tuple[int, int, int, int]:
     x1, y1, x2, y2 = (float(c) for c in bbox)
     w, h = x2 - x1, y2 - y1
-    rx1, rx2 = x1 + p.side_margin * w, x2 - p.side_margin * w
-    ry1, ry2 = y1 + p.top_fraction * h, y1 + p.bottom_fraction * h
-    H, W = shape[:2]
-    ix1 = int(np.clip(np.floor(rx1), 0, W))
-    ix2 = int(np.clip(np.ceil(rx2), 0, W))
-    iy1 = int(np.clip(np.floor(ry1), 0, H))
-    iy2 = int(np.clip(np.ceil(ry2), 0, H))
+    H, W = shape[0], shape[1]
+    ix1 = _clamp(math.floor(x1 + p.side_margin * w), W)
+    ix2 = _clamp(math.ceil(x2 - p.side_margin * w), W)
+    iy1 = _clamp(math.floor(y1 + p.top_fraction * h), H)
+    iy2 = _clamp(math.ceil(y1 + p.bottom_fraction * h), H)
     if ix2 <= ix1 and ix1 < W:
         ix2 = ix1 + 1
     if iy2 <= iy1 and iy1 < H:
@@ -176,10 +176,10 @@ def classify_colour(bgr: Optional[np.ndarray], bbox: Sequence[float],
     votes, n_chromatic, n_total = colour_votes(region, params)
     if n_chromatic < params.min_chromatic_px or n_chromatic < params.min_chromatic_fraction * n_total:
         return UNKNOWN
-    total = votes.sum()
+    total = sum(votes)
     # red and orange keep the same side: they win or lose the majority together
-    grouped = np.array([votes[0] + votes[1], votes[2], votes[3], votes[4]])
-    best = int(np.argmax(grouped))
+    grouped = [votes[0] + votes[1], votes[2], votes[3], votes[4]]
+    best = max(range(4), key=grouped.__getitem__)
     if total <= 0 or grouped[best] < params.min_majority * total:
         return UNKNOWN
     if best == 0:

@@ -20,6 +20,8 @@ import numpy as np
 from perception.detection import Detection
 
 # (name, [(h_lo, h_hi_inclusive), ...]) in OpenCV hue units 0-179
+_CCL = getattr(cv2, "CCL_GRANA", getattr(cv2, "CCL_DEFAULT", -1))   # the fastest 8-connected labelling
+
 FAMILIES: Tuple[Tuple[str, Tuple[Tuple[int, int], ...]], ...] = (
     ("red", ((0, 19), (165, 179))),
     ("yellow", ((20, 37),)),
@@ -95,20 +97,27 @@ class ColorDetector:
         max_area = p.max_area_fraction * H * W
         dets: List[Detection] = []
         for fam, mask in self.masks(hsv):
-            n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, _CCL)
             if n <= 1:
                 continue
             stats = stats[1:]
-            keep = stats[:, cv2.CC_STAT_AREA] >= 2
+            keep = stats[:, cv2.CC_STAT_AREA] >= 3
             idx = np.nonzero(keep)[0]
             if idx.size == 0:
                 continue
             groups = _merge_stacked(labels, stats, idx, p.merge_gap_fraction)
             for members in groups:
-                box = _union_box(stats, members)
-                area = int(stats[members, cv2.CC_STAT_AREA].sum())
-                if area < p.min_area_px or area > max_area:
-                    continue
+                if len(members) == 1:
+                    k = members[0]
+                    area = int(stats[k, cv2.CC_STAT_AREA])
+                    if area < p.min_area_px or area > max_area:
+                        continue
+                    box = tuple(int(v) for v in stats[k, :4])
+                else:
+                    area = int(stats[members, cv2.CC_STAT_AREA].sum())
+                    if area < p.min_area_px or area > max_area:
+                        continue
+                    box = _union_box(stats, members)
                 score = self._shape_score(labels, members, box, area)
                 if score <= 0.0:
                     continue
@@ -183,32 +192,45 @@ def _union_box(stats: np.ndarray, members: Sequence[int]) -> Tuple[int, int, int
 
 
 class _Part:
-    """One connected component: its box and the widths and centres of its rows (pixels)."""
+    """One connected component: its box (from the stats) and, computed on first use, the
+    widths and centres of its rows (pixels)."""
 
-    __slots__ = ("k", "x", "y", "w", "h", "widths", "top_w", "top_cx", "bottom_w", "bottom_cx", "open_top")
+    __slots__ = ("k", "x", "y", "w", "h", "bottom", "_labels", "_done",
+                 "cut_y", "top_w", "top_cx", "bottom_w", "bottom_cx", "open_top")
 
-    def __init__(self, k: int, labels: np.ndarray, stats: np.ndarray):
+    def __init__(self, k: int, labels: np.ndarray, stats_row):
         self.k = k
-        self.x, self.y = int(stats[k, cv2.CC_STAT_LEFT]), int(stats[k, cv2.CC_STAT_TOP])
-        self.w, self.h = int(stats[k, cv2.CC_STAT_WIDTH]), int(stats[k, cv2.CC_STAT_HEIGHT])
-        blob = labels[self.y:self.y + self.h, self.x:self.x + self.w] == (k + 1)
+        self.x, self.y, self.w, self.h = (int(v) for v in stats_row[:4])
+        self.bottom = self.y + self.h
+        self._labels = labels
+        self._done = False
+
+    def profile(self) -> "_Part":
+        if self._done:
+            return self
+        blob = self._labels[self.y:self.bottom, self.x:self.x + self.w] == (self.k + 1)
         any_row = blob.any(axis=1)
         left = np.argmax(blob, axis=1)
         right = self.w - 1 - np.argmax(blob[:, ::-1], axis=1)
         widths = np.where(any_row, right - left + 1, 0)
         centres = self.x + (left + right + 1) / 2.0
-        n = max(2, self.h // 6)                 # a few rows, robust to a stray pixel
-        i_top = int(np.argmax(widths[:n]))
+        wmax = float(widths.max())
+        axis = float(np.median(centres[widths >= 0.5 * wmax]))    # the part's vertical axis
+        # skip thin off-axis slivers at the top (a band's anti-aliased edge), not a centred tip
+        i0 = 0
+        while (i0 < self.h - 1 and widths[i0] < 0.3 * wmax
+               and abs(centres[i0] - axis) > 0.25 * wmax):
+            i0 += 1
+        n = 2 + self.h // 20                    # a few rows, robust to a stray pixel
+        i_top = i0 + int(np.argmax(widths[i0:i0 + n]))
         i_bot = self.h - n + int(np.argmax(widths[-n:]))
-        self.widths = widths
+        self.cut_y = self.y + i0
         self.top_w, self.top_cx = float(widths[i_top]), float(centres[i_top])
         self.bottom_w, self.bottom_cx = float(widths[i_bot]), float(centres[i_bot])
         # a band-split part ends in a cut, not in the cone's tip
-        self.open_top = self.top_w >= 0.3 * float(widths.max()) and self.top_w >= 2
-
-    @property
-    def bottom(self) -> int:
-        return self.y + self.h
+        self.open_top = self.top_w >= 0.3 * wmax and self.top_w >= 2
+        self._done = True
+        return self
 
 
 def _merge_stacked(labels: np.ndarray, stats: np.ndarray, idx: np.ndarray,
@@ -224,29 +246,39 @@ def _merge_stacked(labels: np.ndarray, stats: np.ndarray, idx: np.ndarray,
     """
     if idx.size > 400:                       # texture noise: keep the largest components
         idx = idx[np.argsort(-stats[idx, cv2.CC_STAT_AREA], kind="stable")[:400]]
-    parts = {int(k): _Part(int(k), labels, stats) for k in idx}
-    order = sorted(parts, key=lambda k: (-parts[k].bottom, parts[k].x))
+    parts = [_Part(int(k), labels, stats[k]) for k in idx]
+    parts.sort(key=lambda q: (-q.bottom, q.x))
     groups: List[dict] = []
-    for k in order:
-        part = parts[k]
+    for part in parts:
         for g in groups:
             if _continues(g, part, gap_fraction):
-                g["members"].append(k)
+                g["members"].append(part.k)
                 g["top_part"] = part
                 break
         else:
-            groups.append({"members": [k], "top_part": part, "bottom": part.bottom})
+            groups.append({"members": [part.k], "top_part": part, "bottom": part.bottom})
     return [g["members"] for g in groups]
 
 
 def _continues(g: dict, part: _Part, gap_fraction: float) -> bool:
     """Whether ``part`` (above) continues the silhouette of group ``g`` (below)."""
     top: _Part = g["top_part"]
-    if not top.open_top or part.y >= top.y:
+    # cheap tests on the boxes first
+    if part.y >= top.y or part.bottom > top.bottom:
         return False
-    gap = top.y - part.bottom
-    if gap < -1 or gap > gap_fraction * (g["bottom"] - top.y) + 1:
+    cx = part.x + part.w / 2.0
+    if not (top.x - 1 <= cx <= top.x + top.w + 1) or part.w > 1.15 * top.w + 2:
         return False
+    height = g["bottom"] - top.y
+    if part.bottom < top.y - gap_fraction * height - 2 or part.bottom > top.y + 0.5 * top.h + 1:
+        return False
+    top.profile()
+    if not top.open_top:
+        return False
+    gap = top.cut_y - part.bottom
+    if gap < -1 or gap > gap_fraction * (g["bottom"] - top.cut_y) + 1:
+        return False
+    part.profile()
     if abs(part.bottom_cx - top.top_cx) > 0.25 * top.top_w + 2:
         return False
     return 0.3 * top.top_w - 1 <= part.bottom_w <= 1.15 * top.top_w + 2

@@ -49,15 +49,20 @@ def letterbox(bgr: np.ndarray, size: int, pad_value: int = 114) -> Tuple[np.ndar
 
 def decode_yolov8(output: np.ndarray, lb: Letterbox, conf: float = 0.5, iou: float = 0.45,
                   class_colours: Optional[Sequence[str]] = None, agnostic: bool = True,
-                  max_detections: int = 300) -> List[Detection]:
-    """YOLOv8 raw output (1, 4+nc, N) (or (1, N, 4+nc)) -> detections in original pixels."""
+                  max_detections: int = 300, num_classes: Optional[int] = None) -> List[Detection]:
+    """YOLOv8 raw output (1, 4+nc, N) -> detections in original pixels.
+
+    The transposed layout (1, N, 4+nc) is recognised when the number of classes is known
+    (``num_classes`` or ``len(class_colours)``) or when the first axis is too short for it.
+    """
     out = np.asarray(output, dtype=np.float32)
     if out.ndim == 3:
         out = out[0]
     if out.ndim != 2:
         raise ValueError(f"YOLOv8 output must be (1, 4+nc, N), got shape {np.shape(output)}")
-    if out.shape[0] > out.shape[1]:        # (N, 4+nc) layout
-        out = out.T
+    nc = num_classes if num_classes is not None else (len(class_colours) if class_colours is not None else None)
+    if out.shape[0] < 5 or (nc is not None and out.shape[0] != 4 + nc and out.shape[1] == 4 + nc):
+        out = out.T                        # (N, 4+nc) layout
     if out.shape[0] < 5:
         raise ValueError(f"YOLOv8 output needs at least 5 rows (4 box + 1 class), got {out.shape[0]}")
     scores_all = out[4:]

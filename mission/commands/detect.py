@@ -1,0 +1,144 @@
+"""``cone-mission detect IMAGE... [--depth DEPTH.png] [--detector color|onnx:MODEL.onnx] [--out DIR] [--json]``
+
+Runs the perception pipeline on image files: prints the detections (box, colour, score)
+and, given the aligned depth image of each RGB image (uint16 PNG in millimetres, or a .npy
+of float metres), the gates and the waypoint (the nearest gate) in the camera frame (x
+forward, y left, z up; metres; directions in degrees). ``--out DIR`` writes the seed's
+overlay as DIR/<stem>_overlay.png. ``--json`` prints one JSON object per image:
+``{"image": path, "detections": [{"bbox": [x1, y1, x2, y2], "color": "red", "score": 0.9}, ...]}``
+plus ``"gates"`` and ``"waypoint"`` when a depth image is given. Images that are not the
+camera model's 400 x 400 use the same optics scaled to their size. Bad input -> exit 2.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from mission.errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "detect", help="detect cones in images (and, with --depth, the gate waypoint)",
+        description=__doc__.splitlines()[0].strip("`"))
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="RGB image files (PNG, JPEG)")
+    p.add_argument("--depth", action="append", metavar="DEPTH.png", default=None,
+                   help="aligned depth image (uint16 mm PNG or float-metre .npy); give one per IMAGE, in order")
+    p.add_argument("--detector", default="color", metavar="SPEC",
+                   help="color (default) or onnx:MODEL.onnx (a YOLOv8 ONNX export)")
+    p.add_argument("--colour", "--color", dest="colour", default="auto",
+                   choices=("auto", "robust", "seed", "detector"),
+                   help="colour classification: auto (default: classify what the detector left unknown), "
+                        "robust, seed (the seed's k-means), detector")
+    p.add_argument("--out", metavar="DIR", help="write overlay PNGs here")
+    p.add_argument("--json", action="store_true", help="one JSON object per image on stdout")
+    p.set_defaults(func=run)
+
+
+def read_rgb(path: str) -> np.ndarray:
+    from perception.errors import ImageError
+    if not Path(path).is_file():
+        raise ImageError("no such file", file=path, field="image")
+    img = cv2.imread(path, cv2.IMREAD_COLOR)
+    if img is None or img.size == 0:
+        raise ImageError("cannot read as an image (not PNG/JPEG or corrupt)", file=path, field="image")
+    return img
+
+
+def read_depth(path: str) -> np.ndarray:
+    from perception.errors import ImageError
+    if not Path(path).is_file():
+        raise ImageError("no such file", file=path, field="depth")
+    if path.endswith(".npy"):
+        try:
+            depth = np.load(path, allow_pickle=False)
+        except (ValueError, OSError) as err:
+            raise ImageError(f"cannot read .npy ({err})", file=path, field="depth") from None
+        if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+            raise ImageError(f"expected a 2D float array of metres, got {depth.dtype} {depth.shape}",
+                             file=path, field="depth")
+        return depth
+    depth = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if depth is None or depth.size == 0:
+        raise ImageError("cannot read as an image", file=path, field="depth")
+    if depth.ndim != 2 or depth.dtype != np.uint16:
+        raise ImageError(f"expected a single-channel 16-bit image in millimetres, got {depth.dtype} "
+                         f"with shape {depth.shape}", file=path, field="depth")
+    return depth
+
+
+def gate_json(gate) -> dict:
+    r = lambda v: round(float(v), 4)  # noqa: E731
+    cone = lambda c: {"xyz": [r(c.x), r(c.y), r(c.z)], "color": c.colour, "virtual": bool(c.virtual)}  # noqa: E731
+    return {"target": [r(v) for v in gate.target], "direction_deg": round(math.degrees(gate.direction), 2),
+            "distance_m": r(gate.distance), "reversed": bool(gate.reversed),
+            "left": cone(gate.left), "right": cone(gate.right),
+            "pixels": [None if p is None else [round(float(p[0]), 1), round(float(p[1]), 1)] for p in gate.pixels]}
+
+
+def run(args) -> int:
+    from perception.camera import CameraModel
+    from perception.detectors import make_detector
+    from perception.manager import apply_colour
+    from perception.overlay import draw_overlay
+    from perception.waypoint import compute_gates
+
+    depths = args.depth or []
+    if depths and len(depths) != len(args.images):
+        raise InputError(f"got {len(depths)} depth image(s) for {len(args.images)} image(s): give one per IMAGE",
+                         field="--depth")
+    detector = make_detector(args.detector)
+    out_dir = Path(args.out) if args.out else None
+    if out_dir is not None:
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise InputError(f"cannot create output folder ({err.strerror})", file=str(out_dir), field="--out") from None
+    used_names: set = set()
+    for i, path in enumerate(args.images):
+        rgb = read_rgb(path)
+        depth = read_depth(depths[i]) if depths else None
+        dets = apply_colour(rgb, detector.detect(rgb), args.colour)
+        gates = None
+        if depth is not None:
+            h, w = rgb.shape[:2]
+            camera = CameraModel()
+            if (w, h) != (camera.width, camera.height):
+                camera = camera.scaled_to(w, h)
+            camera = replace(camera, depth_width=depth.shape[1], depth_height=depth.shape[0])
+            gates = compute_gates(dets, camera, depth)
+        if out_dir is not None:
+            name = f"{Path(path).stem}_overlay.png"
+            k = 1
+            while name in used_names:
+                k += 1
+                name = f"{Path(path).stem}_{k}_overlay.png"
+            used_names.add(name)
+            cv2.imwrite(str(out_dir / name), draw_overlay(rgb, dets, gates or ()))
+        if args.json:
+            obj = {"image": path, "detections": [d.to_json() for d in dets]}
+            if gates is not None:
+                obj["gates"] = [gate_json(g) for g in gates]
+                obj["waypoint"] = gate_json(gates[0]) if gates else None
+            print(json.dumps(obj), flush=True)
+        else:
+            print(f"{path}: {len(dets)} cone(s)")
+            for d in dets:
+                b = ", ".join(f"{c:.0f}" for c in d.bbox)
+                print(f"  [{b}] {d.colour} {d.score:.2f}")
+            if gates is not None:
+                if not gates:
+                    print("  no waypoint (no cone passed the filters with a valid depth)")
+                for k, g in enumerate(gates):
+                    kind = "single cone" if g.is_single_cone else "gate"
+                    print(f"  {'waypoint' if k == 0 else 'gate':8s} {kind}: target ({g.target[0]:.2f}, "
+                          f"{g.target[1]:.2f}, {g.target[2]:.2f}) m, distance {g.distance:.2f} m, "
+                          f"direction {math.degrees(g.direction):.1f} deg{', REVERSED (one-way door)' if g.reversed else ''}")
+            sys.stdout.flush()
+    return 0
