@@ -13,6 +13,7 @@ Prints:
   ``convertScaleAbs(alpha=1.4, beta=50)``). Orange counts as red (same side).
 
 Usage: python benchmarks/eval_detector.py [--data DIR] [--detector color|onnx:M.onnx] [--limit N]
+       [--pixel-aspect 0.75] [--confusion]
 Exits 0 with a "skipped" line when the data is absent.
 """
 from __future__ import annotations
@@ -104,6 +105,9 @@ def main(argv=None) -> int:
     ap.add_argument("--detector", default="color")
     ap.add_argument("--limit", type=int, default=0, help="only the first N images")
     ap.add_argument("--confusion", action="store_true", help="print colour confusion counts")
+    ap.add_argument("--pixel-aspect", type=float, default=1.0, metavar="A",
+                    help="scale every image's width by A first: 0.75 gives the OAK-D preview's squashed "
+                         "pixels (fx/fy = 322.03/429.4), so cones look as narrow as on the robot")
     args = ap.parse_args(argv)
     data = Path(args.data)
     if not (data / "images").is_dir() or not (data / "labels").is_dir():
@@ -123,6 +127,9 @@ def main(argv=None) -> int:
         if bgr is None:
             print(f"warning: cannot read {path}")
             continue
+        if args.pixel_aspect != 1.0:
+            bgr = cv2.resize(bgr, (max(1, int(round(bgr.shape[1] * args.pixel_aspect))), bgr.shape[0]),
+                             interpolation=cv2.INTER_AREA)
         h, w = bgr.shape[:2]
         gts = load_labels(data / "labels" / (path.stem + ".txt"), w, h)
         src = path.stem.split("_")[0]
@@ -168,9 +175,10 @@ def main(argv=None) -> int:
                 col[f"{tag}, bright: robust classifier"].add(truth, classify_colour(None, g[:4], hsv=hsv_bright))
                 col[f"{tag}, bright: seed k-means"].add(truth, seed_colour(bright, g[:4]))
 
-    print(f"data: {data} ({len(images)} images, DEV set: thresholds were tuned on it)")
+    size = f"width scaled by {args.pixel_aspect:g}" if args.pixel_aspect != 1.0 else "native size"
+    print(f"data: {data} ({len(images)} images at {size}; DEV set: thresholds were tuned on it)")
     print(f"detector: {detector.name} ({args.detector}); mean detect time "
-          f"{1e3 * float(np.mean(t_detect)):.2f} ms/image at native size, one thread")
+          f"{1e3 * float(np.mean(t_detect)):.2f} ms/image, one thread")
     print("detection at IoU >= 0.5:")
     for group in sorted(det_counts, key=lambda g: (g != "all", g)):
         c = det_counts[group]

@@ -9,6 +9,8 @@ measured stage times; or ``"measured"``, the measured seconds themselves, for a 
 clock is wall time). A frame offered while busy is dropped and counted. A threaded backend
 may split the call: ``offer(now)`` (False = dropped) then ``run(...)`` in its worker; the
 pipeline is busy from the offer until ``run`` returns and the modelled time has passed.
+A camera that already knows its boxes (the simulator's geometric camera: boxes, colours and
+``depth_m``) calls ``process_detections``: same busy rule, waypoint stage and statistics.
 
 Never raises on bad data: a frame of the wrong shape or encoding, an empty frame, a bad
 stamp, or an exception inside a stage is counted, logged (rate-limited) and skipped.
@@ -23,7 +25,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List, Mapping, Optional, Union
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -188,18 +190,37 @@ class PerceptionManager:
             return None
         return self.run(rgb, depth, stamp, now, base_pose)
 
+    def process_detections(self, detections: Sequence[Detection], stamp: float, now: float,
+                           base_pose: Optional[Pose2D] = None,
+                           depth: Optional[np.ndarray] = None) -> Optional[PerceptionResult]:
+        """Offer and run a frame whose detections are already known (the simulator's geometric
+        camera: boxes with colour and ``depth_m``): the same busy rule, waypoint stage and
+        statistics as ``process``, without the detect and colour stages."""
+        if not self.offer(now):
+            return None
+        return self.run(None, depth, stamp, now, base_pose, detections=detections)
+
     # -- the work -------------------------------------------------------------------------------
-    def run(self, rgb: np.ndarray, depth: Optional[np.ndarray], stamp: float, now: float,
-            base_pose: Optional[Pose2D] = None) -> Optional[PerceptionResult]:
-        """Process an accepted frame (after ``offer``). Never raises on bad data."""
+    def run(self, rgb: Optional[np.ndarray], depth: Optional[np.ndarray], stamp: float, now: float,
+            base_pose: Optional[Pose2D] = None,
+            detections: Optional[Sequence[Detection]] = None) -> Optional[PerceptionResult]:
+        """Process an accepted frame (after ``offer``). Never raises on bad data. With
+        ``detections`` the detect and colour stages are skipped (``rgb`` may be None)."""
         timings: Dict[str, float] = {}
         result: Optional[PerceptionResult] = None
         try:
-            self._check_frame(rgb, depth, stamp, now)
+            if detections is None:
+                self._check_frame(rgb, depth, stamp, now)
+            else:
+                self._check_detections(detections, depth, stamp, now)
             t0 = time.perf_counter()
-            dets = list(self.detector.detect(rgb))
-            t1 = time.perf_counter()
-            dets = self._colour(rgb, dets)
+            if detections is None:
+                dets = list(self.detector.detect(rgb))
+                t1 = time.perf_counter()
+                dets = self._colour(rgb, dets)
+            else:
+                dets = list(detections)
+                t1 = time.perf_counter()
             t2 = time.perf_counter()
             gates = compute_gates(dets, self.camera, depth, self.params, self.sides)
             obs = ([gate_to_map(g, base_pose, self.camera, stamp) for g in gates]
@@ -238,6 +259,16 @@ class PerceptionManager:
     def _colour(self, rgb: np.ndarray, dets: List[Detection]) -> List[Detection]:
         return apply_colour(rgb, dets, self.colour_mode)
 
+    def _check_detections(self, detections, depth, stamp, now) -> None:
+        for d in detections:
+            if not isinstance(d, Detection):
+                raise BadFrame(f"detection is {type(d).__name__}, not a Detection")
+            if len(d.bbox) != 4 or not all(math.isfinite(float(c)) for c in d.bbox):
+                raise BadFrame(f"detection box {d.bbox!r} is not 4 finite numbers")
+        if depth is not None:
+            self._check_depth(depth)
+        self._check_stamp(stamp, now)
+
     def _check_frame(self, rgb, depth, stamp, now) -> None:
         if not isinstance(rgb, np.ndarray):
             raise BadFrame(f"rgb is {type(rgb).__name__}, not an image array")
@@ -251,14 +282,22 @@ class PerceptionManager:
         if self.check_rgb_size and rgb.shape[:2] != (cam.height, cam.width):
             raise BadFrame(f"rgb size {rgb.shape[1]}x{rgb.shape[0]}, camera model is {cam.width}x{cam.height}")
         if depth is not None:
-            if not isinstance(depth, np.ndarray):
-                raise BadFrame(f"depth is {type(depth).__name__}, not an image array")
-            if depth.size == 0:
-                raise BadFrame("depth is empty")
-            if depth.dtype != np.uint16 and not np.issubdtype(depth.dtype, np.floating):
-                raise BadFrame(f"depth encoding {depth.dtype}, expected uint16 mm (16UC1) or float m (32FC1)")
-            if depth.shape != (cam.depth_height, cam.depth_width):
-                raise BadFrame(f"depth shape {depth.shape}, expected ({cam.depth_height}, {cam.depth_width})")
+            self._check_depth(depth)
+        self._check_stamp(stamp, now)
+
+    def _check_depth(self, depth) -> None:
+        cam = self.camera
+        if not isinstance(depth, np.ndarray):
+            raise BadFrame(f"depth is {type(depth).__name__}, not an image array")
+        if depth.size == 0:
+            raise BadFrame("depth is empty")
+        if depth.dtype != np.uint16 and not np.issubdtype(depth.dtype, np.floating):
+            raise BadFrame(f"depth encoding {depth.dtype}, expected uint16 mm (16UC1) or float m (32FC1)")
+        if depth.shape != (cam.depth_height, cam.depth_width):
+            raise BadFrame(f"depth shape {depth.shape}, expected ({cam.depth_height}, {cam.depth_width})")
+
+    @staticmethod
+    def _check_stamp(stamp, now) -> None:
         try:
             ok = math.isfinite(float(stamp)) and math.isfinite(float(now))
         except (TypeError, ValueError):

@@ -157,3 +157,21 @@ def test_camera_model_is_used_for_size_checks():
     mgr2 = PerceptionManager(ScriptedDetector([]), check_rgb_size=False,
                              camera=CameraModel(width=640, height=480, cx=320, cy=240))
     assert mgr2.process(RGB, DEPTH, 0.0, 0.0) is not None
+
+
+def test_process_detections_for_a_geometric_camera():
+    mgr = PerceptionManager(ScriptedDetector([]), processing_time_s=0.05)
+    dets = [Detection(BOXES[0], "red", depth_m=2.0), Detection(BOXES[1], "yellow", depth_m=2.0)]
+    res = mgr.process_detections(dets, stamp=1.0, now=1.1, base_pose=Pose2D(5.0, 0.0, 0.0))
+    assert res is not None and len(res.gates) == 1
+    assert res.observations[0].target.x == pytest.approx(5.0 + 1.9, abs=0.02)
+    assert res.ready_at == pytest.approx(1.15)
+    assert mgr.detector.calls == 0                        # no detect stage
+    assert mgr.process_detections(dets, 1.1, 1.12) is None  # busy until 1.15
+    assert mgr.frames_dropped == 1
+    bad = [Detection((0.0, float("nan"), 1.0, 2.0), "red", depth_m=2.0)]
+    assert mgr.process_detections(bad, 1.2, 1.2) is None
+    assert mgr.bad_frames == 1
+    assert mgr.process_detections(["not a detection"], 1.3, 1.3) is None
+    assert mgr.bad_frames == 2
+    assert mgr.process_detections(dets, 1.4, 1.4) is not None
