@@ -22,7 +22,7 @@ from behaviours.fusion import Fusion
 from mission import blackboard
 from mission.config import MissionConfig
 from mission.robot import Robot
-from trees.mission_tree import active_branch, build_tree
+from trees.mission_tree import active_branch, branch_node, build_tree
 
 log = logging.getLogger("cone_mission.runner")
 
@@ -46,14 +46,19 @@ class MissionRunner:
     MAX_CONSECUTIVE_ERRORS = 10
 
     def __init__(self, config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-                 fuse: Optional[Fusion] = None):
+                 fuse: Optional[Fusion] = None, snapshot: bool = True):
+        """``snapshot``: keep py_trees' SnapshotVisitor so that :meth:`tree_text` can mark the
+        ticked path (it costs about a third of a tick; fast batch runs switch it off)."""
         self.config = config
         self.robot = robot
         self.emit = emit
         self.tree = build_tree(config, robot, emit, fuse)
         self.root = self.tree.root
-        self.snapshot = py_trees.visitors.SnapshotVisitor()
-        self.tree.visitors.append(self.snapshot)
+        self._priorities = branch_node(self.root, "priorities")
+        self.snapshot: Optional[py_trees.visitors.SnapshotVisitor] = None
+        if snapshot:
+            self.snapshot = py_trees.visitors.SnapshotVisitor()
+            self.tree.visitors.append(self.snapshot)
         self._phase = blackboard.attach("MissionRunner", writes=("mission_phase",))
         self.ticks = 0
         self.errors = 0
@@ -89,7 +94,7 @@ class MissionRunner:
             if self._consecutive_errors >= self.MAX_CONSECUTIVE_ERRORS:
                 self._outcome = Outcome(True, False, "error")
             return self._outcome
-        phase = active_branch(self.root)
+        phase = active_branch(self.root, self._priorities)
         self.phase_changed = phase != self.last_phase
         if self.phase_changed:
             self.emit({"t": self.robot.now(), "type": "branch", "branch": phase, "previous": self.last_phase})
@@ -122,12 +127,11 @@ class MissionRunner:
     def tree_text(self, unicode: bool = True) -> str:
         """The tree with each node's status on the last tick; the ticked (active) path is
         marked as py_trees' display marks visited nodes."""
-        text = py_trees.display.unicode_tree(
-            self.root, show_status=True, visited=self.snapshot.visited,
-            previously_visited=self.snapshot.previously_visited)
-        return text if unicode else py_trees.display.ascii_tree(
-            self.root, show_status=True, visited=self.snapshot.visited,
-            previously_visited=self.snapshot.previously_visited)
+        marks = {}
+        if self.snapshot is not None:
+            marks = {"visited": self.snapshot.visited, "previously_visited": self.snapshot.previously_visited}
+        render = py_trees.display.unicode_tree if unicode else py_trees.display.ascii_tree
+        return render(self.root, show_status=True, **marks)
 
     def tick_record(self) -> dict[str, Any]:
         """One line of ``ticks.jsonl``: tick, time, every node's status, key blackboard values."""

@@ -106,9 +106,11 @@ def branch_node(root: py_trees.behaviour.Behaviour, name: str) -> py_trees.behav
     raise KeyError(name)
 
 
-def active_branch(root: py_trees.behaviour.Behaviour) -> str:
-    """Name of the priority branch that ran last tick ('' before the first tick)."""
-    priorities = branch_node(root, "priorities")
+def active_branch(root: py_trees.behaviour.Behaviour,
+                  priorities: Optional[py_trees.behaviour.Behaviour] = None) -> str:
+    """Name of the priority branch that ran last tick ('' before the first tick).
+    Pass the ``priorities`` node to skip searching for it."""
+    priorities = priorities or branch_node(root, "priorities")
     child = priorities.current_child
     if child is None:
         return ""
