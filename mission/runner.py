@@ -55,6 +55,7 @@ class MissionRunner:
         self.tree = build_tree(config, robot, emit, fuse)
         self.root = self.tree.root
         self._priorities = branch_node(self.root, "priorities")
+        self._nodes = list(self.root.iterate())
         self.snapshot: Optional[py_trees.visitors.SnapshotVisitor] = None
         if snapshot:
             self.snapshot = py_trees.visitors.SnapshotVisitor()
@@ -139,7 +140,7 @@ class MissionRunner:
             "t": round(self.tick_time, 4),
             "tick": self.ticks,
             "active_branch": self.last_phase,
-            "status": {node.name: node.status.name for node in self.root.iterate()},
+            "status": {node.name: node.status.name for node in self._nodes},
             "blackboard": blackboard_summary(),
         }
 
