@@ -96,7 +96,7 @@ class RunRecorder:
         self._est_last: Optional[tuple[float, float]] = None
         self._plans: list[tuple[float, np.ndarray]] = []
         self._waypoints: list[tuple[float, float, float, str]] = []
-        self._kidnap_times: list[float] = []
+        self._judge_events: list[dict] = []
         self._closed = False
 
     # -------------------------------------------------------------------- streaming
@@ -124,11 +124,14 @@ class RunRecorder:
         self._events.write(_dumps(event) + "\n")
         self.n_events += 1
         kind = event.get("type")
-        if kind == "kidnap":
-            self._kidnap_times.append(float(event.get("t", self.last_t)))
+        if event.get("source") == "judge":
+            self._judge_events.append(event)
         elif kind == "waypoint" and "x" in event and "y" in event:
             self._waypoints.append((float(event.get("t", self.last_t)), float(event["x"]),
                                     float(event["y"]), "waypoint"))
+        elif kind in ("goal_requested", "goal_sent") and "x" in event and "y" in event:
+            self._waypoints.append((float(event.get("t", self.last_t)), float(event["x"]),
+                                    float(event["y"]), "target"))
 
     def record_tick(self, tick: dict) -> None:
         """One tree tick (``t``, ``tick``, node statuses, active branch, blackboard values)."""
@@ -154,34 +157,49 @@ class RunRecorder:
                 fh.close()
             self._closed = True
 
-    def finish(self, summary: dict, judge: bool = True) -> dict:
-        """Close the streams, judge the run, write summary.json (SPEC keys first) and
-        mission.png. ``collisions``, ``cone_violations`` and ``gates_passed`` come from the
-        judge (the caller's values are kept as ``sim_*`` extras when they differ); missing
-        ``path_length_m``, ``ticks``, ``seed``, ``kidnaps``, ``sim_time_s``, ``wall_time_s``
-        are filled in. Returns the summary written."""
+    def finish(self, summary: dict, judge: Optional[bool] = None) -> dict:
+        """Close the streams, write summary.json (SPEC keys first, extras after) and mission.png.
+
+        ``judge``: judge the run from the written trajectory.csv / obstacles.csv (mission.judge)
+        and take ``collisions``, ``cone_violations`` and ``gates_passed`` from it, adding its
+        events to events.jsonl (the caller's differing values are kept as ``sim_*`` extras).
+        None (default): judge only when the summary lacks one of those three keys; a caller
+        that judged already and recorded the judge's events (``source: "judge"``) is trusted.
+        Missing ``path_length_m``, ``ticks``, ``seed``, ``kidnaps``, ``sim_time_s`` and
+        ``wall_time_s`` are filled in. events.jsonl ends up in time order (stable).
+        Returns the summary written."""
         self.close()
         traj = read_csv_table(self.out_dir / "trajectory.csv", TRAJECTORY_HEADER)
         obst = read_csv_table(self.out_dir / "obstacles.csv", OBSTACLES_HEADER)
+        if judge is None:
+            judge = not all(k in summary for k in ("collisions", "cone_violations", "gates_passed"))
         verdict: Optional[Verdict] = None
         if judge:
             verdict = judge_run(traj, self.scenario, self.grid, obst)
-            self._merge_events(verdict.events)
+            marks = verdict.events
+        else:
+            marks = self._judge_events
+        self._sort_events(verdict.events if verdict is not None else [])
         out = self._summary(summary, traj, verdict)
         (self.out_dir / "summary.json").write_text(json.dumps(out, indent=2, default=_json_default) + "\n",
                                                    encoding="utf-8")
         if self.draw:
             draw_mission(self.out_dir / "mission.png", self.scenario, self.grid, traj,
                          np.asarray(self._est, dtype=float).reshape(-1, 2), obst, self._plans,
-                         self._waypoints, verdict, out)
+                         self._waypoints, marks, out)
         return out
 
-    def _merge_events(self, judge_events: list[dict]) -> None:
+    def _sort_events(self, judge_events: list[dict]) -> None:
+        """Add the judge's events and put events.jsonl in time order (stable: same-time events
+        keep their order, the judge's after the run's)."""
         path = self.out_dir / "events.jsonl"
-        lines = path.read_text(encoding="utf-8").splitlines()
-        own = [(float(json.loads(line).get("t", 0.0)), 0, i, line) for i, line in enumerate(lines) if line]
+        lines = [line for line in path.read_text(encoding="utf-8").splitlines() if line]
+        own = [(float(json.loads(line).get("t", 0.0)), 0, i, line) for i, line in enumerate(lines)]
         extra = [(float(e["t"]), 1, i, _dumps(e)) for i, e in enumerate(judge_events)]
-        merged = sorted(own + extra, key=lambda r: (r[0], r[1], r[2]))
+        merged = own + extra
+        if not extra and all(a[0] <= b[0] for a, b in zip(own, own[1:])):
+            return  # already in order
+        merged.sort(key=lambda r: (r[0], r[1], r[2]))
         path.write_text("".join(r[3] + "\n" for r in merged), encoding="utf-8")
 
     def _summary(self, given: dict, traj: np.ndarray, verdict: Optional[Verdict]) -> dict:
@@ -271,11 +289,14 @@ class _Canvas:
             occ = np.zeros((h, w), bool)
             free = np.ones((h, w), bool)
             bx0, bx1, by0, by1 = 0, w, 0, h
-        if len(points):  # include everything drawn, within the grid
-            pix = np.floor((points - [ox, oy]) / res).astype(int)
-            bx0, bx1 = min(bx0, pix[:, 0].min()), max(bx1, pix[:, 0].max() + 1)
-            by0, by1 = min(by0, pix[:, 1].min()), max(by1, pix[:, 1].max() + 1)
         margin = int(round(1.0 / res))
+        if len(points):  # the part of the map around everything drawn (+ 3 m)
+            pix = np.floor((points - [ox, oy]) / res).astype(int)
+            pad = int(round(3.0 / res))
+            cx0, cx1 = max(bx0, pix[:, 0].min() - pad), min(bx1, pix[:, 0].max() + 1 + pad)
+            cy0, cy1 = max(by0, pix[:, 1].min() - pad), min(by1, pix[:, 1].max() + 1 + pad)
+            if cx1 > cx0 and cy1 > cy0:  # else everything drawn lies off the map: show it all
+                bx0, bx1, by0, by1 = cx0, cx1, cy0, cy1
         bx0, by0 = max(bx0 - margin, 0), max(by0 - margin, 0)
         bx1, by1 = min(bx1 + margin, w), min(by1 + margin, h)
         self.res, self.ox, self.oy = res, ox, oy
@@ -351,7 +372,7 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
                  est_xy: np.ndarray, obstacles_track: Optional[np.ndarray],
                  plans: Sequence[tuple[float, np.ndarray]] = (),
                  waypoints: Sequence[tuple[float, float, float, str]] = (),
-                 verdict: Optional[Verdict] = None, summary: Optional[dict] = None) -> None:
+                 marks: Sequence[dict] = (), summary: Optional[dict] = None) -> None:
     """Draw mission.png: map, cones by colour (gates joined), obstacles (static filled, moving
     tracks), plans, waypoints/targets, estimated and true trajectory, kidnaps, contacts and
     violations, start/goal, a legend and a title line."""
@@ -430,8 +451,8 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
             cv.circle(x1, y1, 7, _KIDNAP_BGR, 2)
             cv.text(x1, y1, f"K t={traj[j, 0]:.0f}s", _KIDNAP_BGR)
     # judge findings
-    if verdict is not None:
-        for e in verdict.events:
+    for e in marks:
+        if "x" in e and "y" in e:
             if e["type"] == "contact":
                 cv.circle(e["x"], e["y"], 10, _CONTACT_BGR, 2)
             elif e["type"] == "violation":
