@@ -284,11 +284,13 @@ def _section_ends(route: Route, i: int) -> tuple[np.ndarray, np.ndarray]:
     return route.p[i] + route.n[i] * route.wl[i], route.p[i] - route.n[i] * route.wr[i]
 
 
-def _block_line(fs: FreeSpace, mask: np.ndarray, a: np.ndarray, b: np.ndarray, extend: float = 0.3) -> None:
-    """Close the cross-section a-b (extended into the walls) on a coarse mask, in place."""
+def _block_line(fs: FreeSpace, mask: np.ndarray, a: np.ndarray, b: np.ndarray, extend: float = 0.3,
+                extend_b: bool = True) -> None:
+    """Close the line a-b on a coarse mask, in place, extended by ``extend`` beyond a (and b
+    when ``extend_b``) so that it reaches into the walls."""
     import cv2
     d = (b - a) / max(float(np.hypot(*(b - a))), 1e-9)
-    a2, b2 = a - d * extend, b + d * extend
+    a2, b2 = a - d * extend, b + d * (extend if extend_b else 0.0)
     pa = fs.to_coarse(*a2)
     pb = fs.to_coarse(*b2)
     img = mask.astype(np.uint8)
@@ -309,6 +311,36 @@ def _block_box(fs: FreeSpace, mask: np.ndarray, box: tuple, pad: float) -> None:
     dx = np.maximum(np.maximum(x0 - cx, cx - x1), 0.0)
     dy = np.maximum(np.maximum(y0 - cy, cy - y1), 0.0)
     mask &= ~(dx * dx + dy * dy <= pad * pad)
+
+
+def _legal_mask(fs: FreeSpace, gate_sections: Sequence, n_reversed: int) -> np.ndarray:
+    """Coarse passable cells of a legal route: cones kept clear of (disc 0.25 m), every gate's
+    outer flanks closed (cone to wall), the first ``n_reversed`` sections (reversed gates) closed."""
+    mask = fs.passable.copy()
+    for g, (left, right, wa, wb, _) in enumerate(gate_sections):
+        if g < n_reversed:
+            _block_line(fs, mask, wa, wb)
+            continue
+        for wall in (wa, wb):
+            cone = left if np.hypot(*(wall - left)) < np.hypot(*(wall - right)) else right
+            _block_line(fs, mask, wall, cone, extend_b=False)
+        for cone in (left, right):
+            _block_disc(fs, mask, cone[0], cone[1], 0.25)
+    return mask
+
+
+def _crosses(path: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Does the polyline cross the segment a-b?"""
+    d = b - a
+    side = (path[:, 0] - a[0]) * d[1] - (path[:, 1] - a[1]) * d[0]
+    for j in np.nonzero(np.sign(side[:-1]) * np.sign(side[1:]) < 0)[0]:
+        p, q = path[j], path[j + 1]
+        f = side[j] / (side[j] - side[j + 1])
+        x = p + f * (q - p)
+        t = float(np.dot(x - a, d) / np.dot(d, d))
+        if 0.0 <= t <= 1.0:
+            return True
+    return False
 
 
 def legal_reachability(fs: FreeSpace, gates: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]],
@@ -482,6 +514,37 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
         wa, wb = _section_ends(route, k)
         gate_sections.append((left_pos, right_pos, wa, wb, math.atan2(route.t[k][1], route.t[k][0])))
         features["gates"] += 1
+
+    # the legal route: through the gates' gaps (flanks closed, cones kept clear of, reversed gates
+    # closed); a gate the legal route does not cross is taken away again
+    n_reversed = features["reversed_gates"]
+    for _ in range(4):
+        mask = _legal_mask(fs, gate_sections, n_reversed)
+        dist3, prev3 = fs.dijkstra(fs.to_coarse(*start_xy), mask)
+        gcell = fs.to_coarse(*goal_xy)
+        legal = list(range(n_reversed, len(gate_sections)))
+        if not np.isfinite(dist3[gcell[1], gcell[0]]):
+            drop = legal[-1:]  # cannot happen with gap >= 0.9 m; be safe
+        else:
+            route = make_route(fs, fs.path_to(prev3, gcell))
+            drop = [g for g in legal if not _crosses(route.p, gate_sections[g][0], gate_sections[g][1])]
+        if not drop:
+            break
+        for g in sorted(drop, reverse=True):
+            left_pos, right_pos = gate_sections[g][:2]
+            cones = [c for c in cones if not (np.hypot(c.x - left_pos[0], c.y - left_pos[1]) < 1e-9
+                                              or np.hypot(c.x - right_pos[0], c.y - right_pos[1]) < 1e-9)]
+            del gate_sections[g]
+            features["gates"] -= 1
+    placer = _Placer(route, reserved=[np.array([c.x, c.y]) for c in cones])
+    for left_pos, right_pos, *_ in gate_sections[n_reversed:]:
+        k = int(np.argmin(np.hypot(*(route.p - (left_pos + right_pos) / 2.0).T)))
+        placer.intervals.append((route.s[k] - 1.5, route.s[k] + 1.5))
+    if n_reversed:
+        rev = np.array([c for sec in gate_sections[:n_reversed] for c in sec[:2]])
+        usable = np.min(np.stack([np.hypot(*(route.p - c).T) for c in rev]), axis=0) >= MIN_CONE_SPACING_M
+    else:
+        usable = np.ones(len(route.s), dtype=bool)
 
     def single_cone(k: int, colour: str, offset: Optional[float] = None) -> Optional[np.ndarray]:
         half = route.width[k] / 2.0
