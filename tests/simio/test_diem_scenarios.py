@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mission.bench import FreeSpace, _block_disc, _crosses, _legal_mask, make_route
+from mission.bench import FreeSpace, _crosses, make_route
 from mission.judge import judge_run, pair_gates
 from mission.scenario import load_scenario
+from tests.simio.helpers import as_trajectory, gate_sections as sections, legal_route
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -24,32 +25,6 @@ def diem():
     from planning.maps import load_map
     grid = load_map(path)
     return grid, FreeSpace(grid)
-
-
-def sections(fs, scenario):
-    """(left, right, wall_a, wall_b, direction) of each gate: its line extended to the walls."""
-    out = []
-    for _, _, g in pair_gates(scenario.cones):
-        left, right = np.array([g.left.x, g.left.y]), np.array([g.right.x, g.right.y])
-        u = (left - right) / g.width
-        (dl,), _ = fs.cross_section(left[None], u[None])
-        (dr,), _ = fs.cross_section(right[None], -u[None])
-        out.append((left, right, left + u * dl, right - u * dr, g.direction, dl, dr))
-    return out
-
-
-def legal_route(fs, scenario, secs, n_reversed=0):
-    mask = _legal_mask(fs, [s[:5] for s in secs], n_reversed)
-    for c in scenario.cones:  # single cones too: kept clear of
-        _block_disc(fs, mask, c.x, c.y, 0.25)
-    dist, prev = fs.dijkstra(fs.to_coarse(scenario.start.x, scenario.start.y), mask)
-    gx, gy = fs.to_coarse(scenario.goal.x, scenario.goal.y)
-    assert np.isfinite(dist[gy, gx]), "no legal way to the goal"
-    return make_route(fs, fs.path_to(prev, (gx, gy)))
-
-
-def as_trajectory(route):
-    return np.c_[np.arange(len(route.p)) * 0.4, route.p, np.zeros(len(route.p))]
 
 
 def test_diem_gates_scenario(diem):
