@@ -18,7 +18,8 @@ rules through the cone rule, and going around a gate outside breaks one.
 Contact: the robot disc (radius 0.17 m) overlapping an occupied map cell (a square), a cone
 (base radius 0.075 m), a static obstacle of the scenario or a moving obstacle (positions from
 ``obstacles.csv``, else computed from the scenario). Contacts are counted as episodes: runs of
-consecutive samples in contact with anything.
+consecutive samples in contact with anything. A step longer than 0.5 m is a kidnap's
+teleport: no motion, so nothing is passed or crossed along it.
 """
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ PASS_RADIUS_M = 1.5
 CUSP_ANGLE_RAD = math.radians(60.0)
 MIN_STEP_M = 0.01  # translational resolution of the motion direction
 HYSTERESIS_M = 0.005  # the ahead/behind state flips only beyond this distance
+JUMP_M = 0.5  # one step longer than this is a teleport (kidnap), not motion
 
 TRAJECTORY_HEADER = "t,x,y,yaw"
 OBSTACLES_HEADER = "t,id,x,y,r"
@@ -104,6 +106,15 @@ def pair_gates(cones: Sequence[Cone], sides: Mapping[str, Side] = DEFAULT_SIDES)
 
 
 # ------------------------------------------------------------------------------- passes
+def split_at_jumps(traj: np.ndarray, jump_m: float = JUMP_M) -> list[np.ndarray]:
+    """Split a trajectory where one step is longer than ``jump_m`` (a kidnap's teleport)."""
+    if len(traj) < 2:
+        return [traj] if len(traj) else []
+    steps = np.hypot(np.diff(traj[:, 1]), np.diff(traj[:, 2]))
+    cuts = np.nonzero(steps > jump_m)[0] + 1
+    return [p for p in np.split(traj, cuts) if len(p)]
+
+
 def _translational_path(traj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Samples at least MIN_STEP_M apart (pure rotation and standing still dropped)."""
     xy = traj[:, 1:3]
@@ -323,10 +334,10 @@ def judge_run(trajectory: np.ndarray, scenario: Scenario, grid: Any,
     traj = np.asarray(trajectory, dtype=float).reshape(-1, 4)
     gates = pair_gates(scenario.cones, sides)
     events: list[dict] = []
-    if len(traj):
-        tq, q = _translational_path(traj)
+    for piece in split_at_jumps(traj):  # a kidnap's teleport is no motion: judge each piece alone
+        tq, q = _translational_path(piece)
         events += _cone_passes(tq, q, scenario.cones, sides)
-        events += _gate_crossings(traj, gates)
+        events += _gate_crossings(piece, gates)
     collisions, contact_events = _contacts(traj, scenario, grid, obstacles_track, robot_radius)
     events += contact_events
     events.sort(key=lambda e: e["t"])  # stable: same-time events keep their kind order

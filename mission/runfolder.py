@@ -17,7 +17,7 @@ from typing import Any, Iterable, Optional, Sequence, Union
 
 import numpy as np
 
-from mission.judge import OBSTACLES_HEADER, TRAJECTORY_HEADER, Verdict, judge_run, read_csv_table
+from mission.judge import JUMP_M, OBSTACLES_HEADER, TRAJECTORY_HEADER, Verdict, judge_run, read_csv_table
 from mission.scenario import Scenario, scenario_to_yaml
 from planning.geometry import Pose2D
 
@@ -25,7 +25,6 @@ from planning.geometry import Pose2D
 SUMMARY_KEYS = ("success", "reason", "sim_time_s", "wall_time_s", "path_length_m", "collisions",
                 "cone_violations", "gates_passed", "kidnaps", "ticks", "seed")
 REASONS = ("goal_reached", "time_limit", "no_legal_path", "localization_lost", "collision_stop", "error")
-JUMP_M = 0.5  # a true-pose step longer than this is a kidnap (teleport), not driving
 RUN_FILES = ("summary.json", "trajectory.csv", "obstacles.csv", "events.jsonl", "ticks.jsonl",
              "scenario.yaml", "mission.png")
 

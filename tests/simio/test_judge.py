@@ -160,3 +160,16 @@ def test_moving_obstacle_contact_uses_its_track_in_time(line):
     mover = Obstacle(circle=(4.0, -8.0, 0.2), path=((4.0, 8.0),), speed=0.5)  # at y = 0 at t = 16 s
     assert judge_run(traj, scen(obstacles=[mover]), None, None).collisions == 1
     assert judge_run(traj, scen(obstacles=[mover]), None, np.zeros((0, 5))).collisions == 0
+
+
+def test_a_kidnap_teleport_passes_nothing(line):
+    # driven east to x = 2, then set down at x = 6 (past the gate) and driven on: the teleport
+    # across the gate is no motion, so nothing is passed or crossed
+    a = line([(0.0, 0.0), (2.0, 0.0)])
+    b = line([(6.0, 0.3), (8.0, 0.3)], t0=a[-1, 0] + 3.0)
+    s = scen(Cone(4.0, 0.5, "yellow"), Cone(4.0, -0.5, "red"))  # a reversed gate on the way
+    v = judge_run(np.vstack([a, b]), s, None)
+    assert (v.passes, v.cone_violations, v.gates_passed, v.gates_reversed) == (0, 0, 0, 0)
+    # the same path driven is a reversed crossing
+    v = judge_run(line([(0.0, 0.0), (8.0, 0.0)]), s, None)
+    assert (v.gates_reversed, v.cone_violations) == (1, 2)
