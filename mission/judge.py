@@ -23,6 +23,7 @@ teleport: no motion, so nothing is passed or crossed along it.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -364,12 +365,13 @@ def read_csv_table(path: Path, header: str, required: bool = True) -> Optional[n
         if first != header:
             raise InputError(f"bad header {first!r} (expected {header!r})", file=str(path), line=1,
                              field="header")
-        try:
-            data = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2)
-        except ValueError as err:
-            raise InputError(f"bad row: {str(err).splitlines()[0]}", file=str(path)) from None
-    if data.size == 0:
+        body = fh.read()
+    if not body.strip():
         return np.zeros((0, ncol))
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
+    except ValueError as err:
+        raise InputError(f"bad row: {str(err).splitlines()[0]}", file=str(path)) from None
     if data.shape[1] != ncol:
         raise InputError(f"expected {ncol} columns, got {data.shape[1]}", file=str(path))
     if not np.all(np.isfinite(data)):

@@ -136,3 +136,18 @@ def test_judge_cli_exit_codes(tmp_path, tmp_map, room, line, capsys):
     assert cli_main(["judge", str(clean)]) == 2
     err = capsys.readouterr().err
     assert "scenario.yaml:3: field 'bogus'" in err
+
+
+def test_csv_reader_checks_rows(tmp_path):
+    from mission.errors import InputError
+    from mission.judge import read_csv_table
+    p = tmp_path / "trajectory.csv"
+    p.write_text("t,x,y,yaw\n")
+    assert read_csv_table(p, "t,x,y,yaw").shape == (0, 4)
+    p.write_text("t,x,y,yaw\n0.0,1.0,2.0,0.5\n0.05,1.0,2.0\n")
+    with pytest.raises(InputError, match="trajectory.csv"):
+        read_csv_table(p, "t,x,y,yaw")
+    p.write_text("t,x,y,yaw\n0.0,1.0,2.0,0.5\n0.05,nan,2.0,0.5\n")
+    with pytest.raises(InputError) as info:
+        read_csv_table(p, "t,x,y,yaw")
+    assert info.value.line == 3 and "non-finite" in info.value.one_line()
