@@ -402,6 +402,13 @@ def legal_reachability(fs: FreeSpace, gates: Sequence[tuple[np.ndarray, np.ndarr
     return reach
 
 
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance (m) from point p to the segment a-b."""
+    ab = b - a
+    f = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
+    return float(np.hypot(*(p - (a + f * ab))))
+
+
 def _r3(v: float) -> float:
     return round(float(v), 3)
 
@@ -483,12 +490,71 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
     else:
         usable = np.ones(len(route.s), dtype=bool)
 
+    spans: list[tuple[np.ndarray, np.ndarray]] = []  # slalom extent (first, last cone)
+
     def reserve(k: int, half: float) -> bool:
         s0, s1 = route.s[k] - half, route.s[k] + half
         if not placer.free_interval(s0, s1):
             return False
         placer.intervals.append((s0, s1))
         return True
+
+    def single_cone(k: int, colour: str, offset: Optional[float] = None) -> Optional[np.ndarray]:
+        half = route.width[k] / 2.0
+        keep_left = colour in LEFT_COLOURS
+        # room on the passing side >= 0.8 m beyond the cone's base; the cone >= 0.15 m from the wall
+        lo, hi = -0.35, 0.35
+        if keep_left:
+            lo = max(lo, 0.8 + 0.075 - half)
+        else:
+            hi = min(hi, half - 0.8 - 0.075)
+        lo, hi = max(lo, -(half - 0.15)), min(hi, half - 0.15)
+        if lo > hi:
+            return None
+        o = float(rng.uniform(lo, hi)) if offset is None else offset
+        if not lo <= o <= hi:
+            return None
+        return route.centre(k) + route.n[k] * o
+
+    # a slalom: 3 cones 2.8 m apart, alternating sides of the centre line
+    if rng.random() < 0.5:
+        gap = int(round(2.8 / STEP_M))
+        m = len(route.s)
+        ok = usable & route.straight & route.stable & (route.width >= 1.6) & (route.width <= 3.5)
+        run_ok = np.zeros(m, dtype=bool)
+        span = 2 * gap
+        if m > span:  # each cone on a steady corridor stretch, the whole slalom nearly straight
+            k = np.arange(m - span)
+            run_ok[k] = (ok[k] & ok[k + gap] & ok[k + span]
+                         & (np.einsum("ij,ij->i", route.t[k], route.t[k + span]) > math.cos(math.radians(25.0))))
+        for _ in range(10):
+            k = _sample_index(rng, run_ok)
+            if k is None:
+                break
+            run_ok[k] = False
+            first_left = bool(rng.random() < 0.5)
+            placed = []
+            for c in range(3):
+                kk = k + c * gap
+                on_left = first_left ^ (c % 2 == 1)
+                colour = str(rng.choice(LEFT_COLOURS if on_left else RIGHT_COLOURS))
+                xy = single_cone(kk, colour, offset=0.35 if on_left else -0.35)
+                if xy is None:
+                    placed = None
+                    break
+                placed.append((xy, colour))
+            if not placed or not all(placer.cone_ok(xy) for xy, _ in placed):
+                continue
+            s0, s1 = route.s[k] - 1.5, route.s[k + span] + 1.5
+            if not placer.free_interval(s0, s1):
+                continue
+            placer.intervals.append((s0, s1))
+            spans.append((placed[0][0], placed[-1][0]))
+            for xy, colour in placed:
+                cones.append(Cone(float(xy[0]), float(xy[1]), colour))
+                placer.cones.append(xy)
+            features["slaloms"] += 1
+            break
 
     # gates across corridors, legal along the route
     n_gates = int(rng.integers(1, 4))
@@ -540,118 +606,25 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
     for left_pos, right_pos, *_ in gate_sections[n_reversed:]:
         k = int(np.argmin(np.hypot(*(route.p - (left_pos + right_pos) / 2.0).T)))
         placer.intervals.append((route.s[k] - 1.5, route.s[k] + 1.5))
+    for a, b in spans:  # the slalom, on the new route
+        ka = int(np.argmin(np.hypot(*(route.p - a).T)))
+        kb = int(np.argmin(np.hypot(*(route.p - b).T)))
+        placer.intervals.append((route.s[min(ka, kb)] - 1.5, route.s[max(ka, kb)] + 1.5))
     if n_reversed:
         rev = np.array([c for sec in gate_sections[:n_reversed] for c in sec[:2]])
         usable = np.min(np.stack([np.hypot(*(route.p - c).T) for c in rev]), axis=0) >= MIN_CONE_SPACING_M
     else:
         usable = np.ones(len(route.s), dtype=bool)
 
-    def single_cone(k: int, colour: str, offset: Optional[float] = None) -> Optional[np.ndarray]:
-        half = route.width[k] / 2.0
-        keep_left = colour in LEFT_COLOURS
-        # room on the passing side >= 0.8 m beyond the cone's base; the cone >= 0.15 m from the wall
-        lo, hi = -0.35, 0.35
-        if keep_left:
-            lo = max(lo, 0.8 + 0.075 - half)
-        else:
-            hi = min(hi, half - 0.8 - 0.075)
-        lo, hi = max(lo, -(half - 0.15)), min(hi, half - 0.15)
-        if lo > hi:
-            return None
-        o = float(rng.uniform(lo, hi)) if offset is None else offset
-        if not lo <= o <= hi:
-            return None
-        return route.centre(k) + route.n[k] * o
-
-    # single cones
-    for _ in range(int(rng.integers(0, 3))):
-        mask = usable & route.straight & (route.width >= 1.4)
-        for _ in range(8):
-            k = _sample_index(rng, mask)
-            if k is None:
-                break
-            mask[k] = False
-            colour = str(rng.choice(LEFT_COLOURS + RIGHT_COLOURS + ("green",), p=[0.3, 0.1, 0.3, 0.2, 0.1]))
-            xy = single_cone(k, colour if colour != "green" else "red")
-            if xy is None or not placer.cone_ok(xy) or not reserve(k, 1.5):
-                continue
-            cones.append(Cone(float(xy[0]), float(xy[1]), colour))
-            placer.cones.append(xy)
-            features["single_cones"] += 1
-            break
-
-    # a slalom: 3 cones 2.8 m apart, alternating sides of the centre line
-    if rng.random() < 0.4:
-        gap = int(round(2.8 / STEP_M))
-        m = len(route.s)
-        ok = usable & route.straight & (route.width >= 1.6)
-        run_ok = np.zeros(m, dtype=bool)
-        span = 2 * gap
-        for k in range(m - span):
-            run_ok[k] = ok[k:k + span + 1].all()
-        for _ in range(8):
-            k = _sample_index(rng, run_ok)
-            if k is None:
-                break
-            run_ok[k] = False
-            first_left = bool(rng.random() < 0.5)
-            placed = []
-            for c in range(3):
-                kk = k + c * gap
-                on_left = first_left ^ (c % 2 == 1)
-                colour = str(rng.choice(LEFT_COLOURS if on_left else RIGHT_COLOURS))
-                xy = single_cone(kk, colour, offset=0.35 if on_left else -0.35)
-                if xy is None:
-                    placed = None
-                    break
-                placed.append((xy, colour))
-            if not placed or not all(placer.cone_ok(xy) for xy, _ in placed):
-                continue
-            s0, s1 = route.s[k] - 1.5, route.s[k + span] + 1.5
-            if not placer.free_interval(s0, s1):
-                continue
-            placer.intervals.append((s0, s1))
-            for xy, colour in placed:
-                cones.append(Cone(float(xy[0]), float(xy[1]), colour))
-                placer.cones.append(xy)
-            features["slaloms"] += 1
-            break
-
     obstacles: list[Obstacle] = []
-    cone_xy = np.array([[c.x, c.y] for c in cones]).reshape(-1, 2)
 
     def far_from_cones(xy: np.ndarray, d: float) -> bool:
-        return len(cone_xy) == 0 or float(np.min(np.hypot(*(cone_xy - xy).T))) >= d
-
-    # static obstacles against a wall of the route, leaving >= 1.0 m
-    for _ in range(int(rng.integers(0, 3))):
-        mask = usable & (route.width >= 1.6)
-        for _ in range(8):
-            k = _sample_index(rng, mask)
-            if k is None:
-                break
-            mask[k] = False
-            r = float(rng.uniform(0.15, 0.35))
-            w = route.width[k]
-            if w - 2 * r - 0.05 < 1.0:
-                continue
-            side = 1.0 if rng.random() < 0.5 else -1.0
-            c = route.centre(k) + route.n[k] * side * (w / 2.0 - r - 0.05)
-            if not far_from_cones(c, r + 1.0) or np.hypot(*(c - start_xy)) < 1.5 or np.hypot(*(c - goal_xy)) < 1.5:
-                continue
-            if not reserve(k, 1.0):
-                continue
-            if rng.random() < 0.5:
-                obstacles.append(Obstacle(circle=(_r3(c[0]), _r3(c[1]), _r3(r))))
-            else:
-                obstacles.append(Obstacle(box=(_r3(c[0] - r), _r3(c[1] - r), _r3(c[0] + r), _r3(c[1] + r))))
-            features["static_obstacles"] += 1
-            break
+        return all(math.hypot(c.x - xy[0], c.y - xy[1]) >= d for c in cones)
 
     # a moving obstacle crossing the route, ping-pong from wall to wall
-    if rng.random() < 0.7:
-        mask = usable & (route.width >= 1.8)
-        for _ in range(8):
+    if rng.random() < 0.8:
+        mask = usable & route.stable & (route.width >= 1.8)
+        for _ in range(12):
             k = _sample_index(rng, mask)
             if k is None:
                 break
@@ -669,6 +642,52 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
             obstacles.append(Obstacle(circle=(_r3(a[0]), _r3(a[1]), _r3(r)), path=((_r3(b[0]), _r3(b[1])),),
                                       speed=_r3(rng.uniform(0.15, 0.35))))
             features["moving_obstacles"] += 1
+            placer.cones.append(seg_mid)  # no cone placed later comes close to its track
+            break
+
+    # single cones
+    for _ in range(int(rng.integers(0, 3))):
+        mask = usable & route.straight & route.stable & (route.width >= 1.4) & (route.width <= 3.5)
+        for _ in range(8):
+            k = _sample_index(rng, mask)
+            if k is None:
+                break
+            mask[k] = False
+            colour = str(rng.choice(LEFT_COLOURS + RIGHT_COLOURS + ("green",), p=[0.3, 0.1, 0.3, 0.2, 0.1]))
+            xy = single_cone(k, colour if colour != "green" else "red")
+            if xy is None or not placer.cone_ok(xy) or not reserve(k, 1.5):
+                continue
+            cones.append(Cone(float(xy[0]), float(xy[1]), colour))
+            placer.cones.append(xy)
+            features["single_cones"] += 1
+            break
+
+    # static obstacles against a wall of the route, leaving >= 1.0 m
+    for _ in range(int(rng.integers(0, 3))):
+        mask = usable & route.stable & (route.width >= 1.6)
+        for _ in range(8):
+            k = _sample_index(rng, mask)
+            if k is None:
+                break
+            mask[k] = False
+            r = float(rng.uniform(0.15, 0.35))
+            w = route.width[k]
+            if w - 2 * r - 0.05 < 1.0:
+                continue
+            side = 1.0 if rng.random() < 0.5 else -1.0
+            c = route.centre(k) + route.n[k] * side * (w / 2.0 - r - 0.05)
+            if not far_from_cones(c, r + 1.0) or np.hypot(*(c - start_xy)) < 1.5 or np.hypot(*(c - goal_xy)) < 1.5:
+                continue
+            if any(_segment_distance(c, np.array(o.circle[:2]), np.array(o.path[0])) < r + o.circle[2] + 1.0
+                   for o in obstacles if o.moving):
+                continue
+            if not reserve(k, 1.0):
+                continue
+            if rng.random() < 0.5:
+                obstacles.append(Obstacle(circle=(_r3(c[0]), _r3(c[1]), _r3(r))))
+            else:
+                obstacles.append(Obstacle(box=(_r3(c[0] - r), _r3(c[1] - r), _r3(c[0] + r), _r3(c[1] + r))))
+            features["static_obstacles"] += 1
             break
 
     reach = legal_reachability(fs, gate_sections, obstacles)
@@ -694,9 +713,7 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
             if math.hypot(xy[0] - ox, xy[1] - oy) < rr + 1.0:
                 return False
         for a, b, rr in moving_segs:
-            ab = b - a
-            f = float(np.clip(np.dot(xy - a, ab) / max(np.dot(ab, ab), 1e-9), 0.0, 1.0))
-            if np.hypot(*(xy - (a + f * ab))) < rr + 1.5:
+            if _segment_distance(xy, a, b) < rr + 1.5:
                 return False
         return bool(np.hypot(*(xy - goal_xy)) >= 2.0) and reach(xy, goal_xy)
 
