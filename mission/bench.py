@@ -517,7 +517,7 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
         return route.centre(k) + route.n[k] * o
 
     # a slalom: 3 cones 2.8 m apart, alternating sides of the centre line
-    if rng.random() < 0.5:
+    if rng.random() < 0.7:
         gap = int(round(2.8 / STEP_M))
         m = len(route.s)
         ok = usable & route.straight & route.stable & (route.width >= 1.6) & (route.width <= 3.5)
@@ -525,7 +525,10 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
         span = 2 * gap
         if m > span:  # each cone on a steady corridor stretch, the whole slalom nearly straight
             k = np.arange(m - span)
+            w = route.width
             run_ok[k] = (ok[k] & ok[k + gap] & ok[k + span]
+                         & (np.maximum.reduce([w[k], w[k + gap], w[k + span]])
+                            - np.minimum.reduce([w[k], w[k + gap], w[k + span]]) < 0.3)  # one corridor
                          & (np.einsum("ij,ij->i", route.t[k], route.t[k + span]) > math.cos(math.radians(25.0))))
         for _ in range(10):
             k = _sample_index(rng, run_ok)
@@ -703,7 +706,8 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
     moving_segs = [(np.array(o.circle[:2]), np.array(o.path[0]), o.circle[2]) for o in obstacles if o.moving]
 
     def landing_ok(xy: np.ndarray) -> bool:
-        if fs.clearance_at(xy)[0] < 0.45 or not far_from_cones(xy, 1.2):
+        # 2 m from cones: the relocalize circle after a sensed kidnap stays out of their pass range
+        if fs.clearance_at(xy)[0] < 0.45 or not far_from_cones(xy, 2.0):
             return False
         for o in obstacles:
             if o.moving:
@@ -809,6 +813,16 @@ def _job(args: tuple) -> dict:
     return row
 
 
+def failure_reason(row: dict) -> str:
+    """Why a run failed: its summary reason, or what spoiled a run that reached the goal."""
+    reason = str(row.get("reason"))
+    if reason == "goal_reached":
+        bad = [what for what, key in (("violations", "cone_violations"), ("collisions", "collisions"))
+               if int(row.get(key, 0) or 0)]
+        return "goal_reached_with_" + "_and_".join(bad) if bad else "goal_reached_not_success"
+    return reason
+
+
 @dataclass
 class BenchResult:
     map: str
@@ -828,7 +842,7 @@ class BenchResult:
                         else (int(r.get("kidnaps", 0) or 0) if r.get("success") else 0) for r in rows)
         times = [float(r["sim_time_s"]) for r in ok if r.get("sim_time_s") is not None]
         ratios = [float(r["time_ratio"]) for r in ok if r.get("time_ratio") is not None]
-        fails = Counter(str(r.get("reason")) for r in rows if not r.get("success"))
+        fails = Counter(failure_reason(r) for r in rows if not r.get("success"))
         return {
             "map": self.map, "scenarios": n, "seed": self.seed, "jobs": self.jobs,
             "wall_time_s": round(self.wall_time_s, 2),

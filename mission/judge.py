@@ -9,6 +9,9 @@ sign of ``cross(direction, cone - robot)`` (positive = left). The motion directi
 the translational path only: samples without translation (pure rotation, standing still) are
 dropped, and the ahead/behind state is reset at cusps (the direction of motion turning by
 more than 60 degrees at one point: a turn in place or a reversal), so rotation passes nothing.
+Likewise a crossing made mostly by turning, not by moving on, is no pass: when the cone is
+more than two turning radii to the side (the relocalize manoeuvre's 0.2 m circle sweeps every
+cone around it from ahead to behind without going past any).
 
 Gates are the cone pairs of :func:`planning.rules.make_gate` (each cone in at most one gate,
 narrowest pairs first). A gate is passed when the robot's centre crosses the segment between
@@ -42,6 +45,7 @@ CUSP_ANGLE_RAD = math.radians(60.0)
 MIN_STEP_M = 0.01  # translational resolution of the motion direction
 HYSTERESIS_M = 0.005  # the ahead/behind state flips only beyond this distance
 JUMP_M = 0.5  # one step longer than this is a teleport (kidnap), not motion
+TURN_RATIO = 2.0  # a crossing with the cone beyond this many turning radii is made by turning
 
 TRAJECTORY_HEADER = "t,x,y,yaw"
 OBSTACLES_HEADER = "t,id,x,y,r"
@@ -163,6 +167,7 @@ def _cone_passes(tq: np.ndarray, q: np.ndarray, cones: Sequence[Cone],
         if len(u) > 1:
             mid = u[:-1] + u[1:]
             v[1:-1] = mid / np.linalg.norm(mid, axis=1)[:, None]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(d, axis=1))])
         rel = c[None, :, :] - qr[:, None, :]  # (n, K, 2)
         f = np.einsum("nkj,nj->nk", rel, v)  # ahead distance (n, K)
         state = np.where(f > HYSTERESIS_M, 1, np.where(f < -HYSTERESIS_M, -1, 0))
@@ -187,6 +192,12 @@ def _cone_passes(tq: np.ndarray, q: np.ndarray, cones: Sequence[Cone],
                 if dist > PASS_RADIUS_M:
                     continue
                 cross = float(dirn[0] * off[1] - dirn[1] * off[0])
+                # turning radius around the crossing (+-2 nodes): a crossing made by turning
+                # rather than by moving on (the cone farther out than TURN_RATIO radii) passes nothing
+                a_, b_ = max(j0 - 2, 0), min(j0 + 3, len(qr) - 1)
+                turn = abs(math.atan2(v[a_, 0] * v[b_, 1] - v[a_, 1] * v[b_, 0], float(v[a_] @ v[b_])))
+                if turn > 1e-9 and abs(cross) > TURN_RATIO * (arc[b_] - arc[a_]) / turn:
+                    continue
                 side = Side.LEFT if cross >= 0.0 else Side.RIGHT
                 rule = side_of(cones[k].colour, sides)
                 legal = rule is Side.NONE or rule is side

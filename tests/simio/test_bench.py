@@ -113,7 +113,7 @@ def test_cones_obstacles_and_kidnaps_are_placed_sensibly(world, generated):
         for k in s.kidnaps:
             p = np.array([k.to.x, k.to.y])
             assert fs.clearance_at(p)[0] >= 0.45
-            assert len(xy) == 0 or np.hypot(*(xy - p).T).min() >= 1.2
+            assert len(xy) == 0 or np.hypot(*(xy - p).T).min() >= 2.0
             assert reach(p, np.array([s.goal.x, s.goal.y]))
             assert 0.0 < k.at < s.time_limit
         for ob in s.obstacles:
@@ -140,8 +140,8 @@ def fake_runner(scenario, seed, out_dir, quiet=True):
     """Outcome as a function of the seed, so the test can recompute the table."""
     ok = seed % 3 != 0
     return {"success": ok, "reason": "goal_reached" if ok else ("time_limit" if seed % 2 else "no_legal_path"),
-            "sim_time_s": 150.0 + seed % 7, "cone_violations": int(seed % 4 == 1), "collisions": int(seed % 5 == 2),
-            "kidnaps": len(scenario.kidnaps)}
+            "sim_time_s": 150.0 + seed % 7, "cone_violations": int(seed % 4 == 1 and not ok),
+            "collisions": int(seed % 5 == 2), "kidnaps": len(scenario.kidnaps)}
 
 
 def test_bench_table_from_a_fake_runner(tmp_path, monkeypatch):
@@ -161,7 +161,7 @@ def test_bench_table_from_a_fake_runner(tmp_path, monkeypatch):
     a = one.aggregate()
     ok = [s for s in seeds if s % 3 != 0]
     assert a["successes"] == len(ok) and a["success_rate"] == pytest.approx(len(ok) / 6, abs=1e-4)
-    assert a["cone_violations"] == sum(s % 4 == 1 for s in seeds)
+    assert a["cone_violations"] == sum(s % 4 == 1 and s % 3 == 0 for s in seeds)
     assert a["collisions"] == sum(s % 5 == 2 for s in seeds)
     fails = {}
     for s in seeds:
@@ -202,3 +202,11 @@ def test_bench_cli_json_and_bad_input(monkeypatch, capsys, tmp_path):
     err = capsys.readouterr().err
     assert "none.yaml" in err and "--map" in err and len(err.strip().splitlines()) == 1
     assert cli_main(["bench", "--scenarios", "0"]) == 2
+
+
+def test_failure_reasons_name_what_spoiled_a_reached_goal():
+    from mission.bench import failure_reason
+    assert failure_reason({"reason": "time_limit"}) == "time_limit"
+    assert failure_reason({"reason": "goal_reached", "cone_violations": 2}) == "goal_reached_with_violations"
+    assert failure_reason({"reason": "goal_reached", "cone_violations": 1, "collisions": 1}) == \
+        "goal_reached_with_violations_and_collisions"

@@ -173,3 +173,17 @@ def test_a_kidnap_teleport_passes_nothing(line):
     # the same path driven is a reversed crossing
     v = judge_run(line([(0.0, 0.0), (8.0, 0.0)]), s, None)
     assert (v.gates_reversed, v.cone_violations) == (1, 2)
+
+
+def test_a_small_circle_passes_nothing_but_a_wide_turn_does():
+    # the relocalize manoeuvre: two circles of radius 0.2 m at 0.2 m/s; cones 0.8-1.4 m away
+    th = np.linspace(0.0, 4 * math.pi, 1300)
+    circle = np.c_[np.arange(len(th)) * 0.05, 0.2 * np.sin(th), 0.2 - 0.2 * np.cos(th), th]
+    cones = [Cone(0.0, -0.8, "red"), Cone(1.2, 0.5, "yellow"), Cone(-0.9, 0.9, "blue"), Cone(0.0, 1.4, "red")]
+    v = judge_run(circle, scen(*cones), None)
+    assert v.passes == 0 and v.cone_violations == 0
+    # a 1.5 m radius turn with a cone 0.6 m outside it is a pass (on the outside: right)
+    th = np.linspace(-math.pi / 2, 0.0, 400)
+    arc = np.c_[np.arange(len(th)) * 0.05, 1.5 * np.cos(th), 1.5 + 1.5 * np.sin(th), th + math.pi / 2]
+    v = judge_run(arc, scen(Cone(2.1 * math.cos(-math.pi / 4), 1.5 + 2.1 * math.sin(-math.pi / 4), "yellow")), None)
+    assert [p["side"] for p in kinds(v, "cone_pass")] == ["right"] and v.cone_violations == 0
