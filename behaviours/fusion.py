@@ -61,11 +61,11 @@ class SelectWaypoint(MissionBehaviour):
     """select waypoint -- fuses pending observations into ``current_target`` (its one writer).
 
     Keeps the target's id while the fused point stays within ``finished_radius_m`` of it,
-    clears a target once it is finished. SUCCESS when there is a target, FAILURE otherwise.
-    Reads ``observations``, ``finished_targets``; writes ``current_target``.
+    clears a target once it is finished or the observation queue is cleared (a kidnap). SUCCESS when there is a target, FAILURE otherwise.
+    Reads ``observations``, ``finished_targets``, ``observation_clear_request``; writes ``current_target``.
     """
 
-    READS = ("observations", "finished_targets")
+    READS = ("observations", "finished_targets", "observation_clear_request")
     WRITES = ("current_target",)
 
     def __init__(self, context: MissionContext, name: str = "select waypoint", fuse: Fusion = fuse_observations):
@@ -73,10 +73,15 @@ class SelectWaypoint(MissionBehaviour):
         self.fuse = fuse
         self._next_id = 0
         self._target: Optional[Target] = None
+        self._cleared_at = float("-inf")
 
     def update(self) -> Status:
         cfg = self.config.waypoints
         finished = self.bb.finished_targets
+        if self.bb.observation_clear_request > self._cleared_at:
+            # a kidnap: the target was seen from a pose that no longer holds
+            self._cleared_at = self.bb.observation_clear_request
+            self._target = None
         if self._target is not None and any(f.target_id == self._target.target_id for f in finished):
             self._target = None
         pending = pending_observations(self.bb.observations, finished, cfg)

@@ -350,3 +350,15 @@ def test_tick_exception_is_logged_and_the_base_stopped():
     assert h.runner.errors == 1
     assert any(e["type"] == "error" for e in h.events)
     assert h.robot.last_command() == (0.0, 0.0)
+
+
+def test_target_is_dropped_after_a_kidnap():
+    """Seen from a pose that no longer holds, a pursued gate must not be driven back to."""
+    h = Harness()
+    start_waypoint(h)
+    h.robot.lifted = True
+    h.tick(3)
+    h.robot.lifted = False
+    h.run_for(12.0)
+    assert h.branch == "final goal"
+    assert blackboard.read("current_target") is None
