@@ -199,6 +199,19 @@ def _parse_obstacles(obstacles: Iterable) -> Tuple[np.ndarray, np.ndarray]:
             np.asarray(circles, dtype=np.float64).reshape(-1, 3))
 
 
+def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[float, ...]]]:
+    """Scenario obstacles (mission.scenario.Obstacle: ``box``, or ``circle`` with
+    ``position_at(t)``) as ``render_rgbd``'s ``[(kind, params), ...]`` at sim time ``t`` (s)."""
+    out: List[Tuple[str, Tuple[float, ...]]] = []
+    for ob in obstacles:
+        if getattr(ob, "box", None) is not None:
+            out.append(("box", tuple(float(v) for v in ob.box)))
+        elif getattr(ob, "circle", None) is not None:
+            x, y = ob.position_at(t) if hasattr(ob, "position_at") else ob.circle[:2]
+            out.append(("circle", (float(x), float(y), float(ob.circle[2]))))
+    return out
+
+
 # ------------------------------------------------------------------------------------------
 # walls: one exact grid ray per column
 
@@ -575,15 +588,20 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
     # the seed's weak spot: far cones in front of a white wall take the wall's depth in places
     if p.bleed_max > 0 and p.bleed_full_m > p.bleed_start_m:
         cone_px = layers.object_id >= 0
-        if cone_px.any():
+        rows = np.flatnonzero(cone_px.any(axis=1))
+        if rows.size:
+            cols = np.flatnonzero(cone_px.any(axis=0))
+            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            dd = d[r0:r1, c0:c1]
+            back = layers.backdrop_depth_m[r0:r1, c0:c1]
             with np.errstate(invalid="ignore"):
                 prob = np.float32(p.bleed_max) * np.clip(
-                    (d - np.float32(p.bleed_start_m)) / np.float32(p.bleed_full_m - p.bleed_start_m), 0.0, 1.0)
-            field = _blob_field(rng, (H, W), 3, smooth=False)
-            bleed = cone_px & (layers.backdrop_depth_m <= p.max_depth_m) & (field < prob)
+                    (dd - np.float32(p.bleed_start_m)) / np.float32(p.bleed_full_m - p.bleed_start_m), 0.0, 1.0)
+            field = _blob_field(rng, dd.shape, 3, smooth=False)
+            bleed = cone_px[r0:r1, c0:c1] & (back <= p.max_depth_m) & (field < prob)
             if bleed.any():
                 d = d.copy()
-                np.copyto(d, layers.backdrop_depth_m, where=bleed)
+                np.copyto(d[r0:r1, c0:c1], back, where=bleed)
     out = d
     if p.depth_noise_k > 0:
         small = rng.standard_normal(((H + 1) // 2, (W + 1) // 2), dtype=np.float32)
@@ -596,12 +614,15 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
     # glare on the bright uniform walls: blobs of zero or wrong depth
     if p.glare > 0 and layers.glare_prob.max() > 0:
         field = _blob_field(rng, (H, W), p.glare_blob_px, smooth=True)
-        # a bilinear field is not uniform: stretch it so that about prob of it falls below prob
-        field = (field - np.float32(0.5)) * np.float32(1.6) + np.float32(0.5)
-        gp = layers.glare_prob.astype(np.float32)[None, :]
-        glare = (field < gp) & (layers.material == WALL)
+        # a bilinear field is not uniform (it gathers around 0.5): the thresholds are moved
+        # so that about glare_prob of a column's wall pixels fall below them
+        gp = layers.glare_prob.astype(np.float32)
+        thr = (np.float32(0.5) + (gp - np.float32(0.5)) / np.float32(1.6))[None, :]
+        glare = (field < thr) & (layers.material == WALL)
         if glare.any():
-            wrong = glare & (field < gp * np.float32(p.glare_wrong))
+            thr_wrong = (np.float32(0.5) + (gp * np.float32(p.glare_wrong) - np.float32(0.5))
+                         / np.float32(1.6))[None, :]
+            wrong = glare & (field < thr_wrong)
             if wrong.any():
                 scale = _blob_field(rng, (H, W), p.glare_blob_px, smooth=False) + np.float32(0.5)
                 out = out.copy() if out is d else out
@@ -610,18 +631,11 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
     if p.hole_fraction > 0:
         valid &= _blob_field(rng, (H, W), p.hole_blob_px, smooth=False) >= np.float32(p.hole_fraction)
     if p.edge_hole_px > 0 and p.edge_jump > 0:
-        with np.errstate(invalid="ignore"):
-            jh = np.abs(d[:, 1:] - d[:, :-1]) > np.float32(p.edge_jump) * np.minimum(d[:, 1:], d[:, :-1])
-            jv = np.abs(d[1:, :] - d[:-1, :]) > np.float32(p.edge_jump) * np.minimum(d[1:, :], d[:-1, :])
-        edges = np.zeros((H, W), dtype=bool)
-        edges[:, 1:] |= jh
-        edges[:, :-1] |= jh
-        edges[1:, :] |= jv
-        edges[:-1, :] |= jv
-        if p.edge_hole_px > 1:
-            k = 2 * int(p.edge_hole_px) - 1
-            edges = cv2.dilate(edges.view(np.uint8), np.ones((k, k), np.uint8)).view(bool)
-        valid &= ~edges
+        # a depth jump (max / min of a neighbourhood above 1 + edge_jump) leaves a hole
+        k = np.ones((2 * int(p.edge_hole_px) + 1,) * 2, np.uint8)
+        hi = cv2.dilate(d, k, borderType=cv2.BORDER_REPLICATE)
+        lo = cv2.erode(d, k, borderType=cv2.BORDER_REPLICATE)
+        valid &= ~(hi > lo * np.float32(1.0 + p.edge_jump))
     with np.errstate(invalid="ignore", over="ignore"):
         mm = out * np.float32(1000.0) + np.float32(0.5)
         valid &= (mm >= 0.0) & (mm < 65535.0)
@@ -651,5 +665,6 @@ def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D,
 
 
 __all__ = ["RenderParams", "RenderLayers", "render_rgbd", "render_layers", "sensor_rgb", "sensor_depth",
+           "obstacle_shapes",
            "cast_walls", "DEFAULT_RENDER_PARAMS", "FLOOR", "WALL", "CEILING", "BOX", "CYLINDER", "BAND",
            "CONE_MATERIAL0", "CONE_COLOURS"]

@@ -454,3 +454,19 @@ def test_rendered_gate_goes_through_detector_and_waypoint_to_the_map():
     # the seed subtracts 0.1 m (OFFSET_DIST) and the depth is the cone's front: ~0.15 m short
     tx, ty = obs.target.x, obs.target.y
     assert math.hypot(tx - mid[0], ty - mid[1]) < 0.3
+
+
+def test_obstacle_shapes_converts_scenario_obstacles_at_a_time():
+    from mission.sim.render import obstacle_shapes
+    from mission.scenario import Obstacle
+    box = Obstacle(box=(1.0, 2.0, 1.5, 2.5))
+    moving = Obstacle(circle=(0.0, 0.0, 0.25), path=[(2.0, 0.0)], speed=0.5)
+    shapes = obstacle_shapes([box, moving], 2.0)
+    assert shapes[0] == ("box", (1.0, 2.0, 1.5, 2.5))
+    kind, (x, y, r) = shapes[1]
+    assert kind == "circle" and r == 0.25
+    assert (x, y) == pytest.approx(moving.position_at(2.0))
+    assert (x, y) != (0.0, 0.0)
+    # and the renderer takes them
+    layers = render_layers(empty_grid(), [], shapes, Pose2D(-1.0, 2.25, 0.0), CAM, CLEAN)
+    assert (layers.material == BOX).any()
