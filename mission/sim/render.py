@@ -136,6 +136,14 @@ class RenderParams:
         values.update(changes)
         return cls(**values)
 
+    @classmethod
+    def bright(cls, **changes: Any) -> "RenderParams":
+        """Bright light: colours washed out (the seed's yellow/green failures); at this level
+        the default colour detector starts to lose cones."""
+        values = dict(exposure=1.3, wash=0.4)
+        values.update(changes)
+        return cls(**values)
+
     def cone_bgr(self, colour: str) -> Tuple[int, int, int]:
         """Base BGR colour of a cone colour name (grey for unknown names)."""
         return getattr(self, f"cone_{colour}_bgr", self.unknown_cone_bgr)
