@@ -461,14 +461,15 @@ def render_layers(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2
     backdrop = depth.copy()
     backdrop[material != WALL] = np.inf
     object_id = np.full((H, W), -1, dtype=np.int16)
-    _draw_cones(cones, camera, ox, oy, cyaw, syaw, ycol, zrow, depth, material, shade, object_id, p)
+    _draw_cones(cones, camera, ox, oy, cyaw, syaw, ycol, zrow, depth, material, shade, object_id, sw, p)
     return RenderLayers(depth_m=depth, material=material, shade=shade, object_id=object_id,
                         wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop)
 
 
 def _draw_cones(cones, camera, ox, oy, cyaw, syaw, ycol, zrow, depth, material, shade, object_id,
-                p: RenderParams) -> None:
-    """Truncated cones, z-buffered into the layers (in place)."""
+                wall_depth, p: RenderParams) -> None:
+    """Truncated cones, z-buffered into the layers (in place); ``wall_depth`` (W,) culls cones
+    wholly behind the walls."""
     if not cones:
         return
     H, W = depth.shape
@@ -498,7 +499,7 @@ def _draw_cones(cones, camera, ox, oy, cyaw, syaw, ycol, zrow, depth, material, 
         u1 = min(int(math.ceil(us.max())) + 1, W)
         v0 = max(int(math.floor(vs.min())) - 1, 0)
         v1 = min(int(math.ceil(vs.max())) + 1, H)
-        if u0 >= u1 or v0 >= v1:
+        if u0 >= u1 or v0 >= v1 or Xc - r0 > wall_depth[u0:u1].max():
             continue
         Yu = ycol[None, u0:u1]
         Zv = zrow[v0:v1, None]
