@@ -97,6 +97,7 @@ def run(frames: int, repeats: int) -> None:
     cam = CameraModel()
     params = RenderParams()
     poses = route_poses(frames)
+    print("(medians over all frames; other processes on the machine inflate them: see the load average)")
     print(f"\nscene: default map {grid.width} x {grid.height} cells at {grid.resolution} m, "
           f"{len(cones)} cones, obstacles from the {where}; {frames} poses along the route, "
           f"camera {cam.width} x {cam.height} RGB + {cam.depth_width} x {cam.depth_height} depth")
@@ -134,7 +135,7 @@ def run(frames: int, repeats: int) -> None:
         print(f"  depth sensor (noise, holes, glare, 1280x720) {med(dep):6.2f} ms median")
         print(f"  RGB image (geometry + RGB)                {med(geo) + med(rgb):6.2f} ms median   target < 15 ms")
         print(f"  whole frame render_rgbd                   {med(tot):6.2f} ms median, {p90:.2f} ms p90, "
-              f"{max(tot) * 1e3:.2f} ms max   target <= 25 ms")
+              f"{min(tot) * 1e3:.2f} ms min, {max(tot) * 1e3:.2f} ms max   target <= 25 ms")
         print(f"  camera at 10 fps: {10 * med(tot):.0f} ms of CPU per simulated second "
               f"(at 5x real time a simulated second has 200 ms of wall time for everything)")
 

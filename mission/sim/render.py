@@ -3,7 +3,8 @@
 Owns :func:`render_rgbd` (the camera image pair the perception pipeline sees) and
 :class:`RenderParams` (scene look and sensor realism), plus :func:`render_layers`, the clean
 geometric render underneath (true depth, material and object id per pixel), for tests and
-ground truth. Pure numpy/OpenCV on the CPU, no OpenGL.
+ground truth, and :func:`obstacle_shapes` (scenario obstacles at a sim time -> the renderer's
+``(kind, params)`` list). Pure numpy/OpenCV on the CPU, no OpenGL.
 
 Frames and units: the world is the ``map`` frame (metres, z up from the floor). The camera
 sits at ``camera.mount_*`` in ``base_link`` (its pose given as the TRUE ``Pose2D`` of
@@ -47,7 +48,7 @@ from planning.rules import CONE_BASE_RADIUS_M, CONE_HEIGHT_M
 
 # material ids of the label image
 FLOOR, WALL, CEILING, BOX, CYLINDER, BAND = 0, 1, 2, 3, 4, 5
-CONE_MATERIAL0 = 6          # + index in RenderParams.cone_colours
+CONE_MATERIAL0 = 6          # + index in CONE_COLOURS; unknown colour names: + len(CONE_COLOURS)
 CONE_COLOURS = ("red", "orange", "yellow", "blue", "green")
 
 _TEX_RNG_SEED = 20261213    # the floor's fixed texture (part of the scene, not sensor noise)
@@ -127,6 +128,30 @@ class RenderParams:
     bleed_start_m: float = 2.5            # cones farther than this in front of a wall ...
     bleed_max: float = 0.25               # ... lose up to this share of pixels to the wall's depth
     bleed_full_m: float = 8.0             # distance of the maximum
+
+    def __post_init__(self) -> None:
+        def need(ok: bool, name: str, what: str) -> None:
+            if not ok:
+                raise InputError(f"{what}, got {getattr(self, name)!r}", field=f"render.{name}")
+
+        for name in ("wall_height_m", "obstacle_height_m", "cone_height_m", "cone_base_radius_m",
+                     "max_range_m", "max_depth_m", "floor_tile_m", "exposure"):
+            v = getattr(self, name)
+            need(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, name, "expected a number > 0")
+        for name in ("rgb_noise", "depth_noise_k", "min_depth_m", "hole_fraction", "glare", "glare_range_m",
+                     "glare_power", "bleed_max", "edge_jump", "distance_falloff", "floor_texture"):
+            v = getattr(self, name)
+            need(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0, name, "expected a number >= 0")
+        for name in ("wash", "glare_wrong", "band_low", "band_high"):
+            v = getattr(self, name)
+            need(isinstance(v, (int, float)) and 0.0 <= v <= 1.0, name, "expected a number in [0, 1]")
+        need(self.band_low < self.band_high, "band_high", "expected band_low < band_high")
+        need(0.0 <= self.cone_top_radius_m < self.cone_base_radius_m, "cone_top_radius_m",
+             "expected 0 <= cone_top_radius_m < cone_base_radius_m")
+        need(self.min_depth_m < self.max_depth_m, "max_depth_m", "expected min_depth_m < max_depth_m")
+        for name in ("hole_blob_px", "glare_blob_px", "edge_hole_px"):
+            v = getattr(self, name)
+            need(isinstance(v, int) and v >= 0, name, "expected an integer >= 0")
 
     @classmethod
     def clean(cls, **changes: Any) -> "RenderParams":

@@ -470,3 +470,19 @@ def test_obstacle_shapes_converts_scenario_obstacles_at_a_time():
     # and the renderer takes them
     layers = render_layers(empty_grid(), [], shapes, Pose2D(-1.0, 2.25, 0.0), CAM, CLEAN)
     assert (layers.material == BOX).any()
+
+
+@pytest.mark.parametrize("field,value", [("wash", 1.5), ("exposure", 0.0), ("depth_noise_k", -0.1),
+                                         ("cone_top_radius_m", 0.2), ("min_depth_m", 20.0),
+                                         ("hole_blob_px", 2.5), ("glare", float("nan"))])
+def test_bad_render_params_raise_an_input_error_naming_the_field(field, value):
+    with pytest.raises(InputError) as err:
+        RenderParams(**{field: value})
+    assert err.value.field.startswith("render.")
+    assert field in err.value.one_line() or err.value.field == "render.max_depth_m"
+
+
+def test_presets_differ_only_where_they_say():
+    clean, bright = RenderParams.clean(), RenderParams.bright()
+    assert clean.depth_noise_k == 0 and clean.glare == 0 and clean.wall_bgr == RenderParams().wall_bgr
+    assert bright.wash > 0 and bright.exposure > 1 and bright.depth_noise_k == RenderParams().depth_noise_k
