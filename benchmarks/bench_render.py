@@ -103,7 +103,8 @@ def run(frames: int, repeats: int) -> None:
           f"camera {cam.width} x {cam.height} RGB + {cam.depth_width} x {cam.depth_height} depth")
     render_rgbd(grid, cones, obstacles_at(0.0), poses[0][1], cam, np.random.default_rng(0), params)  # warm-up
 
-    for threads in (cv2.getNumThreads(), 1):
+    default_threads = cv2.getNumThreads()
+    for threads in (default_threads, 1):
         cv2.setNumThreads(threads)
         geo, rgb, dep, tot = [], [], [], []
         for r in range(repeats):
@@ -138,6 +139,34 @@ def run(frames: int, repeats: int) -> None:
               f"{min(tot) * 1e3:.2f} ms min, {max(tot) * 1e3:.2f} ms max   target <= 25 ms")
         print(f"  camera at 10 fps: {10 * med(tot):.0f} ms of CPU per simulated second "
               f"(at 5x real time a simulated second has 200 ms of wall time for everything)")
+    cv2.setNumThreads(default_threads)
+
+
+def perception_on_frames(frames: int) -> None:
+    """The default detector + waypoint on the rendered frames (the rest of the camera's budget)."""
+    try:
+        from perception.detectors import make_detector
+        from perception.waypoint import compute_gates
+    except ImportError as exc:
+        print(f"\nperception on rendered frames: SKIPPED ({exc})")
+        return
+    grid = load_map(default_map_path())
+    cones, obstacles_at, _ = scene()
+    cam = CameraModel()
+    det = make_detector("color")
+    rng = np.random.default_rng(0)
+    ts, n_det, n_gate = [], 0, 0
+    for t, pose in route_poses(frames):
+        bgr, depth = render_rgbd(grid, cones, obstacles_at(t), pose, cam, rng)
+        t0 = time.perf_counter()
+        dets = det.detect(bgr)
+        gates = compute_gates(dets, cam, depth)
+        ts.append(time.perf_counter() - t0)
+        n_det += len(dets)
+        n_gate += len(gates)
+    print(f"\nperception on the rendered frames (color detector + compute_gates, OpenCV threads "
+          f"{cv2.getNumThreads()}): {statistics.median(ts) * 1e3:.2f} ms median; "
+          f"{n_det} detections, {n_gate} gates in {frames} frames")
 
 
 def main(argv=None) -> int:
@@ -147,6 +176,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     machine()
     run(args.frames, args.repeats)
+    perception_on_frames(args.frames)
     return 0
 
 
