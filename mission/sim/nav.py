@@ -1,0 +1,415 @@
+"""Simulated navigation server with Nav2 ``NavigateToPose`` semantics (SPEC sections 4-5).
+
+Owns goal life cycles (pending -> active -> succeeded | failed | canceled; a new goal preempts
+the running one, which ends CANCELED; results by goal id), global planning with
+``planning.plan_path`` on ``planning.build_costmap`` (the map + the known cones and gates,
+one-way doors closed as seen from the estimated pose) plus the lidar's local obstacles,
+replanning at ``replan_hz`` when something changed and at once when blocked, a regulated
+pure-pursuit follower with rotate-to-heading, Nav2's goal checker (xy tolerance, yaw
+ignored) and progress checker (``progress_min_m`` within ``progress_window_s``).
+
+A safety layer keeps the robot clear of what it senses: each command is rolled out over a
+short horizon against the last scan's hits and the known cones (slow down, else stop and
+replan around the obstacle), and against tracked *moving* clusters predicted at constant
+velocity (wait; when even standing still is unsafe, pick the evasive command with the best
+predicted clearance). It uses only the map, the scans, the odometry and the estimated pose:
+never the true world.
+
+Frames: plans and goals in the map frame of the *estimated* pose (m, rad); commands in
+base_link (m/s, rad/s); all times are sim time (s).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from mission.robot import GoalState, GoalStatus, PlanningConstraints
+from mission.sim.kinematics import clamp
+from mission.sim.lidar import Scan
+from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame
+from mission.sim.params import BaseParams, NavParams
+from mission.sim.world import StaticMap
+from planning.costmap import build_costmap, gate_exit_side
+from planning.geometry import Pose2D, wrap_angle
+from planning.planner import plan_path
+from planning.rules import CONE_BASE_RADIUS_M
+
+
+@dataclass
+class _Goal:
+    gid: int
+    goal: Pose2D
+    sent: float
+    status: GoalStatus = GoalStatus.PENDING
+    reason: str = ""
+    distance_remaining: Optional[float] = None
+    progress_xy: tuple = (0.0, 0.0)
+    progress_t: float = 0.0
+    plan_fail_since: Optional[float] = None
+
+
+class NavigationServer:
+    """One robot's navigation stack; the backend calls :meth:`on_scan` and :meth:`command`."""
+
+    def __init__(self, grid, params: NavParams, base: BaseParams, robot_radius: float = 0.17) -> None:
+        self.grid = grid
+        self.map = StaticMap(grid)   # what the robot knows: the map itself
+        self.p = params
+        self.base = base
+        self.radius = robot_radius
+        self.goals: dict[int, _Goal] = {}
+        self.active: Optional[_Goal] = None
+        self._next_id = 1
+        self.constraints = PlanningConstraints()
+        self._cversion = 0
+        self._cm = None
+        self._cm_key = None
+        self.tracker = ClusterTracker(self.map, gap=params.cluster_gap, speed_min=params.moving_speed_min)
+        self.layer = LocalObstacleLayer(self.map, params.obstacle_range, params.local_decay_s)
+        self.view: Optional[ScanView] = None
+        self.current_plan: Optional[np.ndarray] = None
+        self._plan_s: Optional[np.ndarray] = None
+        self._near = 0
+        self._plan_key = None
+        self._last_plan_t = -math.inf
+        self.blocked = False
+        self.mode = "idle"            # idle | following | rotating | slowing | blocked | waiting | evading
+        self.events: list[dict] = []
+        self.plans_made = 0
+        self.plan_failures = 0
+        self._odom_pose = Pose2D(0.0, 0.0, 0.0)
+        self._checked_layer = -1
+        self._path_blocked = False
+
+    # -- goals -----------------------------------------------------------------------------
+    def navigate_to(self, goal: Pose2D, t: float) -> int:
+        if self.active is not None:
+            self._finish(self.active, GoalStatus.CANCELED, "preempted", t)
+        gid = self._next_id
+        self._next_id += 1
+        g = _Goal(gid, goal, t)
+        self.goals[gid] = g
+        self.active = g
+        self.events.append({"t": t, "type": "goal_sent", "goal_id": gid,
+                            "goal": [round(goal.x, 4), round(goal.y, 4), round(goal.yaw, 4)]})
+        return gid
+
+    def cancel(self, gid: int, t: float) -> None:
+        g = self.goals.get(gid)
+        if g is not None and not g.status.done:
+            self._finish(g, GoalStatus.CANCELED, "canceled", t)
+
+    def goal_state(self, gid: int) -> GoalState:
+        g = self.goals.get(gid)
+        if g is None:
+            return GoalState(gid, GoalStatus.UNKNOWN)
+        return GoalState(gid, g.status, g.distance_remaining)
+
+    def goal_reason(self, gid: int) -> str:
+        g = self.goals.get(gid)
+        return "" if g is None else g.reason
+
+    @property
+    def busy(self) -> bool:
+        """True while a goal is pending or active (cmd_vel from outside is then ignored)."""
+        return self.active is not None
+
+    def _finish(self, g: _Goal, status: GoalStatus, reason: str, t: float) -> None:
+        g.status = status
+        g.reason = reason
+        self.events.append({"t": t, "type": "goal_result", "goal_id": g.gid, "status": status.value,
+                            "reason": reason})
+        if self.active is g:
+            self.active = None
+            self.current_plan = None
+            self._plan_s = None
+            self.blocked = False
+            self.mode = "idle"
+
+    # -- inputs -------------------------------------------------------------------------------
+    def set_constraints(self, c: PlanningConstraints) -> None:
+        self.constraints = PlanningConstraints(cones=tuple(c.cones), gates=tuple(c.gates))
+        self._cversion += 1
+
+    def clear_local(self) -> None:
+        self.layer.clear()
+
+    def on_scan(self, scan: Scan, odom_pose: Pose2D, est_pose: Pose2D) -> None:
+        self.view = self.tracker.update(scan, odom_pose, est_pose)
+        self.layer.update(scan, est_pose, self.view)
+
+    # -- planning -----------------------------------------------------------------------------
+    def _global_costmap(self, xy):
+        gates = list(self.constraints.gates)
+        sides = tuple(gate_exit_side(g, xy) for g in gates)
+        key = (self._cversion, sides)
+        if key != self._cm_key:
+            self._cm = build_costmap(self.grid, self.constraints.cones, gates, robot_xy=xy)
+            self._cm_key = key
+        return self._cm, key
+
+    def local_costmap(self, xy):
+        """The planner's costmap now: global (map + rules) plus the local obstacle cells."""
+        cm, _ = self._global_costmap(xy)
+        if self.layer.cells.size:
+            cm = cm.with_obstacle_points(self.layer.points())
+        return cm
+
+    def _replan(self, g: _Goal, est: Pose2D, t: float) -> bool:
+        xy = (est.x, est.y)
+        cm, key = self._global_costmap(xy)
+        if self.layer.cells.size:
+            cm = cm.with_obstacle_points(self.layer.points())
+        self._last_plan_t = t
+        self._plan_key = (key, self.layer.version)
+        plan = plan_path(cm, xy, (g.goal.x, g.goal.y), tolerance=self.p.plan_tolerance,
+                         use_astar=self.p.use_astar)
+        if plan is None or len(plan.points) == 0:
+            self.plan_failures += 1
+            return False
+        pts = np.array(plan.points, dtype=float).reshape(-1, 2)
+        if len(pts) == 1:
+            pts = np.vstack([pts, pts])
+        self.current_plan = pts
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        self._plan_s = np.concatenate([[0.0], np.cumsum(seg)])
+        self._near = 0
+        self.blocked = False
+        self._path_blocked = False
+        self.plans_made += 1
+        return True
+
+    def _local_blocks_path(self, near: int) -> bool:
+        """Whether a local obstacle cell lies on the plan's next ``lookahead_check_m``."""
+        if self.layer.cells.size == 0 or self.current_plan is None:
+            return False
+        s = self._plan_s
+        end = int(np.searchsorted(s, s[near] + self.p.blocked_check_m))
+        ahead = self.current_plan[near:end + 1]
+        pts = self.layer.points()
+        d2 = (ahead[:, None, 0] - pts[None, :, 0]) ** 2 + (ahead[:, None, 1] - pts[None, :, 1]) ** 2
+        lim = self.radius + 0.71 * self.map.res + self.p.safety_margin
+        return bool(d2.min() < lim * lim)
+
+    def _nearest(self, est: Pose2D) -> tuple[int, float]:
+        pts = self.current_plan
+        lo = self._near
+        hi = min(len(pts), lo + 60)
+        d = np.hypot(pts[lo:hi, 0] - est.x, pts[lo:hi, 1] - est.y)
+        k = int(np.argmin(d))
+        self._near = lo + k
+        return self._near, float(d[k])
+
+    # -- the controller ------------------------------------------------------------------------
+    def command(self, t: float, est: Pose2D, odom_pose: Pose2D, v_now: float) -> Optional[tuple[float, float]]:
+        """Velocity command for this step, or None when no goal is active."""
+        g = self.active
+        if g is None:
+            return None
+        self._odom_pose = odom_pose
+        if g.status is GoalStatus.PENDING:
+            g.status = GoalStatus.ACTIVE
+            g.progress_xy, g.progress_t = (est.x, est.y), t
+            if not self._replan(g, est, t):
+                self._finish(g, GoalStatus.FAILED, "no_path", t)
+                return (0.0, 0.0)
+        dist_goal = math.hypot(g.goal.x - est.x, g.goal.y - est.y)
+        if dist_goal <= self.p.xy_goal_tolerance:
+            g.distance_remaining = dist_goal
+            self._finish(g, GoalStatus.SUCCEEDED, "goal_reached", t)
+            return (0.0, 0.0)
+        # progress checker
+        if math.hypot(est.x - g.progress_xy[0], est.y - g.progress_xy[1]) >= self.p.progress_min_m:
+            g.progress_xy, g.progress_t = (est.x, est.y), t
+        elif t - g.progress_t > self.p.progress_window_s:
+            self._finish(g, GoalStatus.FAILED, "no_progress", t)
+            return (0.0, 0.0)
+        # replanning: at most replan_hz, and only when something changed that matters
+        near, off = self._nearest(est)
+        cm_key = self._global_costmap((est.x, est.y))[1]
+        if self.layer.version != self._checked_layer:
+            self._checked_layer = self.layer.version
+            self._path_blocked = self._path_blocked or self._local_blocks_path(near)
+        since = t - self._last_plan_t
+        period = 1.0 / self.p.replan_hz
+        need = (cm_key != self._plan_key[0] if self._plan_key else True) or off > 0.5 or self._path_blocked
+        stale = self.layer.version != self._plan_key[1] and since >= self.p.local_replan_s
+        if (self.blocked and since >= 0.5) or ((need or stale) and since >= period):
+            if self._replan(g, est, t):
+                g.plan_fail_since = None
+                near, off = self._nearest(est)
+            else:
+                g.plan_fail_since = t if g.plan_fail_since is None else g.plan_fail_since
+                if t - g.plan_fail_since >= self.p.replan_fail_s:
+                    self._finish(g, GoalStatus.FAILED, "no_path", t)
+                    return (0.0, 0.0)
+        s = self._plan_s
+        g.distance_remaining = off + float(s[-1] - s[near])
+        v, w = self._pure_pursuit(est, near, v_now, g)
+        v, w = self._safety(t, est, odom_pose, v, w)
+        return float(v), float(w)
+
+    def _pure_pursuit(self, est: Pose2D, near: int, v_now: float, g: _Goal) -> tuple[float, float]:
+        p = self.p
+        pts, s = self.current_plan, self._plan_s
+        look = clamp(abs(v_now) * p.lookahead_time, p.lookahead_min, p.lookahead_max)
+        target_s = s[near] + look
+        k = int(np.searchsorted(s, target_s))
+        remaining = float(s[-1] - s[near])
+        if k >= len(pts) - 1:
+            tx, ty = pts[-1]
+        else:
+            tx, ty = pts[k]
+        c, sn = math.cos(est.yaw), math.sin(est.yaw)
+        dx, dy = tx - est.x, ty - est.y
+        lx, ly = c * dx + sn * dy, -sn * dx + c * dy
+        alpha = math.atan2(ly, lx)
+        max_v, max_w = self.base.max_v, self.base.max_w
+        if abs(alpha) > p.rotate_to_heading_angle:
+            self.mode = "rotating"
+            w = math.copysign(min(max_w, max(0.4, p.rotate_gain * abs(alpha))), alpha)
+            return 0.0, w
+        d2 = lx * lx + ly * ly
+        curv = 2.0 * ly / d2 if d2 > 1e-9 else 0.0
+        v = max_v
+        if abs(curv) > 1e-9 and 1.0 / abs(curv) < p.min_curvature_radius:
+            v *= (1.0 / abs(curv)) / p.min_curvature_radius
+        dist_end = min(remaining, math.hypot(g.goal.x - est.x, g.goal.y - est.y))
+        if dist_end < p.approach_dist:
+            v = min(v, max(max_v * dist_end / p.approach_dist, p.min_approach_v))
+        clear = self._nearest_clearance(est)
+        if clear < p.slow_near_obstacle_m:
+            v = min(v, max(max_v * clear / p.slow_near_obstacle_m, p.min_v_near_obstacle))
+        w = v * curv
+        if abs(w) > max_w:
+            v *= max_w / abs(w)
+            w = math.copysign(max_w, w)
+        self.mode = "following"
+        return v, w
+
+    # -- safety -------------------------------------------------------------------------------
+    def _obstacles(self, t: float, est: Pose2D, odom_pose: Pose2D, reach: float, reach_moving: float):
+        """Static points (base frame) within ``reach`` with their radii, moving points
+        within ``reach_moving`` and their velocities (base frame)."""
+        empty = np.zeros((0, 2))
+        s_pts, s_rad, m_pts, m_vel = empty, np.zeros(0), empty, empty
+        if self.view is not None and self.view.points_odom.shape[0]:
+            v = self.view
+            pts = from_frame(odom_pose, v.points_odom)
+            near = np.hypot(pts[:, 0], pts[:, 1]) <= reach
+            stat = near & ~v.moving_mask
+            s_pts = pts[stat]
+            s_rad = np.zeros(s_pts.shape[0])
+            mov = v.moving_mask & (np.hypot(pts[:, 0], pts[:, 1]) <= reach_moving)
+            if mov.any():
+                c, s = math.cos(odom_pose.yaw), math.sin(odom_pose.yaw)
+                vel = v.moving_velocity[mov]
+                vb = np.stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1]], axis=1)
+                now_odom = v.points_odom[mov] + vel * (t - v.stamp)
+                m_pts = from_frame(odom_pose, now_odom)
+                m_vel = vb
+        cones = [(c.x, c.y) for c in self.constraints.cones]
+        for gt in self.constraints.gates:
+            cones.extend([(gt.left.x, gt.left.y), (gt.right.x, gt.right.y)])
+        if cones:
+            cb = from_frame(est, np.asarray(cones, dtype=float))
+            near = np.hypot(cb[:, 0], cb[:, 1]) <= reach + CONE_BASE_RADIUS_M
+            s_pts = np.vstack([s_pts, cb[near]])
+            s_rad = np.concatenate([s_rad, np.full(int(near.sum()), CONE_BASE_RADIUS_M)])
+        return s_pts, s_rad, m_pts, m_vel
+
+    def _nearest_clearance(self, est: Pose2D) -> float:
+        """Gap (m) between the robot disc and the nearest sensed hit or known cone."""
+        best = math.inf
+        if self.view is not None and self.view.points_odom.shape[0]:
+            # distances in the odom frame do not depend on the estimate
+            op = self._odom_pose
+            d = np.hypot(self.view.points_odom[:, 0] - op.x, self.view.points_odom[:, 1] - op.y)
+            best = float(d.min()) - self.radius
+        for c in self.constraints.cones:
+            best = min(best, math.hypot(c.x - est.x, c.y - est.y) - CONE_BASE_RADIUS_M - self.radius)
+        return best
+
+    @staticmethod
+    def _rollout(v: float, w: float, ts: np.ndarray) -> np.ndarray:
+        if abs(w) < 1e-6:
+            return np.stack([v * ts, np.zeros_like(ts)], axis=1)
+        r = v / w
+        return np.stack([r * np.sin(w * ts), r * (1.0 - np.cos(w * ts))], axis=1)
+
+    def _clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel):
+        """Per time: gap to static things and to predicted moving things (m; inf if none)."""
+        xy = self._rollout(v, w, ts)
+        if s_pts.shape[0]:
+            d = np.hypot(xy[:, 0:1] - s_pts[None, :, 0], xy[:, 1:2] - s_pts[None, :, 1]) - s_rad[None, :]
+            ds = d.min(axis=1) - self.radius
+        else:
+            ds = np.full(ts.shape, np.inf)
+        if m_pts.shape[0]:
+            px = m_pts[None, :, 0] + m_vel[None, :, 0] * ts[:, None]
+            py = m_pts[None, :, 1] + m_vel[None, :, 1] * ts[:, None]
+            dm = np.hypot(xy[:, 0:1] - px, xy[:, 1:2] - py).min(axis=1) - self.radius
+        else:
+            dm = np.full(ts.shape, np.inf)
+        return ds, dm
+
+    def _safety(self, t: float, est: Pose2D, odom_pose: Pose2D, v: float, w: float) -> tuple[float, float]:
+        p = self.p
+        if self.view is None:
+            return v, w
+        h = p.safety_horizon_s
+        reach = abs(v) * h + self.radius + p.safety_margin + 0.05
+        reach_m = self.base.max_v * p.evade_horizon_s + self.radius + 1.5
+        s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, reach, reach_m)
+        if s_pts.shape[0] == 0 and m_pts.shape[0] == 0:
+            return v, w
+        ts = np.arange(0.0, h + 1e-9, 0.1)
+        d0s, d0m = self._clearances(0.0, 0.0, ts[:1], s_pts, s_rad, m_pts, m_vel)
+        now_static = float(d0s[0])
+
+        def static_ok(ds) -> bool:
+            worst = float(ds.min())
+            return worst >= p.safety_margin or worst >= now_static - 1e-4
+
+        def moving_ok(dm) -> bool:
+            return float(dm.min()) >= p.moving_margin
+
+        cmd = None
+        for f in (1.0, 0.5, 0.25):
+            ds, dm = self._clearances(v * f, w * f, ts, s_pts, s_rad, m_pts, m_vel)
+            if static_ok(ds):
+                cmd = (v * f, w * f)
+                break
+        if cmd is None:
+            # blocked by something static in the way: stand (turning in place is always free)
+            self.blocked = True
+            self.mode = "blocked"
+            cmd = (0.0, 0.0)
+            ds, dm = self._clearances(0.0, 0.0, ts, s_pts, s_rad, m_pts, m_vel)
+        elif cmd[0] != v:
+            self.mode = "slowing"
+        if m_pts.shape[0] == 0 or moving_ok(dm):
+            return cmd
+        # a moving obstacle is predicted too close: wait, or get out of its way
+        te = np.arange(0.0, p.evade_horizon_s + 1e-9, 0.1)
+        _, dm_stop = self._clearances(0.0, 0.0, te, s_pts, s_rad, m_pts, m_vel)
+        if moving_ok(dm_stop):
+            self.mode = "waiting"
+            return (0.0, 0.0)
+        best, best_score = (0.0, 0.0), -math.inf
+        max_v, max_w = self.base.max_v, self.base.max_w
+        s_pts, s_rad, m_pts, m_vel = self._obstacles(
+            t, est, odom_pose, max_v * p.evade_horizon_s + self.radius + p.safety_margin + 0.05, reach_m)
+        for cv in (0.0, -0.5 * max_v, 0.5 * max_v, -max_v, max_v):
+            for cw in (0.0, -0.5 * max_w, 0.5 * max_w, -max_w, max_w):
+                ds, dm = self._clearances(cv, cw, te, s_pts, s_rad, m_pts, m_vel)
+                if not static_ok(ds):
+                    continue
+                score = min(float(dm.min()) - p.moving_margin, float(ds.min()) - p.safety_margin + 0.3)
+                if score > best_score + 1e-6:
+                    best, best_score = (cv, cw), score
+        self.mode = "evading"
+        return best
