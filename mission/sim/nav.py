@@ -82,6 +82,9 @@ class NavigationServer:
         self.plan_failures = 0
         self._odom_pose = Pose2D(0.0, 0.0, 0.0)
         self._checked_layer = -1
+        self._cone_xy = np.zeros((0, 2))
+        self._plan_cones = self._cone_xy
+        self._plan_counts = (0, 0)
         self._path_blocked = False
 
     # -- goals -----------------------------------------------------------------------------
@@ -131,8 +134,17 @@ class NavigationServer:
 
     # -- inputs -------------------------------------------------------------------------------
     def set_constraints(self, c: PlanningConstraints) -> None:
-        self.constraints = PlanningConstraints(cones=tuple(c.cones), gates=tuple(c.gates))
-        self._cversion += 1
+        new = PlanningConstraints(cones=tuple(c.cones), gates=tuple(c.gates))
+        if (new.cones, new.gates) != (tuple(self.constraints.cones), tuple(self.constraints.gates)):
+            self.constraints = new
+            self._cversion += 1
+            self._cone_xy = self._known_cone_points()
+
+    def _known_cone_points(self) -> np.ndarray:
+        pts = [(c.x, c.y) for c in self.constraints.cones]
+        for gt in self.constraints.gates:
+            pts.extend([(gt.left.x, gt.left.y), (gt.right.x, gt.right.y)])
+        return np.asarray(pts, dtype=float).reshape(-1, 2)
 
     def clear_local(self) -> None:
         self.layer.clear()
@@ -142,10 +154,14 @@ class NavigationServer:
         self.layer.update(scan, est_pose, self.view)
 
     # -- planning -----------------------------------------------------------------------------
+    def _costmap_key(self, xy) -> tuple:
+        """What the global costmap depends on: the constraints and which side of each gate
+        the robot is on (one-way doors); cheap, computed every step."""
+        return (self._cversion, tuple(gate_exit_side(g, xy) for g in self.constraints.gates))
+
     def _global_costmap(self, xy):
         gates = list(self.constraints.gates)
-        sides = tuple(gate_exit_side(g, xy) for g in gates)
-        key = (self._cversion, sides)
+        key = self._costmap_key(xy)
         if key != self._cm_key:
             self._cm = build_costmap(self.grid, self.constraints.cones, gates, robot_xy=xy)
             self._cm_key = key
@@ -165,6 +181,8 @@ class NavigationServer:
             cm = cm.with_obstacle_points(self.layer.points())
         self._last_plan_t = t
         self._plan_key = (key, self.layer.version)
+        self._plan_cones = self._cone_xy.copy()
+        self._plan_counts = (len(self.constraints.cones), len(self.constraints.gates))
         plan = plan_path(cm, xy, (g.goal.x, g.goal.y), tolerance=self.p.plan_tolerance,
                          use_astar=self.p.use_astar)
         if plan is None or len(plan.points) == 0:
@@ -181,6 +199,25 @@ class NavigationServer:
         self._path_blocked = False
         self.plans_made += 1
         return True
+
+    def _constraints_matter(self, cm_key: tuple, near: int) -> bool:
+        """Whether new constraints call for a new plan: other cones or gates, a one-way door
+        that changed, a cone moved more than 0.1 m, or a known cone near the path ahead."""
+        old_key = self._plan_key[0]
+        if cm_key[1] != old_key[1] or self._plan_counts != (len(self.constraints.cones), len(self.constraints.gates)):
+            return True
+        if self._cone_xy.shape != self._plan_cones.shape:
+            return True
+        if self._cone_xy.shape[0] == 0:
+            return False
+        if float(np.abs(self._cone_xy - self._plan_cones).max()) > 0.1:
+            return True
+        s = self._plan_s
+        end = int(np.searchsorted(s, s[near] + self.p.blocked_check_m))
+        ahead = self.current_plan[near:end + 1]
+        d2 = (ahead[:, None, 0] - self._cone_xy[None, :, 0]) ** 2 + (ahead[:, None, 1] - self._cone_xy[None, :, 1]) ** 2
+        lim = self.radius + CONE_BASE_RADIUS_M + 0.25
+        return bool(d2.min() < lim * lim)
 
     def _local_blocks_path(self, near: int) -> bool:
         """Whether a local obstacle cell lies on the plan's next ``lookahead_check_m``."""
@@ -229,13 +266,15 @@ class NavigationServer:
             return (0.0, 0.0)
         # replanning: at most replan_hz, and only when something changed that matters
         near, off = self._nearest(est)
-        cm_key = self._global_costmap((est.x, est.y))[1]
+        cm_key = self._costmap_key((est.x, est.y))
         if self.layer.version != self._checked_layer:
             self._checked_layer = self.layer.version
             self._path_blocked = self._path_blocked or self._local_blocks_path(near)
         since = t - self._last_plan_t
         period = 1.0 / self.p.replan_hz
-        need = (cm_key != self._plan_key[0] if self._plan_key else True) or off > 0.5 or self._path_blocked
+        if cm_key != self._plan_key[0] and not self._constraints_matter(cm_key, near):
+            self._plan_key = (cm_key, self._plan_key[1])  # small shifts away from the path: keep it
+        need = cm_key != self._plan_key[0] or off > 0.5 or self._path_blocked
         stale = self.layer.version != self._plan_key[1] and since >= self.p.local_replan_s
         if (self.blocked and since >= 0.5) or ((need or stale) and since >= period):
             if self._replan(g, est, t):
@@ -298,12 +337,12 @@ class NavigationServer:
         s_pts, s_rad, m_pts, m_vel = empty, np.zeros(0), empty, empty
         if self.view is not None and self.view.points_odom.shape[0]:
             v = self.view
-            pts = from_frame(odom_pose, v.points_odom)
-            near = np.hypot(pts[:, 0], pts[:, 1]) <= reach
-            stat = near & ~v.moving_mask
-            s_pts = pts[stat]
+            po = v.points_odom
+            d2 = (po[:, 0] - odom_pose.x) ** 2 + (po[:, 1] - odom_pose.y) ** 2
+            stat = (d2 <= reach * reach) & ~v.moving_mask
+            s_pts = from_frame(odom_pose, po[stat])
             s_rad = np.zeros(s_pts.shape[0])
-            mov = v.moving_mask & (np.hypot(pts[:, 0], pts[:, 1]) <= reach_moving)
+            mov = v.moving_mask & (d2 <= reach_moving * reach_moving)
             if mov.any():
                 c, s = math.cos(odom_pose.yaw), math.sin(odom_pose.yaw)
                 vel = v.moving_velocity[mov]
@@ -311,11 +350,8 @@ class NavigationServer:
                 now_odom = v.points_odom[mov] + vel * (t - v.stamp)
                 m_pts = from_frame(odom_pose, now_odom)
                 m_vel = vb
-        cones = [(c.x, c.y) for c in self.constraints.cones]
-        for gt in self.constraints.gates:
-            cones.extend([(gt.left.x, gt.left.y), (gt.right.x, gt.right.y)])
-        if cones:
-            cb = from_frame(est, np.asarray(cones, dtype=float))
+        if self._cone_xy.shape[0]:
+            cb = from_frame(est, self._cone_xy)
             near = np.hypot(cb[:, 0], cb[:, 1]) <= reach + CONE_BASE_RADIUS_M
             s_pts = np.vstack([s_pts, cb[near]])
             s_rad = np.concatenate([s_rad, np.full(int(near.sum()), CONE_BASE_RADIUS_M)])
@@ -329,8 +365,9 @@ class NavigationServer:
             op = self._odom_pose
             d = np.hypot(self.view.points_odom[:, 0] - op.x, self.view.points_odom[:, 1] - op.y)
             best = float(d.min()) - self.radius
-        for c in self.constraints.cones:
-            best = min(best, math.hypot(c.x - est.x, c.y - est.y) - CONE_BASE_RADIUS_M - self.radius)
+        if self._cone_xy.shape[0]:
+            d = np.hypot(self._cone_xy[:, 0] - est.x, self._cone_xy[:, 1] - est.y)
+            best = min(best, float(d.min()) - CONE_BASE_RADIUS_M - self.radius)
         return best
 
     @staticmethod
