@@ -133,7 +133,7 @@ class SimBackend:
         if self.nav.busy:
             if est is None:
                 return 0.0, 0.0
-            cmd = self.nav.command(t, est, self.odometry.pose, self.base.v)
+            cmd = self.nav.command(t, est, self.odometry.pose, self.base.v, self.base.w)
             self._events.extend(self.nav.events)
             self.nav.events.clear()
             if cmd is not None:

@@ -99,7 +99,7 @@ class ClusterTracker:
         odom = to_frame(odom_pose, base)
         in_map = to_frame(est_pose, base)
         thr = self.explained_m if explained_m is None else explained_m
-        unexplained = self.map.distance_hint(in_map[:, 0], in_map[:, 1]) > thr
+        unexplained = self.map.distance_hint(in_map[:, 0], in_map[:, 1], outside=0.0) > thr
         n = base.shape[0]
         moving_mask = np.zeros(n, dtype=bool)
         vel = np.zeros((n, 2))
@@ -206,6 +206,7 @@ class LocalObstacleLayer:
                 ix, iy = m.cell(pts[:, 0], pts[:, 1])
                 inb = (ix >= 0) & (ix < m.width) & (iy >= 0) & (iy < m.height)
                 new = np.unique(iy[inb] * m.width + ix[inb])
+            if near.any() and new.size:
                 cells = np.concatenate([self.cells, new])
                 seen = np.concatenate([self.seen, np.full(new.size, scan.stamp)])
                 # keep one entry per cell, the newest

@@ -29,10 +29,10 @@ import numpy as np
 from mission.robot import GoalState, GoalStatus, PlanningConstraints
 from mission.sim.kinematics import clamp
 from mission.sim.lidar import Scan
-from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame
+from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame, to_frame
 from mission.sim.params import BaseParams, NavParams
 from mission.sim.world import StaticMap
-from planning.costmap import build_costmap, gate_exit_side
+from planning.costmap import build_costmap
 from planning.geometry import Pose2D, wrap_angle
 from planning.planner import plan_path
 from planning.rules import CONE_BASE_RADIUS_M
@@ -49,6 +49,22 @@ class _Goal:
     progress_xy: tuple = (0.0, 0.0)
     progress_t: float = 0.0
     plan_fail_since: Optional[float] = None
+
+
+def _length(points: np.ndarray) -> float:
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
+
+
+def _door_points(gates, step: float) -> np.ndarray:
+    """Points every ``step`` m along the segments between each gate's cones (map frame)."""
+    out = []
+    for g in gates:
+        a, b = g.left, g.right
+        n = max(2, int(math.hypot(a.x - b.x, a.y - b.y) / step) + 2)
+        f = np.linspace(0.0, 1.0, n)
+        out.append(np.stack([a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)], axis=1))
+    return np.vstack(out)
 
 
 class NavigationServer:
@@ -82,7 +98,12 @@ class NavigationServer:
         self.plan_failures = 0
         self._odom_pose = Pose2D(0.0, 0.0, 0.0)
         self._checked_layer = -1
+        self._door_state: list = []
         self._cone_xy = np.zeros((0, 2))
+        self._v_now = 0.0
+        self._w_now = 0.0
+        self._evade_cmd = (0.0, 0.0)
+        self._evade_until = -math.inf
         self._plan_cones = self._cone_xy
         self._plan_counts = (0, 0)
         self._path_blocked = False
@@ -154,16 +175,48 @@ class NavigationServer:
         self.layer.update(scan, est_pose, self.view)
 
     # -- planning -----------------------------------------------------------------------------
+    def _doors(self, xy) -> tuple:
+        """Which gates are closed one-way doors now: a gate closes once the robot is more than
+        ``door_margin_m`` beyond its line on the exit side, and opens again only once the robot
+        is that far back on the entry side (hysteresis: a door never closes on the robot
+        while it passes through)."""
+        m = self.p.door_margin_m
+        out = []
+        states = []
+        for g in self.constraints.gates:
+            mid = g.midpoint
+            s = (xy[0] - mid.x) * math.cos(g.direction) + (xy[1] - mid.y) * math.sin(g.direction)
+            state = None  # the same door as before (its estimate moves a little): same state
+            best = 0.5
+            for px, py, pst in self._door_state:
+                d = math.hypot(px - mid.x, py - mid.y)
+                if d < best:
+                    best, state = d, pst
+            if state is None:
+                state = s > 0.0
+            if s > m:
+                state = True
+            elif s < -m:
+                state = False
+            states.append((mid.x, mid.y, state))
+            out.append(state)
+        self._door_state = states
+        return tuple(out)
+
     def _costmap_key(self, xy) -> tuple:
-        """What the global costmap depends on: the constraints and which side of each gate
-        the robot is on (one-way doors); cheap, computed every step."""
-        return (self._cversion, tuple(gate_exit_side(g, xy) for g in self.constraints.gates))
+        """What the global costmap depends on: the constraints and which one-way doors are
+        closed; cheap, computed every step."""
+        return (self._cversion, self._doors(xy))
 
     def _global_costmap(self, xy):
         gates = list(self.constraints.gates)
         key = self._costmap_key(xy)
         if key != self._cm_key:
-            self._cm = build_costmap(self.grid, self.constraints.cones, gates, robot_xy=xy)
+            cm = build_costmap(self.grid, self.constraints.cones, gates, robot_xy=None)
+            closed = [g for g, shut in zip(gates, key[1]) if shut]
+            if closed:
+                cm = cm.with_obstacle_points(_door_points(closed, 0.25 * self.map.res))
+            self._cm = cm
             self._cm_key = key
         return self._cm, key
 
@@ -183,8 +236,15 @@ class NavigationServer:
         self._plan_key = (key, self.layer.version)
         self._plan_cones = self._cone_xy.copy()
         self._plan_counts = (len(self.constraints.cones), len(self.constraints.gates))
-        plan = plan_path(cm, xy, (g.goal.x, g.goal.y), tolerance=self.p.plan_tolerance,
-                         use_astar=self.p.use_astar)
+        goal_xy = (g.goal.x, g.goal.y)
+        plan = plan_path(cm, xy, goal_xy, tolerance=self.p.plan_tolerance, use_astar=self.p.use_astar)
+        swept = self._moving_swept_points(est)
+        if plan is not None and swept.shape[0]:
+            # re-route around where moving obstacles are heading, if that costs little
+            alt = plan_path(cm.with_obstacle_points(swept), xy, goal_xy, tolerance=self.p.plan_tolerance,
+                            use_astar=self.p.use_astar)
+            if alt is not None and _length(alt.points) <= _length(plan.points) + self.p.moving_detour_max_m:
+                plan = alt
         if plan is None or len(plan.points) == 0:
             self.plan_failures += 1
             return False
@@ -231,6 +291,16 @@ class NavigationServer:
         lim = self.radius + 0.71 * self.map.res + self.p.safety_margin
         return bool(d2.min() < lim * lim)
 
+    def _moving_swept_points(self, est: Pose2D) -> np.ndarray:
+        """Map-frame points where the tracked moving obstacles will be over the next
+        ``moving_predict_s`` (their last hits shifted along their velocity)."""
+        tracks = [tr for tr in self.tracker.tracks if tr.moving(self.p.moving_speed_min)]
+        if not tracks or self.view is None:
+            return np.zeros((0, 2))
+        taus = np.arange(0.0, self.p.moving_predict_s + 1e-9, 0.5)
+        pts = np.vstack([tr.points + tr.velocity * tau for tr in tracks for tau in taus])
+        return to_frame(est, from_frame(self._odom_pose, pts))
+
     def _nearest(self, est: Pose2D) -> tuple[int, float]:
         pts = self.current_plan
         lo = self._near
@@ -241,11 +311,14 @@ class NavigationServer:
         return self._near, float(d[k])
 
     # -- the controller ------------------------------------------------------------------------
-    def command(self, t: float, est: Pose2D, odom_pose: Pose2D, v_now: float) -> Optional[tuple[float, float]]:
-        """Velocity command for this step, or None when no goal is active."""
+    def command(self, t: float, est: Pose2D, odom_pose: Pose2D, v_now: float,
+                w_now: float = 0.0) -> Optional[tuple[float, float]]:
+        """Velocity command for this step, or None when no goal is active. ``v_now``, ``w_now``:
+        the base's velocities (the wheel encoders')."""
         g = self.active
         if g is None:
             return None
+        self._v_now, self._w_now = v_now, w_now
         self._odom_pose = odom_pose
         if g.status is GoalStatus.PENDING:
             g.status = GoalStatus.ACTIVE
@@ -370,16 +443,23 @@ class NavigationServer:
             best = min(best, float(d.min()) - CONE_BASE_RADIUS_M - self.radius)
         return best
 
-    @staticmethod
-    def _rollout(v: float, w: float, ts: np.ndarray) -> np.ndarray:
-        if abs(w) < 1e-6:
-            return np.stack([v * ts, np.zeros_like(ts)], axis=1)
-        r = v / w
-        return np.stack([r * np.sin(w * ts), r * (1.0 - np.cos(w * ts))], axis=1)
+    def _rollout(self, v: float, w: float, ts: np.ndarray, v0: float = None, w0: float = None) -> np.ndarray:
+        """Robot positions (base frame of now) at times ``ts`` (0, dt, 2 dt, ...) commanding
+        (v, w) from the velocities (v0, w0) under the acceleration limits."""
+        if v0 is None:
+            v0, w0 = v, w
+        dt = float(ts[1] - ts[0]) if ts.shape[0] > 1 else 0.1
+        a, al = self.base.max_acc, self.base.max_alpha
+        vk = v0 + np.clip(v - v0, -a * ts, a * ts)
+        wk = w0 + np.clip(w - w0, -al * ts, al * ts)
+        th = np.concatenate([[0.0], np.cumsum(wk[:-1] * dt)])
+        x = np.concatenate([[0.0], np.cumsum(vk[:-1] * np.cos(th[:-1]) * dt)])
+        y = np.concatenate([[0.0], np.cumsum(vk[:-1] * np.sin(th[:-1]) * dt)])
+        return np.stack([x, y], axis=1)
 
-    def _clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel):
+    def _clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel, v0=None, w0=None):
         """Per time: gap to static things and to predicted moving things (m; inf if none)."""
-        xy = self._rollout(v, w, ts)
+        xy = self._rollout(v, w, ts, v0, w0)
         if s_pts.shape[0]:
             d = np.hypot(xy[:, 0:1] - s_pts[None, :, 0], xy[:, 1:2] - s_pts[None, :, 1]) - s_rad[None, :]
             ds = d.min(axis=1) - self.radius
@@ -394,18 +474,23 @@ class NavigationServer:
         return ds, dm
 
     def _safety(self, t: float, est: Pose2D, odom_pose: Pose2D, v: float, w: float) -> tuple[float, float]:
+        """Keep the command clear of sensed things (see module doc)."""
         p = self.p
         if self.view is None:
             return v, w
         h = p.safety_horizon_s
-        reach = abs(v) * h + self.radius + p.safety_margin + 0.05
-        reach_m = self.base.max_v * p.evade_horizon_s + self.radius + 1.5
+        he = p.evade_horizon_s
+        max_v, max_w = self.base.max_v, self.base.max_w
+        reach = max(abs(v), abs(self._v_now)) * he + self.radius + p.safety_margin + 0.05
+        reach_m = max_v * he + self.radius + 1.5
         s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, reach, reach_m)
         if s_pts.shape[0] == 0 and m_pts.shape[0] == 0:
             return v, w
         ts = np.arange(0.0, h + 1e-9, 0.1)
-        d0s, d0m = self._clearances(0.0, 0.0, ts[:1], s_pts, s_rad, m_pts, m_vel)
+        te = np.arange(0.0, he + 1e-9, 0.1)
+        d0s, _ = self._clearances(0.0, 0.0, ts[:1], s_pts, s_rad, m_pts, m_vel)
         now_static = float(d0s[0])
+        v0, w0 = self._v_now, self._w_now
 
         def static_ok(ds) -> bool:
             worst = float(ds.min())
@@ -414,9 +499,16 @@ class NavigationServer:
         def moving_ok(dm) -> bool:
             return float(dm.min()) >= p.moving_margin
 
+        # still carrying out an evasive move?
+        if self._evade_until > t:
+            cv, cw = self._evade_cmd
+            ds, dm = self._clearances(cv, cw, ts, s_pts, s_rad, m_pts, m_vel, v0, w0)
+            if static_ok(ds):
+                self.mode = "evading"
+                return cv, cw
         cmd = None
         for f in (1.0, 0.5, 0.25):
-            ds, dm = self._clearances(v * f, w * f, ts, s_pts, s_rad, m_pts, m_vel)
+            ds, _ = self._clearances(v * f, w * f, ts, s_pts, s_rad, m_pts, m_vel, v0, w0)
             if static_ok(ds):
                 cmd = (v * f, w * f)
                 break
@@ -425,28 +517,30 @@ class NavigationServer:
             self.blocked = True
             self.mode = "blocked"
             cmd = (0.0, 0.0)
-            ds, dm = self._clearances(0.0, 0.0, ts, s_pts, s_rad, m_pts, m_vel)
         elif cmd[0] != v:
             self.mode = "slowing"
-        if m_pts.shape[0] == 0 or moving_ok(dm):
+        if m_pts.shape[0] == 0:
             return cmd
-        # a moving obstacle is predicted too close: wait, or get out of its way
-        te = np.arange(0.0, p.evade_horizon_s + 1e-9, 0.1)
-        _, dm_stop = self._clearances(0.0, 0.0, te, s_pts, s_rad, m_pts, m_vel)
+        # moving obstacles: the command held for the longer horizon must keep clear of them
+        _, dm = self._clearances(cmd[0], cmd[1], te, s_pts, s_rad, m_pts, m_vel, v0, w0)
+        if moving_ok(dm):
+            return cmd
+        self.blocked = True  # replan soon: maybe around where the obstacle is going
+        _, dm_stop = self._clearances(0.0, 0.0, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
         if moving_ok(dm_stop):
             self.mode = "waiting"
             return (0.0, 0.0)
+        # even standing is unsafe: the evasive command with the best predicted clearance
         best, best_score = (0.0, 0.0), -math.inf
-        max_v, max_w = self.base.max_v, self.base.max_w
-        s_pts, s_rad, m_pts, m_vel = self._obstacles(
-            t, est, odom_pose, max_v * p.evade_horizon_s + self.radius + p.safety_margin + 0.05, reach_m)
         for cv in (0.0, -0.5 * max_v, 0.5 * max_v, -max_v, max_v):
             for cw in (0.0, -0.5 * max_w, 0.5 * max_w, -max_w, max_w):
-                ds, dm = self._clearances(cv, cw, te, s_pts, s_rad, m_pts, m_vel)
+                ds, dm = self._clearances(cv, cw, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
                 if not static_ok(ds):
                     continue
                 score = min(float(dm.min()) - p.moving_margin, float(ds.min()) - p.safety_margin + 0.3)
                 if score > best_score + 1e-6:
                     best, best_score = (cv, cw), score
         self.mode = "evading"
+        self._evade_cmd = best
+        self._evade_until = t + p.evade_commit_s
         return best

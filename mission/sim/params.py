@@ -85,6 +85,7 @@ class NavParams:
     replan_fail_s: float = 3.0             # consecutive failed replans for this long => goal fails
     local_replan_s: float = 5.0            # replan this often while local obstacles change (shortcuts)
     blocked_check_m: float = 3.0           # a local obstacle on this much of the plan ahead => replan
+    door_margin_m: float = 0.4             # a one-way door closes once the robot is this far through
     # local costmap (lidar)
     obstacle_range: float = 2.5
     local_decay_s: float = 3.0             # unseen local obstacle cells are forgotten after this
@@ -105,7 +106,10 @@ class NavParams:
     safety_margin: float = 0.025           # extra clearance to static points (m)
     moving_margin: float = 0.15            # extra clearance to predicted moving obstacles (m)
     moving_speed_min: float = 0.08         # tracked clusters faster than this are moving (m/s)
-    evade_horizon_s: float = 2.5
+    evade_horizon_s: float = 2.5           # moving obstacles are predicted this far ahead
+    evade_commit_s: float = 0.6            # an evasive command is kept this long (no dithering)
+    moving_predict_s: float = 3.0          # replans keep off where moving obstacles head ...
+    moving_detour_max_m: float = 3.0       # ... unless that makes the path this much longer
     cluster_gap: float = 0.15
 
 

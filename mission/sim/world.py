@@ -93,11 +93,11 @@ class StaticMap:
         out[inb] = self.occupied[iy[inb], ix[inb]]
         return out
 
-    def distance_hint(self, x, y) -> np.ndarray:
-        """Distance-field value (m) at the points' cells; large outside the map."""
+    def distance_hint(self, x, y, outside: float = 1e6) -> np.ndarray:
+        """Distance-field value (m) at the points' cells; ``outside`` off the map."""
         ix, iy = self.cell(x, y)
         inb = (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
-        out = np.full(np.shape(ix), 1e6, dtype=np.float64)
+        out = np.full(np.shape(ix), outside, dtype=np.float64)
         out[inb] = self.edt[iy[inb], ix[inb]]
         return out
 
