@@ -98,6 +98,9 @@ class NavigationServer:
         self.plan_failures = 0
         self._odom_pose = Pose2D(0.0, 0.0, 0.0)
         self._checked_layer = -1
+        self._near_scan = None
+        self._near_dist = math.inf
+        self._doors_cache = None
         self._door_state: list = []
         self._cone_xy = np.zeros((0, 2))
         self._v_now = 0.0
@@ -180,6 +183,11 @@ class NavigationServer:
         ``door_margin_m`` beyond its line on the exit side, and opens again only once the robot
         is that far back on the entry side (hysteresis: a door never closes on the robot
         while it passes through)."""
+        if not self.constraints.gates:
+            return ()
+        ck = (self._cversion, round(xy[0], 2), round(xy[1], 2))
+        if self._doors_cache is not None and self._doors_cache[0] == ck:
+            return self._doors_cache[1]
         m = self.p.door_margin_m
         out = []
         states = []
@@ -201,6 +209,7 @@ class NavigationServer:
             states.append((mid.x, mid.y, state))
             out.append(state)
         self._door_state = states
+        self._doors_cache = (ck, tuple(out))
         return tuple(out)
 
     def _costmap_key(self, xy) -> tuple:
@@ -434,28 +443,33 @@ class NavigationServer:
         """Gap (m) between the robot disc and the nearest sensed hit or known cone."""
         best = math.inf
         if self.view is not None and self.view.points_odom.shape[0]:
-            # distances in the odom frame do not depend on the estimate
+            # nearest hit at scan time, less the distance driven since (odom frame)
+            v = self.view
+            if self._near_scan is not v:
+                d = np.hypot(v.points_odom[:, 0] - v.odom_pose.x, v.points_odom[:, 1] - v.odom_pose.y)
+                self._near_scan, self._near_dist = v, float(d.min())
             op = self._odom_pose
-            d = np.hypot(self.view.points_odom[:, 0] - op.x, self.view.points_odom[:, 1] - op.y)
-            best = float(d.min()) - self.radius
+            best = self._near_dist - math.hypot(op.x - v.odom_pose.x, op.y - v.odom_pose.y) - self.radius
         if self._cone_xy.shape[0]:
             d = np.hypot(self._cone_xy[:, 0] - est.x, self._cone_xy[:, 1] - est.y)
             best = min(best, float(d.min()) - CONE_BASE_RADIUS_M - self.radius)
         return best
 
     def _rollout(self, v: float, w: float, ts: np.ndarray, v0: float = None, w0: float = None) -> np.ndarray:
-        """Robot positions (base frame of now) at times ``ts`` (0, dt, 2 dt, ...) commanding
-        (v, w) from the velocities (v0, w0) under the acceleration limits."""
+        """Robot positions (base frame of now), (K, 2), at times ``ts`` (0, dt, 2 dt, ...)
+        commanding (v, w) from the velocities (v0, w0) under the acceleration limits."""
         if v0 is None:
             v0, w0 = v, w
         dt = float(ts[1] - ts[0]) if ts.shape[0] > 1 else 0.1
-        a, al = self.base.max_acc, self.base.max_alpha
-        vk = v0 + np.clip(v - v0, -a * ts, a * ts)
-        wk = w0 + np.clip(w - w0, -al * ts, al * ts)
-        th = np.concatenate([[0.0], np.cumsum(wk[:-1] * dt)])
-        x = np.concatenate([[0.0], np.cumsum(vk[:-1] * np.cos(th[:-1]) * dt)])
-        y = np.concatenate([[0.0], np.cumsum(vk[:-1] * np.sin(th[:-1]) * dt)])
-        return np.stack([x, y], axis=1)
+        a, al = self.base.max_acc * dt, self.base.max_alpha * dt
+        k = np.arange(ts.shape[0] - 1, dtype=np.float64)   # velocity over step k: ramped k+1 times
+        vk = v0 + np.clip(v - v0, -a * (k + 1), a * (k + 1))
+        wk = w0 + np.clip(w - w0, -al * (k + 1), al * (k + 1))
+        out = np.zeros((ts.shape[0], 2))
+        th = np.cumsum(wk * dt) - wk * dt
+        out[1:, 0] = np.cumsum(vk * np.cos(th)) * dt
+        out[1:, 1] = np.cumsum(vk * np.sin(th)) * dt
+        return out
 
     def _clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel, v0=None, w0=None):
         """Per time: gap to static things and to predicted moving things (m; inf if none)."""
@@ -481,7 +495,7 @@ class NavigationServer:
         h = p.safety_horizon_s
         he = p.evade_horizon_s
         max_v, max_w = self.base.max_v, self.base.max_w
-        reach = max(abs(v), abs(self._v_now)) * he + self.radius + p.safety_margin + 0.05
+        reach = max(abs(v), abs(self._v_now)) * h + self.radius + p.safety_margin + 0.05
         reach_m = max_v * he + self.radius + 1.5
         s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, reach, reach_m)
         if s_pts.shape[0] == 0 and m_pts.shape[0] == 0:
@@ -532,6 +546,7 @@ class NavigationServer:
             return (0.0, 0.0)
         # even standing is unsafe: the evasive command with the best predicted clearance
         best, best_score = (0.0, 0.0), -math.inf
+        s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, max_v * he + self.radius + 0.1, reach_m)
         for cv in (0.0, -0.5 * max_v, 0.5 * max_v, -max_v, max_v):
             for cw in (0.0, -0.5 * max_w, 0.5 * max_w, -max_w, max_w):
                 ds, dm = self._clearances(cv, cw, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
