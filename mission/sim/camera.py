@@ -10,10 +10,12 @@ cone (base circle and apex) with Gaussian pixel noise, its colour, and ``depth_m
 depth (along the optical axis) of the cone's surface at the box centre plus noise; a seen
 cone is missed with probability ``dropout``.
 
-The frame then goes through the robot's own perception code, ``compute_gates`` and
-``gate_to_map`` with the ESTIMATED pose at the image stamp, and the observations come out
-``latency_s`` later (sim time). Like the seed's manager, the pipeline is busy for
-``processing_s`` after it takes a frame; frames that arrive while it is busy are dropped.
+The frame then goes through the robot's own perception pipeline,
+``perception.manager.PerceptionManager.process_detections`` (its waypoint stage:
+``compute_gates`` and ``gate_to_map`` with the ESTIMATED pose at the image stamp, and its
+drop-when-busy rule on sim time: busy for ``processing_s`` after taking a frame), and the
+observations come out ``latency_s`` after the stamp (sim time). Frames that arrive while the
+pipeline is busy are dropped before any detection work is done.
 """
 from __future__ import annotations
 
@@ -30,10 +32,7 @@ from perception.detection import Detection
 from perception.observation import GateObservation
 from planning.geometry import Pose2D
 
-try:  # the robot's own waypoint code (perception branch)
-    from perception.waypoint import compute_gates, gate_to_map
-except ImportError:  # pragma: no cover - until perception.waypoint lands
-    from mission.sim._waypoint_fallback import compute_gates, gate_to_map
+from perception.manager import PerceptionManager
 
 _N_RIM = 16
 _RIM = np.stack([np.cos(np.linspace(0, 2 * math.pi, _N_RIM, endpoint=False)),
@@ -58,7 +57,7 @@ class GeometricCamera:
         self.p = params
         self.model = model or CameraModel()
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.busy_until = -math.inf
+        self.pipeline = PerceptionManager(camera=self.model, processing_time_s=float(params.processing_s))
         self.pending: list[tuple[float, GateObservation]] = []
         self.stats = CameraStats()
         self.last_detections: list[Detection] = []
@@ -130,25 +129,23 @@ class GeometricCamera:
     def frame(self, world: World, true_base: Pose2D, est_base: Optional[Pose2D], t: float) -> None:
         """A frame arrives at sim time ``t``; ``est_base``: the estimated pose at that stamp."""
         self.stats.frames += 1
-        if t < self.busy_until - 1e-9:
+        pipe = self.pipeline
+        if pipe.busy(t):
+            pipe.offer(t)  # counted as dropped by the pipeline
             self.stats.dropped_busy += 1
             return
-        self.busy_until = t + self.p.processing_s
-        self.stats.processed += 1
         dets = self.detect(world, true_base)
         self.last_detections = dets
         self.stats.detections += len(dets)
-        if not dets or est_base is None:
-            return
-        try:
-            gates = compute_gates(dets, self.model)
-            if self.p.gates_per_frame > 0:
-                gates = gates[: self.p.gates_per_frame]
-            obs = [gate_to_map(g, est_base, self.model, t) for g in gates]
-        except Exception:  # noqa: BLE001 - a bad frame never stops the pipeline
+        result = pipe.process_detections(dets, stamp=t, now=t, base_pose=est_base)
+        if result is None:
             self.stats.errors += 1
             return
-        ready = t + max(self.p.latency_s, self.p.processing_s)
+        self.stats.processed += 1
+        obs = list(result.observations)
+        if self.p.gates_per_frame > 0:
+            obs = obs[: self.p.gates_per_frame]
+        ready = max(t + self.p.latency_s, result.ready_at)
         for o in obs:
             self.pending.append((ready, o))
 
