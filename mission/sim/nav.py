@@ -271,7 +271,8 @@ class NavigationServer:
 
     def _constraints_matter(self, cm_key: tuple, near: int) -> bool:
         """Whether new constraints call for a new plan: other cones or gates, a one-way door
-        that changed, a cone moved more than 0.1 m, or a known cone near the path ahead."""
+        that changed, a cone moved more than ``cone_replan_m`` since the plan, or a cone near
+        the path ahead that moved more than a few centimetres."""
         old_key = self._plan_key[0]
         if cm_key[1] != old_key[1] or self._plan_counts != (len(self.constraints.cones), len(self.constraints.gates)):
             return True
@@ -279,14 +280,16 @@ class NavigationServer:
             return True
         if self._cone_xy.shape[0] == 0:
             return False
-        if float(np.abs(self._cone_xy - self._plan_cones).max()) > 0.1:
+        moved = np.hypot(*(self._cone_xy - self._plan_cones).T)
+        if float(moved.max()) > self.p.cone_replan_m:
             return True
         s = self._plan_s
         end = int(np.searchsorted(s, s[near] + self.p.blocked_check_m))
         ahead = self.current_plan[near:end + 1]
         d2 = (ahead[:, None, 0] - self._cone_xy[None, :, 0]) ** 2 + (ahead[:, None, 1] - self._cone_xy[None, :, 1]) ** 2
         lim = self.radius + CONE_BASE_RADIUS_M + 0.25
-        return bool(d2.min() < lim * lim)
+        close = d2.min(axis=0) < lim * lim
+        return bool(np.any(close & (moved > 0.03)))
 
     def _local_blocks_path(self, near: int) -> bool:
         """Whether a local obstacle cell lies on the plan's next ``lookahead_check_m``."""

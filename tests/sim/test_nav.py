@@ -227,3 +227,39 @@ def test_distance_remaining_feedback_decreases():
         seen.append(b.goal_state(gid).distance_remaining)
     assert seen[0] > seen[100] > seen[-1] > 0.0
     assert math.isfinite(seen[-1])
+
+
+def _corridor_gate():
+    grid = room(10.0, 2.0)
+    red, yellow = Cone(5.0, 1.45, "red"), Cone(5.0, 0.55, "yellow")   # legal direction +x
+    sc = scenario(start=(1.0, 1.0, 0.0), goal=(8.0, 1.0, 0.0), cones=[(5.0, 1.45, "red"), (5.0, 0.55, "yellow")])
+    from planning.rules import make_gate
+    gate = make_gate(red, yellow)
+    assert gate is not None and abs(gate.direction) < 1e-9
+    return grid, sc, PlanningConstraints(cones=(), gates=(gate,))
+
+
+def test_one_way_door_lets_the_robot_through_then_closes_behind_it():
+    grid, sc, constraints = _corridor_gate()
+    b = backend(grid, sc)
+    b.set_planning_constraints(constraints)
+    gid = b.navigate_to(Pose2D(8.0, 1.0, 0.0))
+    assert run_until(b, done(gid), 60.0)
+    assert b.goal_state(gid).status is GoalStatus.SUCCEEDED and b.contacts == 0
+    back = b.navigate_to(Pose2D(2.0, 1.0, 0.0))   # against the gate's direction: the only way is closed
+    assert run_until(b, done(back), b.time + 10.0)
+    assert b.goal_state(back).status is GoalStatus.FAILED and b.nav.goal_reason(back) == "no_path"
+
+
+def test_one_way_door_seen_from_its_exit_side_is_closed():
+    grid, sc, constraints = _corridor_gate()
+    b = backend(grid, scenario(start=(8.0, 1.0, 3.14159), goal=(1.0, 1.0, 0.0)))
+    b.set_planning_constraints(constraints)
+    gid = b.navigate_to(Pose2D(1.0, 1.0, 0.0))
+    b.step()
+    assert b.goal_state(gid).status is GoalStatus.FAILED and b.nav.goal_reason(gid) == "no_path"
+    # without the gate the way is open
+    b.set_planning_constraints(PlanningConstraints())
+    gid = b.navigate_to(Pose2D(1.0, 1.0, 0.0))
+    b.step()
+    assert b.goal_state(gid).status is GoalStatus.ACTIVE
