@@ -16,7 +16,7 @@ Neither reads the true world: only scans, the odometry and the estimated pose.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np

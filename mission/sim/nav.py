@@ -33,7 +33,7 @@ from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, Scan
 from mission.sim.params import BaseParams, NavParams
 from mission.sim.world import StaticMap
 from planning.costmap import build_costmap
-from planning.geometry import Pose2D, wrap_angle
+from planning.geometry import Pose2D
 from planning.planner import plan_path
 from planning.rules import CONE_BASE_RADIUS_M
 
@@ -304,14 +304,42 @@ class NavigationServer:
         return bool(d2.min() < lim * lim)
 
     def _moving_swept_points(self, est: Pose2D) -> np.ndarray:
-        """Map-frame points where the tracked moving obstacles will be over the next
-        ``moving_predict_s`` (their last hits shifted along their velocity)."""
+        """Map-frame points where tracked moving obstacles that travel ALONG the way (head-on
+        or from behind) will be over the next ``moving_predict_s``: their last hits shifted
+        along their velocity. Obstacles that cross the way are left to the wait rule: a
+        crossing obstacle turns around out of sight, and a plan around its sweep would lead
+        into where it comes from."""
         tracks = [tr for tr in self.tracker.tracks if tr.moving(self.p.moving_speed_min)]
         if not tracks or self.view is None:
             return np.zeros((0, 2))
+        c, s = math.cos(self._odom_pose.yaw), math.sin(self._odom_pose.yaw)
+        ce, se = math.cos(est.yaw), math.sin(est.yaw)
         taus = np.arange(0.0, self.p.moving_predict_s + 1e-9, 0.5)
-        pts = np.vstack([tr.points + tr.velocity * tau for tr in tracks for tau in taus])
-        return to_frame(est, from_frame(self._odom_pose, pts))
+        chunks = []
+        for tr in tracks:
+            # velocity and centroid in the map frame (through base_link)
+            vb = (c * tr.velocity[0] + s * tr.velocity[1], -s * tr.velocity[0] + c * tr.velocity[1])
+            vm = np.array([ce * vb[0] - se * vb[1], se * vb[0] + ce * vb[1]])
+            cm = to_frame(est, from_frame(self._odom_pose, tr.centroid[None, :]))[0]
+            way = self._way_direction(cm, est)
+            speed = float(np.hypot(*vm))
+            if speed <= 0.0 or abs(float(vm @ way)) / speed < self.p.along_cos_min:
+                continue
+            pts = to_frame(est, from_frame(self._odom_pose, tr.points))
+            chunks.extend(pts + vm * tau for tau in taus)
+        return np.vstack(chunks) if chunks else np.zeros((0, 2))
+
+    def _way_direction(self, xy: np.ndarray, est: Pose2D) -> np.ndarray:
+        """Unit direction of the current plan near ``xy`` (map frame), else the robot's heading."""
+        pts = self.current_plan
+        if pts is not None and len(pts) >= 2:
+            k = int(np.argmin(np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])))
+            a, b = pts[max(k - 3, 0)], pts[min(k + 3, len(pts) - 1)]
+            d = b - a
+            n = float(np.hypot(*d))
+            if n > 1e-6:
+                return d / n
+        return np.array([math.cos(est.yaw), math.sin(est.yaw)])
 
     def _nearest(self, est: Pose2D) -> tuple[int, float]:
         pts = self.current_plan

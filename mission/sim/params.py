@@ -109,8 +109,9 @@ class NavParams:
     moving_speed_min: float = 0.08         # tracked clusters faster than this are moving (m/s)
     evade_horizon_s: float = 2.5           # moving obstacles are predicted this far ahead
     evade_commit_s: float = 0.6            # an evasive command is kept this long (no dithering)
-    moving_predict_s: float = 3.0          # replans keep off where moving obstacles head ...
+    moving_predict_s: float = 6.0          # replans keep off where moving obstacles head ...
     moving_detour_max_m: float = 3.0       # ... unless that makes the path this much longer
+    along_cos_min: float = 0.7             # ... for obstacles moving along the way (|cos| above this)
     cluster_gap: float = 0.15
 
 

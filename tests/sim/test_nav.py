@@ -166,23 +166,33 @@ def test_unknown_cone_in_the_way_is_hit():
 
 
 def test_moving_obstacle_crossing_the_path_passes_without_contact():
-    mover = Obstacle(circle=(4.5, 0.6, 0.25), path=((4.5, 5.4),), speed=0.3)
+    # timed so that it crosses the robot's way just as the robot gets there
+    mover = Obstacle(circle=(4.5, 1.4, 0.25), path=((4.5, 0.6), (4.5, 5.4)), speed=0.25)
     sc = scenario(obstacles=[mover])
     for seed in (0, 1):
         b = backend(sc=sc, seed=seed)
         gid = b.navigate_to(Pose2D(8.0, 3.0, 0.0))
-        assert run_until(b, done(gid), 90.0)
+        modes = set()
+        closest = math.inf
+        while b.time < 90.0 and not b.goal_state(gid).status.done:
+            b.step()
+            modes.add(b.nav.mode)
+            _, x, y, r = b.obstacle_states()[0]
+            closest = min(closest, math.hypot(x - b.true_pose.x, y - b.true_pose.y) - r - 0.17)
         assert b.goal_state(gid).status is GoalStatus.SUCCEEDED
-        assert b.contacts == 0
+        assert b.contacts == 0 and closest > 0.05
+        assert modes & {"waiting", "evading"}   # it did have to give way
 
 
 def test_moving_obstacle_head_on_is_evaded():
     mover = Obstacle(circle=(8.0, 3.0, 0.25), path=((1.5, 3.0),), speed=0.25)
     sc = scenario(start=(2.0, 3.0, 0.0), obstacles=[mover])
-    b = backend(sc=sc)
-    gid = b.navigate_to(Pose2D(8.5, 3.0, 0.0))
-    run_until(b, done(gid), 80.0)
-    assert b.contacts == 0
+    for seed in (0, 3):
+        b = backend(sc=sc, seed=seed)
+        gid = b.navigate_to(Pose2D(8.5, 3.0, 0.0))
+        run_until(b, done(gid), 80.0)
+        assert b.contacts == 0
+        assert b.goal_state(gid).status is GoalStatus.SUCCEEDED
 
 
 def test_blocked_corridor_fails():
