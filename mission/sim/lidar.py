@@ -3,7 +3,9 @@
 Owns :class:`Scan` (ranges in base_link, counter-clockwise from ``angle_min``; REP-103) and
 :class:`Lidar`, which casts against walls and obstacles of :class:`mission.sim.world.World` at
 the TRUE pose and adds Gaussian range noise. Cones are below the scan plane and never seen.
-Readings outside [range_min, range_max] are ``inf`` (no return).
+Readings outside [range_min, range_max] are ``inf`` (no return). The scan is given directly
+in base_link (beam 0 points backwards, angles counter-clockwise), i.e. already through the TF
+that on the robot undoes the RPLIDAR link's +90 deg yaw in the TurtleBot4 URDF.
 """
 from __future__ import annotations
 

@@ -119,9 +119,13 @@ class NavigationServer:
         self._next_id += 1
         g = _Goal(gid, goal, t)
         self.goals[gid] = g
-        self.active = g
         self.events.append({"t": t, "type": "goal_sent", "goal_id": gid,
                             "goal": [round(goal.x, 4), round(goal.y, 4), round(goal.yaw, 4)]})
+        if not all(math.isfinite(float(v)) for v in (goal.x, goal.y, goal.yaw)):
+            self._finish(g, GoalStatus.FAILED, "invalid_goal", t)  # rejected, as Nav2 would
+            return gid
+        self.active = g
+        self._evade_until = -math.inf
         return gid
 
     def cancel(self, gid: int, t: float) -> None:
@@ -246,12 +250,11 @@ class NavigationServer:
         self._plan_cones = self._cone_xy.copy()
         self._plan_counts = (len(self.constraints.cones), len(self.constraints.gates))
         goal_xy = (g.goal.x, g.goal.y)
-        plan = plan_path(cm, xy, goal_xy, tolerance=self.p.plan_tolerance, use_astar=self.p.use_astar)
+        plan = self._plan(cm, xy, goal_xy)
         swept = self._moving_swept_points(est)
         if plan is not None and swept.shape[0]:
             # re-route around where moving obstacles are heading, if that costs little
-            alt = plan_path(cm.with_obstacle_points(swept), xy, goal_xy, tolerance=self.p.plan_tolerance,
-                            use_astar=self.p.use_astar)
+            alt = self._plan(cm.with_obstacle_points(swept), xy, goal_xy)
             if alt is not None and _length(alt.points) <= _length(plan.points) + self.p.moving_detour_max_m:
                 plan = alt
         if plan is None or len(plan.points) == 0:
@@ -302,6 +305,12 @@ class NavigationServer:
         d2 = (ahead[:, None, 0] - pts[None, :, 0]) ** 2 + (ahead[:, None, 1] - pts[None, :, 1]) ** 2
         lim = self.radius + 0.71 * self.map.res + self.p.safety_margin
         return bool(d2.min() < lim * lim)
+
+    def _plan(self, cm, xy, goal_xy):
+        try:
+            return plan_path(cm, xy, goal_xy, tolerance=self.p.plan_tolerance, use_astar=self.p.use_astar)
+        except ValueError:  # non-finite input: no plan (counted by the caller)
+            return None
 
     def _moving_swept_points(self, est: Pose2D) -> np.ndarray:
         """Map-frame points where tracked moving obstacles that travel ALONG the way (head-on

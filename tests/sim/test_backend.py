@@ -213,3 +213,64 @@ def test_events_and_plan_identity():
     assert all("t" in e and "type" in e for e in ev)
     assert b.drain_events() == []
     assert b.goal_state(gid).status is GoalStatus.SUCCEEDED
+
+
+def test_localizer_hook_replaces_truth_mode():
+    from mission.robot import PoseEstimate
+    from mission.sim.backend import LOCALIZERS
+    from mission.sim.localizer import Localizer, TruthLocalizer
+
+    class Frozen:
+        """A stand-in filter: reports a fixed pose, counts what it is given."""
+
+        def __init__(self):
+            self.updates, self.scans, self.requests = 0, 0, []
+
+        def update(self, odom_delta, scan, t):
+            self.updates += 1
+            self.scans += scan is not None
+
+        def estimate(self):
+            return PoseEstimate(Pose2D(1.0, 2.0, 0.0), health=0.42, localized=False, stamp=0.0)
+
+        def request_global(self):
+            self.requests.append("global")
+            return False
+
+        def request_around(self, pose, std_xy, std_yaw):
+            self.requests.append(("around", pose))
+            return True
+
+    f = Frozen()
+    assert isinstance(f, Localizer)
+    assert isinstance(TruthLocalizer(Pose2D(0, 0, 0), lambda: Pose2D(0, 0, 0)), Localizer)
+    b = SimBackend(scenario(), room(), quiet_params(), 0, localizer=f)
+    for _ in range(8):
+        b.step()
+    assert f.updates == 8 and f.scans == 2          # lidar at 5 Hz
+    assert b.pose_estimate().health == 0.42
+    call = b.request_relocalization()
+    run_until(b, lambda b: call.done, 1.0)
+    assert call.status.value == "failed" and f.requests == ["global"]
+    # by name, through SimParams.localization
+    LOCALIZERS["frozen-test"] = lambda backend: Frozen()
+    try:
+        p = quiet_params()
+        p.localization = "frozen-test"
+        b2 = SimBackend(scenario(), room(), p, 0)
+        assert b2.pose_estimate().pose == Pose2D(1.0, 2.0, 0.0)
+    finally:
+        del LOCALIZERS["frozen-test"]
+
+
+def test_cmd_vel_timeout_option():
+    p = quiet_params()
+    p.base.cmd_vel_timeout_s = 0.5
+    b = backend(params=p)
+    b.drive(0.2, 0.0)
+    for _ in range(6):
+        b.step()
+    assert b.velocity[0] == pytest.approx(0.2)
+    for _ in range(10):
+        b.step()
+    assert b.velocity[0] == 0.0       # not refreshed for 0.5 s: the base stops

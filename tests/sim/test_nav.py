@@ -273,3 +273,13 @@ def test_one_way_door_seen_from_its_exit_side_is_closed():
     gid = b.navigate_to(Pose2D(1.0, 1.0, 0.0))
     b.step()
     assert b.goal_state(gid).status is GoalStatus.ACTIVE
+
+
+def test_non_finite_goal_is_rejected():
+    b = backend()
+    gid = b.navigate_to(Pose2D(float("nan"), 3.0, 0.0))
+    assert b.goal_state(gid).status is GoalStatus.FAILED and b.nav.goal_reason(gid) == "invalid_goal"
+    b.drive(0.1, 0.0)   # no goal active: cmd_vel is obeyed
+    for _ in range(10):
+        b.step()
+    assert b.velocity[0] == pytest.approx(0.1)
