@@ -1,0 +1,601 @@
+"""Simulated navigation server with Nav2 ``NavigateToPose`` semantics (SPEC sections 4-5).
+
+Owns goal life cycles (pending -> active -> succeeded | failed | canceled; a new goal preempts
+the running one, which ends CANCELED; results by goal id), global planning with
+``planning.plan_path`` on ``planning.build_costmap`` (the map + the known cones and gates,
+one-way doors closed as seen from the estimated pose) plus the lidar's local obstacles,
+replanning at ``replan_hz`` when something changed and at once when blocked, a regulated
+pure-pursuit follower with rotate-to-heading, Nav2's goal checker (xy tolerance, yaw
+ignored) and progress checker (``progress_min_m`` within ``progress_window_s``).
+
+A safety layer keeps the robot clear of what it senses: each command is rolled out over a
+short horizon against the last scan's hits and the known cones (slow down, else stop and
+replan around the obstacle), and against tracked *moving* clusters predicted at constant
+velocity (wait; when even standing still is unsafe, pick the evasive command with the best
+predicted clearance). It uses only the map, the scans, the odometry and the estimated pose:
+never the true world.
+
+Frames: plans and goals in the map frame of the *estimated* pose (m, rad); commands in
+base_link (m/s, rad/s); all times are sim time (s).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from mission.robot import GoalState, GoalStatus, PlanningConstraints
+from mission.sim.kinematics import clamp
+from mission.sim.lidar import Scan
+from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame, to_frame
+from mission.sim.params import BaseParams, NavParams
+from mission.sim.world import StaticMap
+from planning.costmap import build_costmap
+from planning.geometry import Pose2D
+from planning.planner import plan_path
+from planning.rules import CONE_BASE_RADIUS_M
+
+
+@dataclass
+class _Goal:
+    gid: int
+    goal: Pose2D
+    sent: float
+    status: GoalStatus = GoalStatus.PENDING
+    reason: str = ""
+    distance_remaining: Optional[float] = None
+    progress_xy: tuple = (0.0, 0.0)
+    progress_t: float = 0.0
+    plan_fail_since: Optional[float] = None
+
+
+def _length(points: np.ndarray) -> float:
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
+
+
+def _door_points(gates, step: float) -> np.ndarray:
+    """Points every ``step`` m along the segments between each gate's cones (map frame)."""
+    out = []
+    for g in gates:
+        a, b = g.left, g.right
+        n = max(2, int(math.hypot(a.x - b.x, a.y - b.y) / step) + 2)
+        f = np.linspace(0.0, 1.0, n)
+        out.append(np.stack([a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)], axis=1))
+    return np.vstack(out)
+
+
+class NavigationServer:
+    """One robot's navigation stack; the backend calls :meth:`on_scan` and :meth:`command`."""
+
+    def __init__(self, grid, params: NavParams, base: BaseParams, robot_radius: float = 0.17) -> None:
+        self.grid = grid
+        self.map = StaticMap(grid)   # what the robot knows: the map itself
+        self.p = params
+        self.base = base
+        self.radius = robot_radius
+        self.goals: dict[int, _Goal] = {}
+        self.active: Optional[_Goal] = None
+        self._next_id = 1
+        self.constraints = PlanningConstraints()
+        self._cversion = 0
+        self._cm = None
+        self._cm_key = None
+        self.tracker = ClusterTracker(self.map, gap=params.cluster_gap, speed_min=params.moving_speed_min)
+        self.layer = LocalObstacleLayer(self.map, params.obstacle_range, params.local_decay_s)
+        self.view: Optional[ScanView] = None
+        self.current_plan: Optional[np.ndarray] = None
+        self._plan_s: Optional[np.ndarray] = None
+        self._near = 0
+        self._plan_key = None
+        self._last_plan_t = -math.inf
+        self.blocked = False
+        self.mode = "idle"            # idle | following | rotating | slowing | blocked | waiting | evading
+        self.events: list[dict] = []
+        self.plans_made = 0
+        self.plan_failures = 0
+        self._odom_pose = Pose2D(0.0, 0.0, 0.0)
+        self._checked_layer = -1
+        self._near_scan = None
+        self._near_dist = math.inf
+        self._doors_cache = None
+        self._door_state: list = []
+        self._cone_xy = np.zeros((0, 2))
+        self._v_now = 0.0
+        self._w_now = 0.0
+        self._evade_cmd = (0.0, 0.0)
+        self._evade_until = -math.inf
+        self._plan_cones = self._cone_xy
+        self._plan_counts = (0, 0)
+        self._path_blocked = False
+
+    # -- goals -----------------------------------------------------------------------------
+    def navigate_to(self, goal: Pose2D, t: float) -> int:
+        if self.active is not None:
+            self._finish(self.active, GoalStatus.CANCELED, "preempted", t)
+        gid = self._next_id
+        self._next_id += 1
+        g = _Goal(gid, goal, t)
+        self.goals[gid] = g
+        self.events.append({"t": t, "type": "goal_sent", "goal_id": gid,
+                            "goal": [round(goal.x, 4), round(goal.y, 4), round(goal.yaw, 4)]})
+        if not all(math.isfinite(float(v)) for v in (goal.x, goal.y, goal.yaw)):
+            self._finish(g, GoalStatus.FAILED, "invalid_goal", t)  # rejected, as Nav2 would
+            return gid
+        self.active = g
+        self._evade_until = -math.inf
+        return gid
+
+    def cancel(self, gid: int, t: float) -> None:
+        g = self.goals.get(gid)
+        if g is not None and not g.status.done:
+            self._finish(g, GoalStatus.CANCELED, "canceled", t)
+
+    def goal_state(self, gid: int) -> GoalState:
+        g = self.goals.get(gid)
+        if g is None:
+            return GoalState(gid, GoalStatus.UNKNOWN)
+        return GoalState(gid, g.status, g.distance_remaining)
+
+    def goal_reason(self, gid: int) -> str:
+        g = self.goals.get(gid)
+        return "" if g is None else g.reason
+
+    @property
+    def busy(self) -> bool:
+        """True while a goal is pending or active (cmd_vel from outside is then ignored)."""
+        return self.active is not None
+
+    def _finish(self, g: _Goal, status: GoalStatus, reason: str, t: float) -> None:
+        g.status = status
+        g.reason = reason
+        self.events.append({"t": t, "type": "goal_result", "goal_id": g.gid, "status": status.value,
+                            "reason": reason})
+        if self.active is g:
+            self.active = None
+            self.current_plan = None
+            self._plan_s = None
+            self.blocked = False
+            self.mode = "idle"
+
+    # -- inputs -------------------------------------------------------------------------------
+    def set_constraints(self, c: PlanningConstraints) -> None:
+        new = PlanningConstraints(cones=tuple(c.cones), gates=tuple(c.gates))
+        if (new.cones, new.gates) != (tuple(self.constraints.cones), tuple(self.constraints.gates)):
+            self.constraints = new
+            self._cversion += 1
+            self._cone_xy = self._known_cone_points()
+
+    def _known_cone_points(self) -> np.ndarray:
+        pts = [(c.x, c.y) for c in self.constraints.cones]
+        for gt in self.constraints.gates:
+            pts.extend([(gt.left.x, gt.left.y), (gt.right.x, gt.right.y)])
+        return np.asarray(pts, dtype=float).reshape(-1, 2)
+
+    def clear_local(self) -> None:
+        self.layer.clear()
+
+    def on_scan(self, scan: Scan, odom_pose: Pose2D, est_pose: Pose2D) -> None:
+        self.view = self.tracker.update(scan, odom_pose, est_pose)
+        self.layer.update(scan, est_pose, self.view)
+
+    # -- planning -----------------------------------------------------------------------------
+    def _doors(self, xy) -> tuple:
+        """Which gates are closed one-way doors now: a gate closes once the robot is more than
+        ``door_margin_m`` beyond its line on the exit side, and opens again only once the robot
+        is that far back on the entry side (hysteresis: a door never closes on the robot
+        while it passes through)."""
+        if not self.constraints.gates:
+            return ()
+        ck = (self._cversion, round(xy[0], 2), round(xy[1], 2))
+        if self._doors_cache is not None and self._doors_cache[0] == ck:
+            return self._doors_cache[1]
+        m = self.p.door_margin_m
+        out = []
+        states = []
+        for g in self.constraints.gates:
+            mid = g.midpoint
+            s = (xy[0] - mid.x) * math.cos(g.direction) + (xy[1] - mid.y) * math.sin(g.direction)
+            state = None  # the same door as before (its estimate moves a little): same state
+            best = 0.5
+            for px, py, pst in self._door_state:
+                d = math.hypot(px - mid.x, py - mid.y)
+                if d < best:
+                    best, state = d, pst
+            if state is None:
+                state = s > 0.0
+            if s > m:
+                state = True
+            elif s < -m:
+                state = False
+            states.append((mid.x, mid.y, state))
+            out.append(state)
+        self._door_state = states
+        self._doors_cache = (ck, tuple(out))
+        return tuple(out)
+
+    def _costmap_key(self, xy) -> tuple:
+        """What the global costmap depends on: the constraints and which one-way doors are
+        closed; cheap, computed every step."""
+        return (self._cversion, self._doors(xy))
+
+    def _global_costmap(self, xy):
+        gates = list(self.constraints.gates)
+        key = self._costmap_key(xy)
+        if key != self._cm_key:
+            cm = build_costmap(self.grid, self.constraints.cones, gates, robot_xy=None)
+            closed = [g for g, shut in zip(gates, key[1]) if shut]
+            if closed:
+                cm = cm.with_obstacle_points(_door_points(closed, 0.25 * self.map.res))
+            self._cm = cm
+            self._cm_key = key
+        return self._cm, key
+
+    def local_costmap(self, xy):
+        """The planner's costmap now: global (map + rules) plus the local obstacle cells."""
+        cm, _ = self._global_costmap(xy)
+        if self.layer.cells.size:
+            cm = cm.with_obstacle_points(self.layer.points())
+        return cm
+
+    def _replan(self, g: _Goal, est: Pose2D, t: float) -> bool:
+        xy = (est.x, est.y)
+        cm, key = self._global_costmap(xy)
+        if self.layer.cells.size:
+            cm = cm.with_obstacle_points(self.layer.points())
+        self._last_plan_t = t
+        self._plan_key = (key, self.layer.version)
+        self._plan_cones = self._cone_xy.copy()
+        self._plan_counts = (len(self.constraints.cones), len(self.constraints.gates))
+        goal_xy = (g.goal.x, g.goal.y)
+        plan = self._plan(cm, xy, goal_xy)
+        swept = self._moving_swept_points(est)
+        if plan is not None and swept.shape[0]:
+            # re-route around where moving obstacles are heading, if that costs little
+            alt = self._plan(cm.with_obstacle_points(swept), xy, goal_xy)
+            if alt is not None and _length(alt.points) <= _length(plan.points) + self.p.moving_detour_max_m:
+                plan = alt
+        if plan is None or len(plan.points) == 0:
+            self.plan_failures += 1
+            return False
+        pts = np.array(plan.points, dtype=float).reshape(-1, 2)
+        if len(pts) == 1:
+            pts = np.vstack([pts, pts])
+        self.current_plan = pts
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        self._plan_s = np.concatenate([[0.0], np.cumsum(seg)])
+        self._near = 0
+        self.blocked = False
+        self._path_blocked = False
+        self.plans_made += 1
+        return True
+
+    def _constraints_matter(self, cm_key: tuple, near: int) -> bool:
+        """Whether new constraints call for a new plan: other cones or gates, a one-way door
+        that changed, a cone moved more than ``cone_replan_m`` since the plan, or a cone near
+        the path ahead that moved more than a few centimetres."""
+        old_key = self._plan_key[0]
+        if cm_key[1] != old_key[1] or self._plan_counts != (len(self.constraints.cones), len(self.constraints.gates)):
+            return True
+        if self._cone_xy.shape != self._plan_cones.shape:
+            return True
+        if self._cone_xy.shape[0] == 0:
+            return False
+        moved = np.hypot(*(self._cone_xy - self._plan_cones).T)
+        if float(moved.max()) > self.p.cone_replan_m:
+            return True
+        s = self._plan_s
+        end = int(np.searchsorted(s, s[near] + self.p.blocked_check_m))
+        ahead = self.current_plan[near:end + 1]
+        d2 = (ahead[:, None, 0] - self._cone_xy[None, :, 0]) ** 2 + (ahead[:, None, 1] - self._cone_xy[None, :, 1]) ** 2
+        lim = self.radius + CONE_BASE_RADIUS_M + 0.25
+        close = d2.min(axis=0) < lim * lim
+        return bool(np.any(close & (moved > 0.03)))
+
+    def _local_blocks_path(self, near: int) -> bool:
+        """Whether a local obstacle cell lies on the plan's next ``lookahead_check_m``."""
+        if self.layer.cells.size == 0 or self.current_plan is None:
+            return False
+        s = self._plan_s
+        end = int(np.searchsorted(s, s[near] + self.p.blocked_check_m))
+        ahead = self.current_plan[near:end + 1]
+        pts = self.layer.points()
+        d2 = (ahead[:, None, 0] - pts[None, :, 0]) ** 2 + (ahead[:, None, 1] - pts[None, :, 1]) ** 2
+        lim = self.radius + 0.71 * self.map.res + self.p.safety_margin
+        return bool(d2.min() < lim * lim)
+
+    def _plan(self, cm, xy, goal_xy):
+        try:
+            return plan_path(cm, xy, goal_xy, tolerance=self.p.plan_tolerance, use_astar=self.p.use_astar)
+        except ValueError:  # non-finite input: no plan (counted by the caller)
+            return None
+
+    def _moving_swept_points(self, est: Pose2D) -> np.ndarray:
+        """Map-frame points where tracked moving obstacles that travel ALONG the way (head-on
+        or from behind) will be over the next ``moving_predict_s``: their last hits shifted
+        along their velocity. Obstacles that cross the way are left to the wait rule: a
+        crossing obstacle turns around out of sight, and a plan around its sweep would lead
+        into where it comes from."""
+        tracks = [tr for tr in self.tracker.tracks if tr.moving(self.p.moving_speed_min)]
+        if not tracks or self.view is None:
+            return np.zeros((0, 2))
+        c, s = math.cos(self._odom_pose.yaw), math.sin(self._odom_pose.yaw)
+        ce, se = math.cos(est.yaw), math.sin(est.yaw)
+        taus = np.arange(0.0, self.p.moving_predict_s + 1e-9, 0.5)
+        chunks = []
+        for tr in tracks:
+            # velocity and centroid in the map frame (through base_link)
+            vb = (c * tr.velocity[0] + s * tr.velocity[1], -s * tr.velocity[0] + c * tr.velocity[1])
+            vm = np.array([ce * vb[0] - se * vb[1], se * vb[0] + ce * vb[1]])
+            cm = to_frame(est, from_frame(self._odom_pose, tr.centroid[None, :]))[0]
+            way = self._way_direction(cm, est)
+            speed = float(np.hypot(*vm))
+            if speed <= 0.0 or abs(float(vm @ way)) / speed < self.p.along_cos_min:
+                continue
+            pts = to_frame(est, from_frame(self._odom_pose, tr.points))
+            chunks.extend(pts + vm * tau for tau in taus)
+        return np.vstack(chunks) if chunks else np.zeros((0, 2))
+
+    def _way_direction(self, xy: np.ndarray, est: Pose2D) -> np.ndarray:
+        """Unit direction of the current plan near ``xy`` (map frame), else the robot's heading."""
+        pts = self.current_plan
+        if pts is not None and len(pts) >= 2:
+            k = int(np.argmin(np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])))
+            a, b = pts[max(k - 3, 0)], pts[min(k + 3, len(pts) - 1)]
+            d = b - a
+            n = float(np.hypot(*d))
+            if n > 1e-6:
+                return d / n
+        return np.array([math.cos(est.yaw), math.sin(est.yaw)])
+
+    def _nearest(self, est: Pose2D) -> tuple[int, float]:
+        pts = self.current_plan
+        lo = self._near
+        hi = min(len(pts), lo + 60)
+        d = np.hypot(pts[lo:hi, 0] - est.x, pts[lo:hi, 1] - est.y)
+        k = int(np.argmin(d))
+        self._near = lo + k
+        return self._near, float(d[k])
+
+    # -- the controller ------------------------------------------------------------------------
+    def command(self, t: float, est: Pose2D, odom_pose: Pose2D, v_now: float,
+                w_now: float = 0.0) -> Optional[tuple[float, float]]:
+        """Velocity command for this step, or None when no goal is active. ``v_now``, ``w_now``:
+        the base's velocities (the wheel encoders')."""
+        g = self.active
+        if g is None:
+            return None
+        self._v_now, self._w_now = v_now, w_now
+        self._odom_pose = odom_pose
+        if g.status is GoalStatus.PENDING:
+            g.status = GoalStatus.ACTIVE
+            g.progress_xy, g.progress_t = (est.x, est.y), t
+            if not self._replan(g, est, t):
+                self._finish(g, GoalStatus.FAILED, "no_path", t)
+                return (0.0, 0.0)
+        dist_goal = math.hypot(g.goal.x - est.x, g.goal.y - est.y)
+        if dist_goal <= self.p.xy_goal_tolerance:
+            g.distance_remaining = dist_goal
+            self._finish(g, GoalStatus.SUCCEEDED, "goal_reached", t)
+            return (0.0, 0.0)
+        # progress checker
+        if math.hypot(est.x - g.progress_xy[0], est.y - g.progress_xy[1]) >= self.p.progress_min_m:
+            g.progress_xy, g.progress_t = (est.x, est.y), t
+        elif t - g.progress_t > self.p.progress_window_s:
+            self._finish(g, GoalStatus.FAILED, "no_progress", t)
+            return (0.0, 0.0)
+        # replanning: at most replan_hz, and only when something changed that matters
+        near, off = self._nearest(est)
+        cm_key = self._costmap_key((est.x, est.y))
+        if self.layer.version != self._checked_layer:
+            self._checked_layer = self.layer.version
+            self._path_blocked = self._path_blocked or self._local_blocks_path(near)
+        since = t - self._last_plan_t
+        period = 1.0 / self.p.replan_hz
+        if cm_key != self._plan_key[0] and not self._constraints_matter(cm_key, near):
+            self._plan_key = (cm_key, self._plan_key[1])  # small shifts away from the path: keep it
+        need = cm_key != self._plan_key[0] or off > 0.5 or self._path_blocked
+        stale = self.layer.version != self._plan_key[1] and since >= self.p.local_replan_s
+        if (self.blocked and since >= 0.5) or ((need or stale) and since >= period):
+            if self._replan(g, est, t):
+                g.plan_fail_since = None
+                near, off = self._nearest(est)
+            else:
+                g.plan_fail_since = t if g.plan_fail_since is None else g.plan_fail_since
+                if t - g.plan_fail_since >= self.p.replan_fail_s:
+                    self._finish(g, GoalStatus.FAILED, "no_path", t)
+                    return (0.0, 0.0)
+        s = self._plan_s
+        g.distance_remaining = off + float(s[-1] - s[near])
+        v, w = self._pure_pursuit(est, near, v_now, g)
+        v, w = self._safety(t, est, odom_pose, v, w)
+        return float(v), float(w)
+
+    def _pure_pursuit(self, est: Pose2D, near: int, v_now: float, g: _Goal) -> tuple[float, float]:
+        p = self.p
+        pts, s = self.current_plan, self._plan_s
+        look = clamp(abs(v_now) * p.lookahead_time, p.lookahead_min, p.lookahead_max)
+        target_s = s[near] + look
+        k = int(np.searchsorted(s, target_s))
+        remaining = float(s[-1] - s[near])
+        if k >= len(pts) - 1:
+            tx, ty = pts[-1]
+        else:
+            tx, ty = pts[k]
+        c, sn = math.cos(est.yaw), math.sin(est.yaw)
+        dx, dy = tx - est.x, ty - est.y
+        lx, ly = c * dx + sn * dy, -sn * dx + c * dy
+        alpha = math.atan2(ly, lx)
+        max_v, max_w = self.base.max_v, self.base.max_w
+        if abs(alpha) > p.rotate_to_heading_angle:
+            self.mode = "rotating"
+            w = math.copysign(min(max_w, max(0.4, p.rotate_gain * abs(alpha))), alpha)
+            return 0.0, w
+        d2 = lx * lx + ly * ly
+        curv = 2.0 * ly / d2 if d2 > 1e-9 else 0.0
+        v = max_v
+        if abs(curv) > 1e-9 and 1.0 / abs(curv) < p.min_curvature_radius:
+            v *= (1.0 / abs(curv)) / p.min_curvature_radius
+        dist_end = min(remaining, math.hypot(g.goal.x - est.x, g.goal.y - est.y))
+        if dist_end < p.approach_dist:
+            v = min(v, max(max_v * dist_end / p.approach_dist, p.min_approach_v))
+        clear = self._nearest_clearance(est)
+        if clear < p.slow_near_obstacle_m:
+            v = min(v, max(max_v * clear / p.slow_near_obstacle_m, p.min_v_near_obstacle))
+        w = v * curv
+        if abs(w) > max_w:
+            v *= max_w / abs(w)
+            w = math.copysign(max_w, w)
+        self.mode = "following"
+        return v, w
+
+    # -- safety -------------------------------------------------------------------------------
+    def _obstacles(self, t: float, est: Pose2D, odom_pose: Pose2D, reach: float, reach_moving: float):
+        """Static points (base frame) within ``reach`` with their radii, moving points
+        within ``reach_moving`` and their velocities (base frame)."""
+        empty = np.zeros((0, 2))
+        s_pts, s_rad, m_pts, m_vel = empty, np.zeros(0), empty, empty
+        if self.view is not None and self.view.points_odom.shape[0]:
+            v = self.view
+            po = v.points_odom
+            d2 = (po[:, 0] - odom_pose.x) ** 2 + (po[:, 1] - odom_pose.y) ** 2
+            stat = (d2 <= reach * reach) & ~v.moving_mask
+            s_pts = from_frame(odom_pose, po[stat])
+            s_rad = np.zeros(s_pts.shape[0])
+            mov = v.moving_mask & (d2 <= reach_moving * reach_moving)
+            if mov.any():
+                c, s = math.cos(odom_pose.yaw), math.sin(odom_pose.yaw)
+                vel = v.moving_velocity[mov]
+                vb = np.stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1]], axis=1)
+                now_odom = v.points_odom[mov] + vel * (t - v.stamp)
+                m_pts = from_frame(odom_pose, now_odom)
+                m_vel = vb
+        if self._cone_xy.shape[0]:
+            cb = from_frame(est, self._cone_xy)
+            near = np.hypot(cb[:, 0], cb[:, 1]) <= reach + CONE_BASE_RADIUS_M
+            s_pts = np.vstack([s_pts, cb[near]])
+            s_rad = np.concatenate([s_rad, np.full(int(near.sum()), CONE_BASE_RADIUS_M)])
+        return s_pts, s_rad, m_pts, m_vel
+
+    def _nearest_clearance(self, est: Pose2D) -> float:
+        """Gap (m) between the robot disc and the nearest sensed hit or known cone."""
+        best = math.inf
+        if self.view is not None and self.view.points_odom.shape[0]:
+            # nearest hit at scan time, less the distance driven since (odom frame)
+            v = self.view
+            if self._near_scan is not v:
+                d = np.hypot(v.points_odom[:, 0] - v.odom_pose.x, v.points_odom[:, 1] - v.odom_pose.y)
+                self._near_scan, self._near_dist = v, float(d.min())
+            op = self._odom_pose
+            best = self._near_dist - math.hypot(op.x - v.odom_pose.x, op.y - v.odom_pose.y) - self.radius
+        if self._cone_xy.shape[0]:
+            d = np.hypot(self._cone_xy[:, 0] - est.x, self._cone_xy[:, 1] - est.y)
+            best = min(best, float(d.min()) - CONE_BASE_RADIUS_M - self.radius)
+        return best
+
+    def _rollout(self, v: float, w: float, ts: np.ndarray, v0: float = None, w0: float = None) -> np.ndarray:
+        """Robot positions (base frame of now), (K, 2), at times ``ts`` (0, dt, 2 dt, ...)
+        commanding (v, w) from the velocities (v0, w0) under the acceleration limits."""
+        if v0 is None:
+            v0, w0 = v, w
+        dt = float(ts[1] - ts[0]) if ts.shape[0] > 1 else 0.1
+        a, al = self.base.max_acc * dt, self.base.max_alpha * dt
+        k = np.arange(ts.shape[0] - 1, dtype=np.float64)   # velocity over step k: ramped k+1 times
+        vk = v0 + np.clip(v - v0, -a * (k + 1), a * (k + 1))
+        wk = w0 + np.clip(w - w0, -al * (k + 1), al * (k + 1))
+        out = np.zeros((ts.shape[0], 2))
+        th = np.cumsum(wk * dt) - wk * dt
+        out[1:, 0] = np.cumsum(vk * np.cos(th)) * dt
+        out[1:, 1] = np.cumsum(vk * np.sin(th)) * dt
+        return out
+
+    def _clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel, v0=None, w0=None):
+        """Per time: gap to static things and to predicted moving things (m; inf if none)."""
+        xy = self._rollout(v, w, ts, v0, w0)
+        if s_pts.shape[0]:
+            d = np.hypot(xy[:, 0:1] - s_pts[None, :, 0], xy[:, 1:2] - s_pts[None, :, 1]) - s_rad[None, :]
+            ds = d.min(axis=1) - self.radius
+        else:
+            ds = np.full(ts.shape, np.inf)
+        if m_pts.shape[0]:
+            px = m_pts[None, :, 0] + m_vel[None, :, 0] * ts[:, None]
+            py = m_pts[None, :, 1] + m_vel[None, :, 1] * ts[:, None]
+            dm = np.hypot(xy[:, 0:1] - px, xy[:, 1:2] - py).min(axis=1) - self.radius
+        else:
+            dm = np.full(ts.shape, np.inf)
+        return ds, dm
+
+    def _safety(self, t: float, est: Pose2D, odom_pose: Pose2D, v: float, w: float) -> tuple[float, float]:
+        """Keep the command clear of sensed things (see module doc)."""
+        p = self.p
+        if self.view is None:
+            return v, w
+        h = p.safety_horizon_s
+        he = p.evade_horizon_s
+        max_v, max_w = self.base.max_v, self.base.max_w
+        reach = max(abs(v), abs(self._v_now)) * h + self.radius + p.safety_margin + 0.05
+        reach_m = max_v * he + self.radius + 1.5
+        s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, reach, reach_m)
+        if s_pts.shape[0] == 0 and m_pts.shape[0] == 0:
+            return v, w
+        ts = np.arange(0.0, h + 1e-9, 0.1)
+        te = np.arange(0.0, he + 1e-9, 0.1)
+        d0s, _ = self._clearances(0.0, 0.0, ts[:1], s_pts, s_rad, m_pts, m_vel)
+        now_static = float(d0s[0])
+        v0, w0 = self._v_now, self._w_now
+
+        def static_ok(ds) -> bool:
+            worst = float(ds.min())
+            return worst >= p.safety_margin or worst >= now_static - 1e-4
+
+        def moving_ok(dm) -> bool:
+            return float(dm.min()) >= p.moving_margin
+
+        # still carrying out an evasive move?
+        if self._evade_until > t:
+            cv, cw = self._evade_cmd
+            ds, dm = self._clearances(cv, cw, ts, s_pts, s_rad, m_pts, m_vel, v0, w0)
+            if static_ok(ds):
+                self.mode = "evading"
+                return cv, cw
+        cmd = None
+        for f in (1.0, 0.5, 0.25):
+            ds, _ = self._clearances(v * f, w * f, ts, s_pts, s_rad, m_pts, m_vel, v0, w0)
+            if static_ok(ds):
+                cmd = (v * f, w * f)
+                break
+        if cmd is None:
+            # blocked by something static in the way: stand (turning in place is always free)
+            self.blocked = True
+            self.mode = "blocked"
+            cmd = (0.0, 0.0)
+        elif cmd[0] != v:
+            self.mode = "slowing"
+        if m_pts.shape[0] == 0:
+            return cmd
+        # moving obstacles: the command held for the longer horizon must keep clear of them
+        _, dm = self._clearances(cmd[0], cmd[1], te, s_pts, s_rad, m_pts, m_vel, v0, w0)
+        if moving_ok(dm):
+            return cmd
+        self.blocked = True  # replan soon: maybe around where the obstacle is going
+        _, dm_stop = self._clearances(0.0, 0.0, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
+        if moving_ok(dm_stop):
+            self.mode = "waiting"
+            return (0.0, 0.0)
+        # even standing is unsafe: the evasive command with the best predicted clearance
+        best, best_score = (0.0, 0.0), -math.inf
+        s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, max_v * he + self.radius + 0.1, reach_m)
+        for cv in (0.0, -0.5 * max_v, 0.5 * max_v, -max_v, max_v):
+            for cw in (0.0, -0.5 * max_w, 0.5 * max_w, -max_w, max_w):
+                ds, dm = self._clearances(cv, cw, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
+                if not static_ok(ds):
+                    continue
+                score = min(float(dm.min()) - p.moving_margin, float(ds.min()) - p.safety_margin + 0.3)
+                if score > best_score + 1e-6:
+                    best, best_score = (cv, cw), score
+        self.mode = "evading"
+        self._evade_cmd = best
+        self._evade_until = t + p.evade_commit_s
+        return best
