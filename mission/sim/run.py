@@ -35,11 +35,22 @@ def load_grid(scenario: Scenario):
 
 
 def _text_progress(stream) -> Progress:
+    """One line rewritten in place on a terminal; a line every 10 sim seconds otherwise."""
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    last = [-1e9]
+
     def show(p: dict) -> None:
         d = p["distance_to_goal"]
-        stream.write(f"\r[sim {p['t']:7.1f} s] {p['branch'] or '-':<16} "
-                     f"goal {'?' if d is None else f'{d:5.1f}'} m  kidnaps {p['kidnaps']}  "
-                     f"x{p['realtime_factor']:.0f} real time   ")
+        text = (f"[sim {p['t']:7.1f} s] {p['branch'] or '-':<16} "
+                f"goal {'?' if d is None else f'{d:5.1f}'} m  kidnaps {p['kidnaps']}  "
+                f"x{p['realtime_factor']:.0f} real time")
+        if tty:
+            stream.write("\r" + text + "   ")
+        elif p["t"] - last[0] >= 10.0:
+            last[0] = p["t"]
+            stream.write(text + "\n")
+        else:
+            return
         stream.flush()
     return show
 
@@ -77,7 +88,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
         if recorder is not None:
             recorder.record_event(event)
 
-    runner = MissionRunner(cfg, backend, emit=emit)
+    runner = MissionRunner(cfg, backend, emit=emit, snapshot=show_tree)
     if progress is None and not quiet:
         progress = _text_progress(stream)
 
@@ -147,7 +158,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
                       "distance_to_goal": None if est is None else est.pose.distance_to(scenario.goal),
                       "realtime_factor": backend.time / wall})
     wall_time = time.perf_counter() - wall_start
-    if progress is not None and not quiet:
+    if progress is not None and not quiet and hasattr(stream, "isatty") and stream.isatty():
         stream.write("\n")
         stream.flush()
 
