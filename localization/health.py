@@ -1,0 +1,148 @@
+"""Localization health: one number in [0, 1] that says whether the pose estimate is right.
+
+Owns the definition used by the simulator (at the MCL estimate) and by the robot (at the
+AMCL estimate, from /scan + /map): it needs only a pose (base_link in the map frame, m and
+rad), a scan (see localization.scan; the lidar pose in base_link inside it), the map's
+:class:`~localization.field.DistanceField` and, optionally, the estimate's covariance.
+AMCL's own covariance stays confidently small after a silent kidnap, so the core of the
+value is the scan: after a kidnap the scan no longer lines up with the map at the estimate.
+
+    match   = fraction of the usable beams (finite, inside (range_min, range_max), up to
+              ``max_beams`` of them) whose endpoint at the estimated pose lies within
+              ``hit_tolerance`` (0.2 m) of an occupied map cell
+    spread  = exp(-((sigma_xy / spread_xy_scale)^2 + (sigma_yaw / spread_yaw_scale)^2) / 2)
+              from the covariance (1 when none is given); sigma_xy is the square root of the
+              largest eigenvalue of its (x, y) block
+    health  = match * spread                                    (instantaneous, per scan)
+
+:class:`HealthMonitor` smooths it with the mean over the last ``window_s`` (1.5 s) of scans
+and keeps a verdict with hysteresis: **localized while the smoothed health is >=
+HEALTH_THRESHOLD (0.5)**; once below, it counts as localized again only at >= threshold +
+``hysteresis`` (0.6). A scan with fewer than ``min_beams`` usable beams (open space, lidar
+blocked) gives no value and leaves the verdict as it was.
+
+Why 0.5: with the seed's lidar (sigma 0.03 m) and a tracking error of a few cm, the match
+fraction at the true pose is >= 0.9 wherever the mapped walls are in view (unmapped
+obstacles lower it by their share of the beams); at a wrong pose it falls to 0.1-0.4
+except where the scan is truly ambiguous (a straight corridor shifted along its axis).
+``benchmarks/bench_mcl.py --health`` prints both distributions for a map.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from localization.field import DistanceField
+from localization.scan import beam_endpoints_base
+from planning.geometry import Pose2D
+
+HEALTH_THRESHOLD = 0.5
+
+
+@dataclass
+class HealthParams:
+    """Health settings (m, rad, s)."""
+
+    hit_tolerance: float = 0.2
+    max_beams: int = 180
+    min_beams: int = 10
+    spread_xy_scale: float = 0.3
+    spread_yaw_scale: float = math.radians(20.0)
+    window_s: float = 1.5
+    threshold: float = HEALTH_THRESHOLD
+    hysteresis: float = 0.1
+
+
+def scan_match_fraction(field: DistanceField, pose: Pose2D, scan, hit_tolerance: float = 0.2,
+                        max_beams: Optional[int] = 180) -> tuple[float, int]:
+    """Fraction of usable beams whose endpoint at ``pose`` is within ``hit_tolerance`` of an
+    occupied cell, and the number of beams used. ``(nan, 0)`` without usable beams."""
+    pts, _ = beam_endpoints_base(scan, max_beams=max_beams)
+    if pts.shape[0] == 0:
+        return float("nan"), 0
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    ex = pose.x + c * pts[:, 0] - s * pts[:, 1]
+    ey = pose.y + s * pts[:, 0] + c * pts[:, 1]
+    d = field.distance(ex, ey)
+    return float(np.mean(d <= hit_tolerance)), int(pts.shape[0])
+
+
+def spread_from_cov(cov: np.ndarray) -> tuple[float, float]:
+    """(sigma_xy, sigma_yaw) of a 3x3 (x, y, yaw) covariance: sqrt of the largest (x, y)
+    eigenvalue (m) and sqrt of the yaw variance (rad)."""
+    cov = np.asarray(cov, dtype=float)
+    sxx, syy, sxy = cov[0, 0], cov[1, 1], cov[0, 1]
+    lam = 0.5 * (sxx + syy) + math.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+    return math.sqrt(max(lam, 0.0)), math.sqrt(max(float(cov[2, 2]), 0.0))
+
+
+def spread_quality(sigma_xy: float, sigma_yaw: float, params: Optional[HealthParams] = None) -> float:
+    """1 for a tight estimate, towards 0 as the spread grows (see the module docstring)."""
+    p = params or HealthParams()
+    q = (sigma_xy / p.spread_xy_scale) ** 2 + (sigma_yaw / p.spread_yaw_scale) ** 2
+    return float(math.exp(-0.5 * q))
+
+
+def health_value(field: DistanceField, pose: Pose2D, scan, cov: Optional[np.ndarray] = None,
+                 params: Optional[HealthParams] = None,
+                 spread: Optional[tuple[float, float]] = None) -> Optional[float]:
+    """Instantaneous health in [0, 1] at ``pose``; None when the scan has too few usable beams.
+
+    ``cov``: 3x3 covariance of the estimate (AMCL's /amcl_pose covariance, or the MCL's);
+    ``spread``: (sigma_xy, sigma_yaw) instead of ``cov`` (e.g. the particle cloud's spread).
+    """
+    p = params or HealthParams()
+    frac, n = scan_match_fraction(field, pose, scan, p.hit_tolerance, p.max_beams)
+    if n < p.min_beams:
+        return None
+    if spread is None and cov is not None:
+        spread = spread_from_cov(cov)
+    q = spread_quality(*spread, params=p) if spread is not None else 1.0
+    return float(frac * q)
+
+
+class HealthMonitor:
+    """Smooths per-scan health over a time window and keeps the localized verdict.
+
+    ``update(t, value)`` with the scan's stamp (caller's clock, s) and the value of
+    :func:`health_value` (None = no information). ``smoothed`` is the mean over the values
+    of the last ``window_s``; ``localized`` follows the threshold with hysteresis.
+    """
+
+    def __init__(self, params: Optional[HealthParams] = None, localized: bool = True):
+        self.params = params or HealthParams()
+        self._values: deque[tuple[float, float]] = deque()
+        self.localized = localized
+        self.smoothed: Optional[float] = None
+        self.last_value: Optional[float] = None
+        self.changed_at: Optional[float] = None
+
+    def reset(self, localized: bool) -> None:
+        """Forget the window (after a (re)initialization) and set the verdict."""
+        self._values.clear()
+        self.smoothed = None
+        self.localized = localized
+
+    def update(self, t: float, value: Optional[float]) -> bool:
+        """Add one value; returns the verdict (True = localized)."""
+        p = self.params
+        self.last_value = value
+        if value is not None and math.isfinite(value):
+            self._values.append((float(t), float(value)))
+        while self._values and self._values[0][0] <= t - p.window_s:
+            self._values.popleft()
+        if not self._values:
+            return self.localized
+        self.smoothed = float(np.mean([v for _, v in self._values]))
+        before = self.localized
+        if self.localized and self.smoothed < p.threshold:
+            self.localized = False
+        elif not self.localized and self.smoothed >= p.threshold + p.hysteresis:
+            self.localized = True
+        if self.localized != before:
+            self.changed_at = float(t)
+        return self.localized
