@@ -12,7 +12,10 @@ value is the scan: after a kidnap the scan no longer lines up with the map at th
               ``hit_tolerance`` (0.2 m) of an occupied map cell
     spread  = exp(-((sigma_xy / spread_xy_scale)^2 + (sigma_yaw / spread_yaw_scale)^2) / 2)
               from the covariance (1 when none is given); sigma_xy is the square root of the
-              largest eigenvalue of its (x, y) block
+              largest eigenvalue of its (x, y) block. The scales (1.0 m, 0.6 rad) are wide on
+              purpose: with the seed's alphas (0.2) a localized AMCL cloud is itself about
+              0.25 m / 0.25 rad wide (spread ~0.9); the term is there to flag a multimodal or
+              global cloud (metres wide, spread < 0.1), not to judge a good one
     health  = match * spread                                    (instantaneous, per scan)
 
 :class:`HealthMonitor` smooths it with the mean over the last ``window_s`` (1.5 s) of scans
@@ -50,8 +53,8 @@ class HealthParams:
     hit_tolerance: float = 0.2
     max_beams: int = 180
     min_beams: int = 10
-    spread_xy_scale: float = 0.3
-    spread_yaw_scale: float = math.radians(20.0)
+    spread_xy_scale: float = 1.0
+    spread_yaw_scale: float = 0.6
     window_s: float = 1.5
     threshold: float = HEALTH_THRESHOLD
     hysteresis: float = 0.1

@@ -55,7 +55,7 @@ def test_spread_lowers_health(room):
     truth = Pose2D(1.0, 2.0, 0.3)
     scan = simulate_scan(field, truth, lidar_pose())
     tight = health_value(field, truth, scan, cov=np.diag([0.01 ** 2, 0.01 ** 2, 0.01 ** 2]))
-    wide = health_value(field, truth, scan, cov=np.diag([0.6 ** 2, 0.6 ** 2, 0.3 ** 2]))
+    wide = health_value(field, truth, scan, cov=np.diag([1.5 ** 2, 1.5 ** 2, 0.8 ** 2]))
     assert tight > 0.95
     assert wide < HEALTH_THRESHOLD
     assert spread_from_cov(np.array([[0.04, 0, 0], [0, 0.01, 0], [0, 0, 0.09]])) == pytest.approx((0.2, 0.3))

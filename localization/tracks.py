@@ -1,0 +1,496 @@
+"""Gate tracking: the map-frame memory of gates and single cones seen by the camera.
+
+Replaces the seed's average of the last waypoints. Every gate observation (a
+``perception.observation.GateObservation``: map-frame target, legal direction, left/right
+cone sightings, one of them possibly virtual) is associated with a :class:`GateTrack` or
+starts a new one. Positions are map-frame metres, directions radians, times the caller's
+clock (seconds). This module reads observations by attribute only (it imports no
+perception code).
+
+A track holds a filterpy ``KalmanFilter`` on the (x, y) of its target and one per real
+cone (static state, measurement noise growing with the viewing distance, a small process
+noise for the drift of the localization). Its life:
+  * **association**: an observation joins the track whose real cones of the same side
+    (left = red/orange, right = yellow/blue) are nearest, when the largest of those cone
+    distances is within ``gate_radius``; a single-cone track seen as a full gate becomes a
+    gate track (the other cone is added);
+  * **confirmation** after ``confirm_after`` observations; tentative tracks not seen for
+    ``max_age_tentative`` seconds are dropped;
+  * **rejection**: with a map, a track whose cone or target lies outside the map, in a wall
+    or in unknown space is *illegal* (kept to absorb repeated sightings, never a target nor
+    a constraint), re-checked at each update;
+  * **direction**: a gate's legal traversal heading comes from its cones' order
+    (``planning.rules.Gate.direction``); a single cone's from its observations. A gate seen
+    from its exit side is a one-way door for the planner (``planning_constraints`` hands
+    the planner the gate with its direction; the planner closes it from that side);
+  * **passed**: ``observe_robot`` with the estimated pose at every tick; when the robot's
+    motion crosses a gate's line along its direction (within the cones plus
+    ``pass_margin``), or brings a single cone from ahead to behind within 1.5 m, the track
+    is marked passed. A passed track never becomes a target again, and a passed gate seen
+    again stays passed (it still constrains the path);
+  * **kidnap**: ``clear()`` forgets everything; ``forget_since(t)`` rebuilds the tracks
+    from the observations stamped before ``t`` (a silent kidnap: later ones were placed
+    with a wrong pose); ``reanchor(correction, since)`` instead moves those observations by
+    a rigid map-frame correction (old estimate -> new estimate) and rebuilds.
+
+``targets_ahead(robot)`` lists the confirmed, not passed, legal tracks the robot is on the
+entry side of, nearest first; :func:`select_target` is the tree's waypoint-fusion role.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Iterable, NamedTuple, Optional
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from localization.se2 import compose
+from planning.geometry import Point2D, Pose2D
+from planning.rules import Cone, Gate
+
+PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
+
+
+@dataclass
+class TrackParams:
+    """Tracking settings (m, s, rad)."""
+
+    gate_radius: float = 0.6
+    confirm_after: int = 3
+    max_age_tentative: float = 15.0
+    meas_std_base: float = 0.05
+    meas_std_per_m: float = 0.05
+    process_std: float = 0.01          # m per sqrt(s)
+    pass_margin: float = 0.3           # beyond the cones, still "through" the gate
+    max_pose_jump: float = 1.0         # robot moves longer than this between ticks are jumps
+    history: int = 60                  # observations kept per track (for rebuilds)
+    target_clearance: float = 0.0      # target must be free; and this far from walls (needs field)
+
+
+def _new_kf(x: float, y: float, var: float) -> KalmanFilter:
+    kf = KalmanFilter(dim_x=2, dim_z=2)
+    kf.x = np.array([[x], [y]], dtype=float)
+    kf.F = np.eye(2)
+    kf.H = np.eye(2)
+    kf.P = np.eye(2) * var
+    kf.R = np.eye(2) * var
+    kf.Q = np.zeros((2, 2))
+    return kf
+
+
+def _kf_point(kf: KalmanFilter) -> Point2D:
+    return Point2D(float(kf.x[0, 0]), float(kf.x[1, 0]))
+
+
+@dataclass
+class GateTrack:
+    """One gate (both cones real) or single cone (``kind == "single"``) in the map frame."""
+
+    id: int
+    kind: str                                   # "gate" | "single"
+    target_kf: KalmanFilter
+    left_kf: Optional[KalmanFilter]
+    right_kf: Optional[KalmanFilter]
+    left_colour: str
+    right_colour: str
+    first_seen: float
+    last_seen: float
+    n_obs: int = 1
+    confirmed: bool = False
+    passed: bool = False
+    passed_at: Optional[float] = None
+    passed_through: Optional[bool] = None       # gate: between the cones (True) or around them
+    legal: bool = True
+    reject_reason: str = ""
+    seen_reversed: int = 0
+    _dir_c: float = 0.0
+    _dir_s: float = 0.0
+    history: deque = field(default_factory=deque)
+
+    @property
+    def target(self) -> Point2D:
+        return _kf_point(self.target_kf)
+
+    @property
+    def left(self) -> Optional[Point2D]:
+        return _kf_point(self.left_kf) if self.left_kf is not None else None
+
+    @property
+    def right(self) -> Optional[Point2D]:
+        return _kf_point(self.right_kf) if self.right_kf is not None else None
+
+    @property
+    def direction(self) -> float:
+        """Legal traversal heading (rad, map frame)."""
+        if self.kind == "gate":
+            return self.gate().direction
+        return math.atan2(self._dir_s, self._dir_c)
+
+    def gate(self) -> Gate:
+        """The track as a planning.rules.Gate (gate tracks only)."""
+        if self.kind != "gate":
+            raise ValueError(f"track {self.id} is a single cone, not a gate")
+        lp, rp = self.left, self.right
+        return Gate(Cone(lp.x, lp.y, self.left_colour), Cone(rp.x, rp.y, self.right_colour))
+
+    def cones(self) -> list[Cone]:
+        out = []
+        if self.left_kf is not None:
+            out.append(Cone(self.left.x, self.left.y, self.left_colour))
+        if self.right_kf is not None:
+            out.append(Cone(self.right.x, self.right.y, self.right_colour))
+        return out
+
+    @property
+    def anchor(self) -> Point2D:
+        """Where the track is passed: the target of a gate, the real cone of a single cone."""
+        if self.kind == "gate":
+            return self.target
+        return self.left if self.left_kf is not None else self.right
+
+    def signed_distance(self, x: float, y: float) -> float:
+        """(point - anchor) . direction: < 0 on the entry side, > 0 on the exit side (m)."""
+        d = self.direction
+        a = self.anchor
+        return (x - a.x) * math.cos(d) + (y - a.y) * math.sin(d)
+
+    def reversed_for(self, pose: Pose2D) -> bool:
+        """True when the robot is on the gate's exit side: from there it is a one-way door."""
+        return self.signed_distance(pose.x, pose.y) > 0.0
+
+    def position_std(self) -> float:
+        """Standard deviation (m) of the target estimate (sqrt of the larger variance)."""
+        return float(math.sqrt(max(np.linalg.eigvalsh(self.target_kf.P).max(), 0.0)))
+
+
+class TrackConstraints(NamedTuple):
+    """What the planner must respect: real cones and gates (with their legal direction)."""
+
+    cones: list
+    gates: list
+    passed_gates: list
+
+
+class GateTracker:
+    """All gate tracks of a run. ``grid`` (OccupancyGrid-like) enables the map rejection;
+    ``field`` (a DistanceField of the same map) enables ``target_clearance``."""
+
+    def __init__(self, params: Optional[TrackParams] = None, grid=None, field=None):
+        self.params = params or TrackParams()
+        self.grid = grid
+        self.field = field
+        self.tracks: list[GateTrack] = []
+        self._ids = itertools.count(1)
+        self._prev_pose: Optional[Pose2D] = None
+        self._events: list[dict] = []
+        self.rejected_observations = 0
+
+    # -- observations ----------------------------------------------------------------
+    def update(self, observations: Iterable, now: Optional[float] = None) -> list[GateTrack]:
+        """Ingest gate observations (map frame), oldest first; returns the tracks they touched."""
+        touched = []
+        for obs in observations:
+            tr = self._ingest(obs)
+            if tr is not None:
+                touched.append(tr)
+        if now is not None:
+            self.prune(now)
+        return touched
+
+    def _ingest(self, obs, passed: Optional[tuple] = None) -> Optional[GateTrack]:
+        if not self._valid_observation(obs):
+            self.rejected_observations += 1
+            return None
+        track = self._associate(obs)
+        if track is None:
+            track = self._create(obs)
+        else:
+            self._update_track(track, obs)
+        if passed is not None and not track.passed:
+            track.passed, track.passed_at, track.passed_through = True, passed[0], passed[1]
+        track.history.append(obs)
+        while len(track.history) > self.params.history:
+            track.history.popleft()
+        self._check_legal(track)
+        return track
+
+    @staticmethod
+    def _valid_observation(obs) -> bool:
+        try:
+            vals = [obs.stamp, obs.target.x, obs.target.y, obs.direction, obs.distance,
+                    obs.left.x, obs.left.y, obs.right.x, obs.right.y]
+        except AttributeError:
+            return False
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+            return False
+        return not (obs.left.virtual and obs.right.virtual)
+
+    def _meas_var(self, obs) -> float:
+        p = self.params
+        s = p.meas_std_base + p.meas_std_per_m * max(float(obs.distance), 0.0)
+        return s * s
+
+    def _associate(self, obs) -> Optional[GateTrack]:
+        best, best_cost = None, self.params.gate_radius
+        for tr in self.tracks:
+            dists = []
+            if not obs.left.virtual and tr.left_kf is not None:
+                dists.append(math.hypot(obs.left.x - tr.left.x, obs.left.y - tr.left.y))
+            if not obs.right.virtual and tr.right_kf is not None:
+                dists.append(math.hypot(obs.right.x - tr.right.x, obs.right.y - tr.right.y))
+            if not dists:
+                continue
+            cost = max(dists)
+            if cost <= best_cost:
+                best, best_cost = tr, cost
+        return best
+
+    def _create(self, obs) -> GateTrack:
+        var = self._meas_var(obs)
+        single = obs.left.virtual or obs.right.virtual
+        tr = GateTrack(
+            id=next(self._ids), kind="single" if single else "gate",
+            target_kf=_new_kf(obs.target.x, obs.target.y, var),
+            left_kf=None if obs.left.virtual else _new_kf(obs.left.x, obs.left.y, var),
+            right_kf=None if obs.right.virtual else _new_kf(obs.right.x, obs.right.y, var),
+            left_colour=obs.left.colour, right_colour=obs.right.colour,
+            first_seen=float(obs.stamp), last_seen=float(obs.stamp),
+            seen_reversed=1 if getattr(obs, "reversed", False) else 0,
+            _dir_c=math.cos(obs.direction), _dir_s=math.sin(obs.direction))
+        tr.confirmed = self.params.confirm_after <= 1
+        self.tracks.append(tr)
+        self._event(obs.stamp, tr, "created")
+        return tr
+
+    def _update_track(self, tr: GateTrack, obs) -> None:
+        p = self.params
+        var = self._meas_var(obs)
+        R = np.eye(2) * var
+        dt = max(float(obs.stamp) - tr.last_seen, 0.0)
+        Q = np.eye(2) * (p.process_std ** 2) * dt
+        obs_single = obs.left.virtual or obs.right.virtual
+        if tr.kind == "single" and not obs_single:
+            # the partner appeared: the track becomes a gate
+            tr.kind = "gate"
+            if tr.left_kf is None:
+                tr.left_kf = _new_kf(obs.left.x, obs.left.y, var)
+                tr.left_colour = obs.left.colour
+            if tr.right_kf is None:
+                tr.right_kf = _new_kf(obs.right.x, obs.right.y, var)
+                tr.right_colour = obs.right.colour
+            tr.target_kf = _new_kf(obs.target.x, obs.target.y, var)
+            self._event(obs.stamp, tr, "became_gate")
+        for kf, sighting in ((tr.left_kf, obs.left), (tr.right_kf, obs.right)):
+            if kf is not None and not sighting.virtual:
+                kf.predict(Q=Q)
+                kf.update(np.array([[sighting.x], [sighting.y]]), R=R)
+        if tr.kind == "single" or not obs_single:
+            # a single-cone sighting of a gate says nothing new about the gate's midpoint
+            tr.target_kf.predict(Q=Q)
+            tr.target_kf.update(np.array([[obs.target.x], [obs.target.y]]), R=R)
+        if not obs.left.virtual:
+            tr.left_colour = obs.left.colour
+        if not obs.right.virtual:
+            tr.right_colour = obs.right.colour
+        tr._dir_c += math.cos(obs.direction)
+        tr._dir_s += math.sin(obs.direction)
+        tr.n_obs += 1
+        tr.last_seen = max(tr.last_seen, float(obs.stamp))
+        if getattr(obs, "reversed", False):
+            tr.seen_reversed += 1
+        if not tr.confirmed and tr.n_obs >= p.confirm_after:
+            tr.confirmed = True
+            self._event(obs.stamp, tr, "confirmed")
+
+    # -- map rejection -----------------------------------------------------------------
+    def _cell_state(self, x: float, y: float) -> str:
+        g = self.grid
+        ix = int(math.floor((x - g.origin[0]) / g.resolution))
+        iy = int(math.floor((y - g.origin[1]) / g.resolution))
+        h, w = np.shape(g.occupied)
+        if not (0 <= ix < w and 0 <= iy < h):
+            return "outside the map"
+        if g.occupied[iy, ix]:
+            return "in a wall"
+        if not g.free[iy, ix]:
+            return "in unknown space"
+        return ""
+
+    def _check_legal(self, tr: GateTrack) -> None:
+        if self.grid is None:
+            return
+        why = ""
+        for name, pt in (("left cone", tr.left), ("right cone", tr.right), ("target", tr.target)):
+            if pt is None:
+                continue
+            state = self._cell_state(pt.x, pt.y)
+            if state:
+                why = f"{name} {state}"
+                break
+        if not why and self.field is not None and self.params.target_clearance > 0.0:
+            t = tr.target
+            if self.field.distance(np.array([t.x]), np.array([t.y]))[0] < self.params.target_clearance:
+                why = "target too close to a wall"
+        was = tr.legal
+        tr.legal, tr.reject_reason = (not why), why
+        if was and not tr.legal:
+            self._event(tr.last_seen, tr, "rejected", why=why)
+
+    # -- robot motion: passing ---------------------------------------------------------
+    def observe_robot(self, t: float, pose: Pose2D) -> list[GateTrack]:
+        """Give the robot's estimated pose each tick; returns the tracks passed by this move."""
+        prev, self._prev_pose = self._prev_pose, pose
+        if prev is None:
+            return []
+        mx, my = pose.x - prev.x, pose.y - prev.y
+        if math.hypot(mx, my) > self.params.max_pose_jump or (mx == 0.0 and my == 0.0):
+            return []
+        passed = []
+        for tr in self.tracks:
+            if tr.passed:
+                continue
+            s0 = tr.signed_distance(prev.x, prev.y)
+            s1 = tr.signed_distance(pose.x, pose.y)
+            if not (s0 < 0.0 <= s1):
+                continue
+            f = -s0 / (s1 - s0)
+            cx, cy = prev.x + f * mx, prev.y + f * my
+            d, a = tr.direction, tr.anchor
+            lat = -(cx - a.x) * math.sin(d) + (cy - a.y) * math.cos(d)
+            if tr.kind == "gate":
+                half = 0.5 * tr.gate().width
+                through = abs(lat) <= half + self.params.pass_margin
+                if not through and abs(lat) > half + PASS_RADIUS_M:
+                    continue
+            else:
+                if abs(lat) > PASS_RADIUS_M:
+                    continue
+                through = True
+            tr.passed, tr.passed_at, tr.passed_through = True, float(t), through
+            passed.append(tr)
+            self._event(t, tr, "passed", through=through)
+        return passed
+
+    def reset_robot(self) -> None:
+        """Forget the previous pose (after a kidnap or a relocalization jump)."""
+        self._prev_pose = None
+
+    # -- queries -----------------------------------------------------------------------
+    def targets_ahead(self, robot: Pose2D, max_distance: Optional[float] = None) -> list[GateTrack]:
+        """Confirmed, not passed, legal tracks whose entry side the robot is on, nearest first."""
+        out = []
+        for tr in self.tracks:
+            if not (tr.confirmed and tr.legal and not tr.passed):
+                continue
+            if tr.reversed_for(robot):
+                continue
+            dist = math.hypot(tr.target.x - robot.x, tr.target.y - robot.y)
+            if max_distance is not None and dist > max_distance:
+                continue
+            out.append((dist, tr.id, tr))
+        out.sort(key=lambda e: (e[0], e[1]))
+        return [tr for _, _, tr in out]
+
+    def planning_constraints(self) -> TrackConstraints:
+        """Real cones (planning.rules.Cone) and gates (planning.rules.Gate) of the confirmed,
+        legal tracks; passed gates are included (and listed again in ``passed_gates``)."""
+        cones, gates, passed = [], [], []
+        for tr in self.tracks:
+            if not (tr.confirmed and tr.legal):
+                continue
+            cones.extend(tr.cones())
+            if tr.kind == "gate":
+                g = tr.gate()
+                gates.append(g)
+                if tr.passed:
+                    passed.append(g)
+        return TrackConstraints(cones, gates, passed)
+
+    def prune(self, now: float) -> None:
+        """Drop tentative tracks not seen for ``max_age_tentative`` seconds."""
+        keep = []
+        for tr in self.tracks:
+            if not tr.confirmed and now - tr.last_seen > self.params.max_age_tentative:
+                self._event(now, tr, "dropped")
+                continue
+            keep.append(tr)
+        self.tracks = keep
+
+    # -- kidnap ------------------------------------------------------------------------
+    def clear(self) -> None:
+        """Forget every track (their ids are not reused)."""
+        self.tracks = []
+        self._prev_pose = None
+
+    def forget_since(self, t: float) -> None:
+        """Rebuild the tracks from the observations stamped before ``t``; passings after ``t``
+        (judged with a wrong pose) are forgotten too."""
+        self._rebuild(lambda obs: obs if obs.stamp < t else None,
+                      lambda tr: tr.passed_at is not None and tr.passed_at < t)
+
+    def reanchor(self, correction: Pose2D, since: float) -> None:
+        """Move the observations stamped at or after ``since`` by the rigid map-frame
+        ``correction`` (applied as ``correction ⊕ point``) and rebuild the tracks; passed
+        marks are kept."""
+
+        def move(obs):
+            if obs.stamp < since:
+                return obs
+            return _transform_observation(obs, correction)
+
+        self._rebuild(move, lambda tr: tr.passed)
+
+    def _rebuild(self, fn, keep_passed) -> None:
+        items = []
+        for tr in self.tracks:
+            carry = (tr.passed_at, tr.passed_through) if tr.passed and keep_passed(tr) else None
+            for obs in tr.history:
+                new = fn(obs)
+                if new is not None:
+                    items.append((new, carry))
+        items.sort(key=lambda it: it[0].stamp)
+        old_events = self._events
+        self.tracks = []
+        for obs, carry in items:
+            self._ingest(obs, passed=carry)
+        self._events = old_events
+        self._prev_pose = None
+
+    # -- events ------------------------------------------------------------------------
+    def _event(self, t, tr: GateTrack, what: str, **extra) -> None:
+        ev = {"t": float(t), "type": "gate_track", "event": what, "id": tr.id, "kind": tr.kind,
+              "target": [round(tr.target.x, 4), round(tr.target.y, 4)],
+              "direction": round(tr.direction, 5), "n_obs": tr.n_obs}
+        ev.update(extra)
+        self._events.append(ev)
+
+    def drain_events(self) -> list[dict]:
+        """``gate_track`` records for events.jsonl since the last call."""
+        out, self._events = self._events, []
+        return out
+
+
+def select_target(tracker: GateTracker, robot_pose: Pose2D) -> Optional[GateTrack]:
+    """The waypoint-fusion role: the nearest confirmed, not passed, legal gate ahead, or None."""
+    ahead = tracker.targets_ahead(robot_pose)
+    return ahead[0] if ahead else None
+
+
+def _transform_observation(obs, c: Pose2D):
+    """A copy of a GateObservation with every map-frame point moved by ``c`` (and the heading
+    turned by ``c.yaw``); works on any dataclass with the GateObservation fields."""
+    import dataclasses
+
+    def move_pt(pt):
+        q = compose(c, Pose2D(pt.x, pt.y, 0.0))
+        return q.x, q.y
+
+    tx, ty = move_pt(obs.target)
+    lx, ly = move_pt(obs.left)
+    rx, ry = move_pt(obs.right)
+    return dataclasses.replace(
+        obs, target=type(obs.target)(tx, ty), direction=math.atan2(math.sin(obs.direction + c.yaw), math.cos(obs.direction + c.yaw)),
+        left=dataclasses.replace(obs.left, x=lx, y=ly), right=dataclasses.replace(obs.right, x=rx, y=ry))
