@@ -58,6 +58,7 @@ import numpy as np
 from localization.errors import LocalizationError
 from localization.field import DistanceField
 from localization.scan import beam_endpoints_base, validate_scan
+from localization.refine import PoseRefiner, RefineParams, RefineResult
 from localization.scanmatch import GlobalMatcher, Hypothesis, MatcherParams
 from localization.se2 import compose, inverse
 from planning.geometry import Pose2D, wrap_angle
@@ -101,7 +102,11 @@ class MclParams:
     seed_uniform_fraction: float = 0.05
     cluster_radius: float = 1.0            # estimate: particles this close to the mode (m)
     cluster_yaw: float = math.radians(30.0)
+    refine_estimate: bool = True           # refine the best mode with all beams (refine.py)
+    refine_shift_particles: bool = True    # ... and move the cloud with the correction
+    refine_every_scan: bool = True         # also correct map->odom at scans between filter updates
     matcher: MatcherParams = field(default_factory=MatcherParams)
+    refine: RefineParams = field(default_factory=RefineParams)
 
     def validate(self) -> None:
         def bad(name: str, why: str) -> LocalizationError:
@@ -330,6 +335,8 @@ class MonteCarloLocalization:
         self.rejected_inputs = 0
         self.last_hypotheses: list[Hypothesis] = []
         self.last_injected = 0
+        self.last_refine: Optional[RefineResult] = None
+        self._refiner: Optional[PoseRefiner] = None
 
     # -- initialization ------------------------------------------------------------
     @property
@@ -450,6 +457,8 @@ class MonteCarloLocalization:
         d_trans = math.hypot(odom.x - self._odom_ref.x, odom.y - self._odom_ref.y)
         d_rot = abs(float(angle_diff(odom.yaw, self._odom_ref.yaw)))
         if not (self._force or d_trans >= p.update_min_d or d_rot >= p.update_min_a):
+            if p.refine_estimate and p.refine_every_scan and self.map_to_odom is not None:
+                self._refine_between_updates(odom, scan)
             return False
         if d_trans > 0.0 or d_rot > 0.0:
             self.x, self.y, self.yaw = sample_motion_model_odometry(
@@ -457,6 +466,8 @@ class MonteCarloLocalization:
                 (p.alpha1, p.alpha2, p.alpha3, p.alpha4), self.rng)
         self._sensor_update(scan)
         self.estimate = self._compute_estimate(getattr(scan, "stamp", 0.0))
+        if p.refine_estimate:
+            self._refine(scan)
         self._resample_count += 1
         if self._resample_count % p.resample_interval == 0:
             self._resample()
@@ -509,6 +520,54 @@ class MonteCarloLocalization:
             self.w_fast = w_avg
         else:
             self.w_fast += p.recovery_alpha_fast * (w_avg - self.w_fast)
+
+    def _refine(self, scan) -> None:
+        """Refine the best mode with every usable beam; on success move the estimate (and,
+        with ``refine_shift_particles``, the whole cloud rigidly) by the correction."""
+        p = self.params
+        if self._refiner is None:
+            self._refiner = PoseRefiner(self.field, p.refine)
+        rmax = p.laser_max_range if p.laser_max_range > 0.0 else None
+        pts, _ = beam_endpoints_base(scan, max_range=rmax)
+        est = self.estimate
+        res = self._refiner.refine(est.pose, pts)
+        self.last_refine = res
+        if not res.accepted:
+            return
+        self._apply_correction(compose(res.pose, inverse(est.pose)))
+
+    def _refine_between_updates(self, odom: Pose2D, scan) -> None:
+        """Refine ``pose_at(odom)`` with the scan; on success correct map->odom (and the cloud)."""
+        p = self.params
+        if self._refiner is None:
+            self._refiner = PoseRefiner(self.field, p.refine)
+        rmax = p.laser_max_range if p.laser_max_range > 0.0 else None
+        pts, _ = beam_endpoints_base(scan, max_range=rmax)
+        now = self.pose_at(odom)
+        res = self._refiner.refine(now, pts)
+        self.last_refine = res
+        if res.accepted:
+            self._apply_correction(compose(res.pose, inverse(now)))
+
+    def _apply_correction(self, c: Pose2D) -> None:
+        """Apply a rigid map-frame correction ``c ⊕ ·`` to the estimate, map->odom and (with
+        ``refine_shift_particles``) the particles of the best mode."""
+        est = self.estimate
+        if self.params.refine_shift_particles and self.x.size and est is not None:
+            # only the best mode moves: other hypotheses keep their place
+            p = self.params
+            sel = (np.hypot(self.x - est.pose.x, self.y - est.pose.y) <= p.cluster_radius) & \
+                  (np.abs(angle_diff(self.yaw, est.pose.yaw)) <= p.cluster_yaw)
+            cc, ss = math.cos(c.yaw), math.sin(c.yaw)
+            x, y = self.x[sel], self.y[sel]
+            self.x[sel] = c.x + cc * x - ss * y
+            self.y[sel] = c.y + ss * x + cc * y
+            self.yaw[sel] = angle_diff(self.yaw[sel] + c.yaw, 0.0)
+        if est is not None:
+            self.estimate = Estimate(compose(c, est.pose), est.cov, est.cluster_weight, est.spread_xy,
+                                     est.spread_yaw, est.n_particles, est.stamp)
+        if self.map_to_odom is not None:
+            self.map_to_odom = compose(c, self.map_to_odom)
 
     def _resample(self) -> None:
         p = self.params

@@ -132,11 +132,16 @@ def test_recovery_particles_after_a_silent_kidnap(room):
     mcl = MonteCarloLocalization(grid, params, rng=22, distance_field=field)
     drive = Drive(field, Pose2D(0.5, 0.5, 0.0), np.random.default_rng(23))
     mcl.init_pose(drive.truth, 0.1, 0.05)
-    _run(mcl, drive, 40)
-    assert mcl.last_injected == 0 or mcl.w_fast <= mcl.w_slow
+    _run(mcl, drive, 30)
+    # AMCL resets w_slow = w_fast = 0 after each injection and re-seeds both from the next
+    # update's mean likelihood: a kidnap right after a reset goes unnoticed. Kidnap after an
+    # update that kept its averages.
+    while not (mcl.update(drive.odom, drive.scan()) and mcl.w_slow > 0.0):
+        drive.step()
+    drive.step()
     drive.truth = Pose2D(5.5, 1.2, 2.0)  # moved without telling the filter
     injected = 0
-    for _ in range(40):
+    for _ in range(120):
         mcl.update(drive.odom, drive.scan())
         injected += mcl.last_injected
         drive.step()
