@@ -330,7 +330,7 @@ def bench_matcher(n: int, seed: int) -> None:
     pre = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     ix, iy = field.free_cells(0.3)
-    times, first, top3 = [], 0, 0
+    times, first, top3, anyr, nh = [], 0, 0, 0, []
     for _ in range(n):
         j = rng.integers(ix.size)
         x, y = field.cell_centre(ix[j], iy[j])
@@ -343,10 +343,13 @@ def bench_matcher(n: int, seed: int) -> None:
               abs(wrap_angle(h.pose.yaw - truth.yaw)) < math.radians(5) for h in hyps]
         first += bool(ok and ok[0])
         top3 += any(ok[:3])
+        anyr += any(ok)
+        nh.append(len(hyps))
     print(f"machine: {machine()}")
     print(f"map: {name}; {m.n_candidates} candidate cells; precomputation {pre:.2f} s")
     print(f"global match of one scan: median {np.median(times):.3f} s, max {np.max(times):.3f} s; "
-          f"true pose first in {first}/{n}, in the top 3 in {top3}/{n}")
+          f"true pose first in {first}/{n}, in the top 3 in {top3}/{n}, among the hypotheses in {anyr}/{n} "
+          f"(hypotheses per scan: median {np.median(nh):.0f}, max {np.max(nh)})")
 
 
 def main() -> int:

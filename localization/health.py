@@ -14,9 +14,13 @@ value is the scan: after a kidnap the scan no longer lines up with the map at th
               from the covariance (1 when none is given); sigma_xy is the square root of the
               largest eigenvalue of its (x, y) block. The scales (1.0 m, 0.6 rad) are wide on
               purpose: with the seed's alphas (0.2) a localized AMCL cloud is itself about
-              0.25 m / 0.25 rad wide (spread ~0.9); the term is there to flag a multimodal or
-              global cloud (metres wide, spread < 0.1), not to judge a good one
-    health  = match * spread                                    (instantaneous, per scan)
+              0.25 m / 0.25 rad wide (spread ~0.9); the term is there to flag a cluster metres
+              wide (spread < 0.1), not to judge a good one
+    health  = match * spread * weight                           (instantaneous, per scan)
+
+where ``weight`` is the share of the particle weight in the estimate's cluster (1 when not
+known, e.g. on the robot); the MCL's whole-cloud spread is not used, since a few per cent
+of weight on a far hypothesis would make it metres wide.
 
 :class:`HealthMonitor` smooths it with the mean over the last ``window_s`` (1.5 s) of scans
 and keeps a verdict with hysteresis: **localized while the smoothed health is >=
@@ -92,11 +96,13 @@ def spread_quality(sigma_xy: float, sigma_yaw: float, params: Optional[HealthPar
 
 def health_value(field: DistanceField, pose: Pose2D, scan, cov: Optional[np.ndarray] = None,
                  params: Optional[HealthParams] = None,
-                 spread: Optional[tuple[float, float]] = None) -> Optional[float]:
+                 spread: Optional[tuple[float, float]] = None, weight: float = 1.0) -> Optional[float]:
     """Instantaneous health in [0, 1] at ``pose``; None when the scan has too few usable beams.
 
-    ``cov``: 3x3 covariance of the estimate (AMCL's /amcl_pose covariance, or the MCL's);
-    ``spread``: (sigma_xy, sigma_yaw) instead of ``cov`` (e.g. the particle cloud's spread).
+    ``cov``: 3x3 covariance of the estimate (AMCL's /amcl_pose covariance, or the MCL's
+    best-cluster covariance); ``spread``: (sigma_xy, sigma_yaw) instead of ``cov``;
+    ``weight``: the share of the particle weight in the estimate's cluster (the MCL's
+    ``Estimate.cluster_weight``; 1 for AMCL, which does not publish it).
     """
     p = params or HealthParams()
     frac, n = scan_match_fraction(field, pose, scan, p.hit_tolerance, p.max_beams)
@@ -105,7 +111,14 @@ def health_value(field: DistanceField, pose: Pose2D, scan, cov: Optional[np.ndar
     if spread is None and cov is not None:
         spread = spread_from_cov(cov)
     q = spread_quality(*spread, params=p) if spread is not None else 1.0
-    return float(frac * q)
+    return float(frac * q * min(max(weight, 0.0), 1.0))
+
+
+def health_of_estimate(field: DistanceField, estimate, pose: Pose2D, scan,
+                       params: Optional[HealthParams] = None) -> Optional[float]:
+    """:func:`health_value` for an MCL :class:`~localization.mcl.Estimate`: its best-cluster
+    covariance and cluster weight, at ``pose`` (the estimate carried to the scan's time)."""
+    return health_value(field, pose, scan, cov=estimate.cov, params=params, weight=estimate.cluster_weight)
 
 
 class HealthMonitor:

@@ -25,8 +25,9 @@ Models (as nav2_amcl, SPEC section 5; every value configurable in :class:`MclPar
     and the averages are reset after an injection (as Nav2's AMCL). The mean likelihood is
     taken over the normalised prior weights, so it does not depend on the particle count;
   * the estimate is AMCL's "best cluster": the mode around the heaviest histogram bin
-    (particles within ``cluster_radius`` / ``cluster_yaw``), with its mean and covariance;
-    the whole cloud's spread is reported beside it (for the health value).
+    (particles within ``cluster_radius`` / ``cluster_yaw``), with its mean, covariance and
+    share of the weight (what the health value uses); the whole cloud's spread is reported
+    beside it.
 
 Resampling: low-variance systematic resampling, the algorithm of
 ``filterpy.monte_carlo.systematic_resample``, implemented here with ``searchsorted`` because
@@ -39,12 +40,24 @@ Global phase (``init_global``), the choice: a **global scan-matching search seed
 (:mod:`localization.scanmatch`, coarse-to-fine correlative search with branch-and-bound
 precomputation grids). The first scan after ``init_global`` is matched over the whole map
 (about 0.25 s on the 121 m x 39 m DIEM map); the filter is seeded with ``max_particles``
-particles spread around the best distinct hypotheses (``seed_std_xy``/``seed_std_yaw``) plus
-``seed_uniform_fraction`` uniformly over free space, and the MCL resolves the remaining
-ambiguity as the robot moves. When the scan has too few usable beams, or
-``global_method="uniform"``, AMCL's uniform initialization over the free cells is used with
-``global_particles`` (many more than ``max_particles``) for the first update; KLD then
-shrinks the set.
+particles spread around the best distinct hypotheses (``seed_std_xy`` 0.2 m /
+``seed_std_yaw`` 3 deg) plus ``seed_uniform_fraction`` (5 %) uniformly over free space. Until
+one cluster holds ``global_phase_exit_weight`` (95 %) of the weight, the sensor update uses
+the product form of the same likelihood field (AMCL's ``likelihood_field_prob``, tempered:
+weights ~ prod(pz)^(1/T), T = 8), which separates competing hypotheses in a few updates where
+the cubic sum needs tens of seconds; then the seed's model takes over. When the scan has too
+few usable beams, or ``global_method="uniform"``, AMCL's uniform initialization over the free
+cells is used with ``global_particles`` (many more than ``max_particles``) for the first
+update; KLD then shrinks the set.
+
+Estimate refinement (``refine_estimate``, on by default; :mod:`localization.refine`): the
+flat AMCL model lets the cloud drift tens of centimetres along corridors, so the best mode
+is refined by a Gauss-Newton scan-to-map match with up to 180 beams at every filter update
+(the best mode's particles are moved by the correction, an improved proposal in the sense
+of Grisetti et al. 2007) and, between filter updates, at every scan (map->odom is corrected).
+Implausible refinements (few inliers, large residual or correction) are ignored, so it does
+not hide a kidnap. With it the DIEM drive of ``benchmarks/bench_mcl.py --tracking`` tracks
+to about 1 cm; without it (``refine_estimate=False``, pure AMCL) to about 0.3 m RMSE.
 """
 from __future__ import annotations
 
@@ -96,8 +109,11 @@ class MclParams:
     init_std_xy: float = 0.5               # AMCL initial_cov defaults (m, rad)
     init_std_yaw: float = math.pi / 12.0
     global_method: str = "scan_match"      # "scan_match" | "uniform"
+    global_phase_model: str = "prob"       # sensor model until one mode holds the weight: "prob" | "amcl"
+    global_phase_temperature: float = 8.0  # prob model: weights ~ prod(pz)^(1/T)
+    global_phase_exit_weight: float = 0.95 # the global phase ends when the best cluster holds this
     global_particles: int = 20000          # uniform global init (first update only)
-    seed_std_xy: float = 0.10              # spread around each scan-match hypothesis
+    seed_std_xy: float = 0.20              # spread around each scan-match hypothesis
     seed_std_yaw: float = math.radians(3.0)
     seed_uniform_fraction: float = 0.05
     cluster_radius: float = 1.0            # estimate: particles this close to the mode (m)
@@ -133,6 +149,10 @@ class MclParams:
             raise bad("seed_uniform_fraction", "must be <= 1")
         if self.global_method not in ("scan_match", "uniform"):
             raise bad("global_method", "must be 'scan_match' or 'uniform'")
+        if self.global_phase_model not in ("prob", "amcl"):
+            raise bad("global_phase_model", "must be 'prob' or 'amcl'")
+        if not (math.isfinite(self.global_phase_temperature) and self.global_phase_temperature > 0.0):
+            raise bad("global_phase_temperature", "must be finite and > 0")
         if self.z_hit + self.z_rand <= 0.0:
             raise bad("z_hit", "z_hit + z_rand must be > 0")
 
@@ -203,6 +223,8 @@ class LikelihoodTable:
         outside = z_hit * math.exp(-(field.max_dist ** 2) / (2.0 * sigma_hit ** 2)) + z_rand / range_max
         self.table = field.padded_table((pz ** 3).astype(np.float32), 1, np.float32(outside ** 3))
         self.flat = self.table.ravel()
+        self.logflat = field.padded_table(np.log(pz).astype(np.float32), 1,
+                                          np.float32(math.log(outside))).ravel()
         self.width = self.table.shape[1]
         self.height = self.table.shape[0]
         self.inv_res = 1.0 / field.resolution
@@ -215,9 +237,23 @@ class LikelihoodTable:
         """AMCL likelihood-field weight factor ``1 + sum_beams pz^3`` for each particle (N,).
 
         ``pts_base`` (B, 2): beam endpoints in base_link (m)."""
-        n = x.size
         if pts_base.shape[0] == 0:
-            return np.ones(n)
+            return np.ones(x.size)
+        idx = self._indices(x, y, yaw, pts_base)
+        return 1.0 + np.take(self.flat, idx).sum(axis=1).astype(np.float64)
+
+    def beam_log_likelihood(self, x: np.ndarray, y: np.ndarray, yaw: np.ndarray,
+                            pts_base: np.ndarray) -> np.ndarray:
+        """``sum_beams log pz`` for each particle (N,): the product model (AMCL's
+        ``likelihood_field_prob`` without beam skipping), used in the global phase."""
+        if pts_base.shape[0] == 0:
+            return np.zeros(x.size)
+        idx = self._indices(x, y, yaw, pts_base)
+        return np.take(self.logflat, idx).sum(axis=1).astype(np.float64)
+
+    def _indices(self, x, y, yaw, pts_base) -> np.ndarray:
+        """Flat indices (N, B) into the padded tables of every beam endpoint of every particle."""
+        n = x.size
         # endpoint grid coordinates as one small matrix product:
         # [gx  cos -sin] [1 ]      [gy  sin  cos] [1 ]
         #                [bx]  and                [bx]   (bx, by in cells)
@@ -241,7 +277,7 @@ class LikelihoodTable:
         np.clip(iy, 0, self.height - 1, out=iy)
         iy *= self.width
         iy += ix
-        return 1.0 + np.take(self.flat, iy).sum(axis=1).astype(np.float64)
+        return iy
 
 
 def systematic_resample(weights: np.ndarray, n_out: int, rng: np.random.Generator) -> np.ndarray:
@@ -326,6 +362,7 @@ class MonteCarloLocalization:
         self._odom_ref: Optional[Pose2D] = None
         self._force = False
         self._pending_global = False
+        self.in_global_phase = False
         self._resample_count = 0
         self.w_slow = 0.0
         self.w_fast = 0.0
@@ -370,6 +407,7 @@ class MonteCarloLocalization:
         d = z @ evecs.T
         self._set_particles(pose.x + d[:, 0], pose.y + d[:, 1], angle_diff(pose.yaw + d[:, 2], 0.0))
         self._pending_global = False
+        self.in_global_phase = False
         self._reset_after_init()
 
     def init_global(self, scan=None) -> None:
@@ -378,6 +416,7 @@ class MonteCarloLocalization:
         :meth:`update`); with ``"uniform"`` (or a scan without usable beams) particles are
         spread uniformly over the free cells. Forces the next update."""
         self._reset_after_init()
+        self.in_global_phase = True
         if self.params.global_method == "uniform":
             self._seed_uniform()
             self._pending_global = False
@@ -466,6 +505,8 @@ class MonteCarloLocalization:
                 (p.alpha1, p.alpha2, p.alpha3, p.alpha4), self.rng)
         self._sensor_update(scan)
         self.estimate = self._compute_estimate(getattr(scan, "stamp", 0.0))
+        if self.in_global_phase and self.estimate.cluster_weight >= p.global_phase_exit_weight:
+            self.in_global_phase = False
         if p.refine_estimate:
             self._refine(scan)
         self._resample_count += 1
@@ -504,7 +545,15 @@ class MonteCarloLocalization:
     def _sensor_update(self, scan) -> None:
         p = self.params
         pts = self.scan_points(scan)
-        lik = self.table_for(scan.range_max).beam_likelihood(self.x, self.y, self.yaw, pts)
+        tab = self.table_for(scan.range_max)
+        if self.in_global_phase and p.global_phase_model == "prob":
+            # sharp product model while several hypotheses compete; recovery averages untouched
+            with np.errstate(divide="ignore"):
+                logw = np.log(self.w) + tab.beam_log_likelihood(self.x, self.y, self.yaw, pts) / p.global_phase_temperature
+            w = np.exp(logw - logw.max())
+            self.w = w / w.sum()
+            return
+        lik = tab.beam_likelihood(self.x, self.y, self.yaw, pts)
         w = self.w * lik
         total = w.sum()
         if not (total > 0.0 and math.isfinite(total)):

@@ -8,7 +8,7 @@ import pytest
 
 from loc_helpers import Drive, asymmetric_room, lidar_pose
 from localization.field import DistanceField
-from localization.health import (HEALTH_THRESHOLD, HealthMonitor, HealthParams, health_value,
+from localization.health import (HEALTH_THRESHOLD, HealthMonitor, HealthParams, health_of_estimate, health_value,
                                  scan_match_fraction, spread_from_cov, spread_quality)
 from localization.mcl import MonteCarloLocalization
 from localization.raycast import simulate_scan
@@ -108,7 +108,7 @@ def test_silent_kidnap_is_detected_within_two_seconds(room):
         mcl.update(drive.odom, scan)
         est = mcl.pose_at(drive.odom)
         e = mcl.estimate
-        h = health_value(field, est, scan, spread=(e.spread_xy, e.spread_yaw))
+        h = health_of_estimate(field, e, est, scan)
         ok = mon.update(drive.t, h)
         if drive.t < kidnap_t - 1e-9:
             assert ok, f"reported lost at {drive.t:.1f} s while tracking"

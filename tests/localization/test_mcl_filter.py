@@ -39,7 +39,9 @@ def test_converges_from_global_initialization(room, start):
     mcl = MonteCarloLocalization(grid, rng=11, distance_field=field)
     drive = Drive(field, start, np.random.default_rng(12))
     mcl.init_global()
+    assert mcl.in_global_phase
     errs = _run(mcl, drive, 60)  # 12 s, about 3 m of driving
+    assert not mcl.in_global_phase  # one mode holds the weight: back to the seed's model
     final = errs[-10:]
     assert max(d for d, _ in final) < 0.15
     assert max(a for _, a in final) < math.radians(5)

@@ -184,11 +184,18 @@ def test_filter_particle_count_stays_within_kld_bounds():
     m.init_pose(truth, 0.1, 0.05)
     m.update(Pose2D(0, 0, 0), simulate_scan(m.field, truth))
     assert m.params.min_particles <= m.n_particles <= 1000
+    # uniform global init: far more particles for the first update, then KLD caps at max
     m.params.global_method = "uniform"
+    m.params.global_phase_model = "amcl"   # AMCL's flat model leaves the cloud spread out
     m.init_global()
     assert m.n_particles == m.params.global_particles
     m.update(Pose2D(0, 0, 0), simulate_scan(m.field, truth))
     assert m.n_particles == m.params.max_particles
+    # with the sharp global-phase model one scan of this room already concentrates it
+    m.params.global_phase_model = "prob"
+    m.init_global()
+    m.update(Pose2D(0, 0, 0), simulate_scan(m.field, truth))
+    assert m.params.min_particles <= m.n_particles < m.params.max_particles
 
 
 def test_params_are_validated():
@@ -199,6 +206,10 @@ def test_params_are_validated():
         MonteCarloLocalization(asymmetric_room(), MclParams(sigma_hit=0.0))
     with pytest.raises(LocalizationError):
         MonteCarloLocalization(asymmetric_room(), MclParams(global_method="magic"))
+    with pytest.raises(LocalizationError):
+        MonteCarloLocalization(asymmetric_room(), MclParams(global_phase_model="beam"))
+    with pytest.raises(LocalizationError):
+        MonteCarloLocalization(asymmetric_room(), MclParams(global_phase_temperature=0.0))
     empty = StubGrid(np.ones((10, 10), dtype=bool))
     with pytest.raises(LocalizationError) as err:
         MonteCarloLocalization(empty)

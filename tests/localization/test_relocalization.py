@@ -8,7 +8,7 @@ import pytest
 
 from loc_helpers import Drive, asymmetric_room, pose_error
 from localization.field import DistanceField
-from localization.health import HealthMonitor, health_value
+from localization.health import HealthMonitor, health_of_estimate, health_value
 from localization.mcl import MonteCarloLocalization
 from localization.relocalization import (ConvergenceCheck, ConvergenceParams, RelocalizationLog,
                                          start_relocalization)
@@ -66,7 +66,7 @@ def test_kidnap_then_global_relocalization_converges():
         mcl.update(drive.odom, scan)
         est = mcl.pose_at(drive.odom)
         e = mcl.estimate
-        mon.update(drive.t, health_value(field, est, scan, spread=(e.spread_xy, e.spread_yaw)))
+        mon.update(drive.t, health_of_estimate(field, e, est, scan))
         if chk.update_from_estimate(drive.t, mon.smoothed, e):
             log.converged(drive.t, est, truth=drive.truth)
         drive.step()
