@@ -77,8 +77,7 @@ def load_map_or_room():
     grid = load_diem()
     if grid is not None:
         return grid, "diem_map"
-    sys.path.insert(0, str(ROOT / "tests" / "localization"))
-    from loc_helpers import asymmetric_room
+    from tests.localization.loc_helpers import asymmetric_room
     return asymmetric_room(), "synthetic room (shared data absent)"
 
 

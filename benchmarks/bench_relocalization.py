@@ -1,6 +1,7 @@
 """Relocalization rate after kidnaps (library level: a kinematic robot, no behaviour tree).
 
-    python benchmarks/bench_relocalization.py                  # DIEM map (or the synthetic room)
+    python benchmarks/bench_relocalization.py                  # DIEM map (../shared/maps)
+    python benchmarks/bench_relocalization.py --map default    # the bundled default map
     python benchmarks/bench_relocalization.py --map room --trials 100
     python benchmarks/bench_relocalization.py --silent         # silent kidnaps (no flag)
 
@@ -152,22 +153,24 @@ def trial(grid, field, matcher, ix, iy, rng, silent: bool, limit: float, verbose
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--map", choices=("diem", "room"), default="diem")
+    ap.add_argument("--map", choices=("default", "diem", "room"), default="diem")
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--silent", action="store_true")
     ap.add_argument("--limit", type=float, default=60.0, help="sim seconds per trial after set-down")
     ap.add_argument("--verbose", action="store_true", help="one line per trial")
     a = ap.parse_args()
-    if a.map == "diem":
+    if a.map == "default":
+        from planning.maps import default_map_path, load_map
+        grid, name = load_map(default_map_path()), "default map (planning/data)"
+    elif a.map == "diem":
         grid = load_diem()
         if grid is None:
             print("diem map not found (../shared/maps/diem_map.yaml); use --map room")
             return 0
         name = "diem_map"
     else:
-        sys.path.insert(0, str(ROOT / "tests" / "localization"))
-        from loc_helpers import asymmetric_room
+        from tests.localization.loc_helpers import asymmetric_room
         grid, name = asymmetric_room(), "synthetic room"
     field = DistanceField(grid)
     matcher = GlobalMatcher(field)

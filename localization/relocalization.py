@@ -97,7 +97,7 @@ class Attempt:
 
     started: float
     reason: str
-    sensed: bool
+    sensed: Optional[bool]          # None: not known to the caller
     hint: Optional[Pose2D] = None
     converged_at: Optional[float] = None
     failed_at: Optional[float] = None
@@ -125,11 +125,11 @@ class RelocalizationLog:
     def current(self) -> Optional[Attempt]:
         return self.attempts[-1] if self.attempts and not self.attempts[-1].done else None
 
-    def start(self, t: float, reason: str, sensed: bool, hint: Optional[Pose2D] = None) -> Attempt:
+    def start(self, t: float, reason: str, sensed: Optional[bool], hint: Optional[Pose2D] = None) -> Attempt:
         """Begin an attempt; a still-open one is closed as superseded."""
         if self.current is not None:
             self.fail(t, "superseded")
-        a = Attempt(float(t), reason, bool(sensed), hint)
+        a = Attempt(float(t), reason, None if sensed is None else bool(sensed), hint)
         self.attempts.append(a)
         return a
 

@@ -69,9 +69,13 @@ def validate_scan(scan, source: str = "scan") -> None:
 
 
 def sensor_pose_of(scan) -> Pose2D:
-    """The lidar pose in base_link of any scan-like object (identity when it has none)."""
+    """The lidar pose in base_link of any scan-like object: its ``sensor_pose``, else a scan
+    already turned into base_link with the lidar ``mount_x`` ahead of the centre (the
+    simulator's scan), else the identity."""
     pose = getattr(scan, "sensor_pose", None)
-    return pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+    if pose is not None:
+        return pose
+    return Pose2D(float(getattr(scan, "mount_x", 0.0) or 0.0), 0.0, 0.0)
 
 
 def beam_step(n_ranges: int, max_beams: int) -> int:

@@ -86,21 +86,14 @@ def shared_dir() -> Path:
     return Path(__file__).resolve().parents[2].parent / "shared"
 
 
-def load_diem_or_skip() -> StubGrid:
-    """The real DIEM map (Nav2 YAML + PGM) read with cv2 + yaml; skips when absent."""
-    import cv2
-    import yaml
+def load_diem_or_skip():
+    """The real DIEM map (planning.maps.load_map); skips when ../shared is absent."""
+    from planning.maps import load_map
 
     path = shared_dir() / "maps" / "diem_map.yaml"
     if not path.exists():
         pytest.skip(f"shared map not found: {path} (a fresh clone has no ../shared)")
-    meta = yaml.safe_load(path.read_text())
-    img = cv2.imread(str(path.parent / meta["image"]), cv2.IMREAD_UNCHANGED)
-    p = (255.0 - img.astype(float)) / 255.0 if not meta.get("negate", 0) else img.astype(float) / 255.0
-    occ = (p > meta["occupied_thresh"])[::-1]
-    free = (p < meta["free_thresh"])[::-1]
-    unknown = ~occ & ~free
-    return StubGrid(occ, meta["resolution"], meta["origin"][:2], unknown=unknown, source=str(path))
+    return load_map(path)
 
 
 def lidar_pose():

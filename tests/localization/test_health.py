@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import Drive, asymmetric_room, lidar_pose
+from tests.localization.loc_helpers import Drive, asymmetric_room, lidar_pose
 from localization.field import DistanceField
 from localization.health import (HEALTH_THRESHOLD, HealthMonitor, HealthParams, health_of_estimate, health_value,
                                  scan_match_fraction, spread_from_cov, spread_quality)

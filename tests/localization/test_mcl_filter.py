@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import Drive, asymmetric_room, lidar_pose, pose_error
+from tests.localization.loc_helpers import Drive, asymmetric_room, lidar_pose, pose_error
 from localization.errors import LocalizationError
 from localization.field import DistanceField
 from localization.mcl import MclParams, MonteCarloLocalization

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import StubGrid, asymmetric_room
+from tests.localization.loc_helpers import StubGrid, asymmetric_room
 from localization.errors import LocalizationError
 from localization.field import DistanceField
 from localization.mcl import (LikelihoodTable, MclParams, MonteCarloLocalization, angle_diff,

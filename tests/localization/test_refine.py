@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import asymmetric_room, lidar_pose, pose_error
+from tests.localization.loc_helpers import asymmetric_room, lidar_pose, pose_error
 from localization.field import DistanceField
 from localization.raycast import simulate_scan
 from localization.refine import PoseRefiner

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import Drive, asymmetric_room, pose_error
+from tests.localization.loc_helpers import Drive, asymmetric_room, pose_error
 from localization.field import DistanceField
 from localization.health import HealthMonitor, health_of_estimate, health_value
 from localization.mcl import MonteCarloLocalization

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import StubGrid, asymmetric_room, lidar_pose, load_diem_or_skip, pose_error
+from tests.localization.loc_helpers import StubGrid, asymmetric_room, lidar_pose, load_diem_or_skip, pose_error
 from localization.errors import LocalizationError
 from localization.field import DistanceField
 from localization.raycast import cast_rays, simulate_scan

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from loc_helpers import StubGrid
+from tests.localization.loc_helpers import StubGrid
 from localization.tracks import GateTracker, TrackParams, select_target
 from perception.observation import ConeSighting, GateObservation
 from planning.geometry import Point2D, Pose2D

@@ -1,0 +1,145 @@
+"""A backend-facing localizer: MCL + health verdict + relocalization bookkeeping in one object.
+
+Owns the glue a backend needs to use :mod:`localization.mcl` (the simulator's ``Localizer``
+hook: ``update(odom_delta, scan, t)``, ``estimate()``, ``request_global()``,
+``request_around(pose, std_xy, std_yaw)``), so that the adapter on the mission side is one
+line. Frames: map (estimate), an internal odom frame integrated from the body-frame
+odometry deltas (so the backend need not expose its odom pose); times are the backend clock.
+
+* every scan: filter update, health at the estimate (:func:`health_of_estimate`) into the
+  :class:`HealthMonitor`; ``localized`` is the monitor's verdict, and false while a
+  relocalization has not passed the :class:`ConvergenceCheck`;
+* ``request_global`` / ``request_around``: re-initialise the filter (global = scan-matched
+  seed from the next scan), reset the monitor, open an attempt in the
+  :class:`RelocalizationLog`; its convergence closes it (time to converge; the true error
+  when the backend passes ``truth``);
+* ``drain_events()``: ``localization_lost`` / ``relocalized`` records for events.jsonl.
+
+``make_estimate`` builds what ``estimate()`` returns from (pose, health, localized, stamp)
+keywords: pass ``mission.robot.PoseEstimate`` on the mission side (this leaf package does
+not import mission/); the default is :class:`LocalizationState`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional, Union
+
+import numpy as np
+
+from localization.field import DistanceField
+from localization.health import HealthMonitor, HealthParams, health_of_estimate
+from localization.mcl import MclParams, MonteCarloLocalization
+from localization.relocalization import ConvergenceCheck, ConvergenceParams, RelocalizationLog
+from localization.se2 import compose
+from planning.geometry import Pose2D
+
+
+@dataclass(frozen=True)
+class LocalizationState:
+    """Default ``estimate()`` result: same fields as mission.robot.PoseEstimate."""
+
+    pose: Pose2D
+    health: float = 1.0
+    localized: bool = True
+    stamp: float = 0.0
+
+
+class MclLocalizer:
+    """MCL-based localization for a backend (see module doc)."""
+
+    mode = "mcl"
+
+    def __init__(self, grid, start: Pose2D, rng: Union[np.random.Generator, int, None] = 0,
+                 params: Optional[MclParams] = None, health: Optional[HealthParams] = None,
+                 convergence: Optional[ConvergenceParams] = None,
+                 make_estimate: Callable[..., object] = LocalizationState,
+                 truth: Optional[Callable[[], Pose2D]] = None,
+                 start_std_xy: float = 0.1, start_std_yaw: float = 0.05):
+        self.params = params or MclParams()
+        self.field = DistanceField(grid, self.params.laser_likelihood_max_dist)
+        self.mcl = MonteCarloLocalization(grid, self.params, rng, distance_field=self.field)
+        self.mcl.init_pose(start, start_std_xy, start_std_yaw)
+        self.monitor = HealthMonitor(health)
+        self.check = ConvergenceCheck(convergence)
+        self.log = RelocalizationLog()
+        self.make_estimate = make_estimate
+        self.truth = truth
+        self.odom = Pose2D(0.0, 0.0, 0.0)
+        self.t = 0.0
+        self.relocalizing = False
+        self.requests = 0
+        self._start = start
+        self._events: list[dict] = []
+
+    # -- the backend hook --------------------------------------------------------------
+    def update(self, odom_delta: Pose2D, scan, t: float) -> None:
+        """Odometry motion of the step (body frame of its start) and the new scan (or None)."""
+        self.odom = compose(self.odom, odom_delta)
+        self.t = float(t)
+        if scan is None:
+            return
+        self.mcl.update(self.odom, scan)
+        pose = self.mcl.pose_at(self.odom)
+        est = self.mcl.estimate
+        if pose is None or est is None:
+            return
+        h = health_of_estimate(self.field, est, pose, scan, self.monitor.params)
+        was = self.monitor.localized
+        now = self.monitor.update(t, h)
+        if was and not now and not self.relocalizing:
+            self._events.append({"t": self.t, "type": "localization_lost",
+                                 "health": None if self.monitor.smoothed is None else round(self.monitor.smoothed, 4),
+                                 "estimate": _pose_list(pose)})
+        if self.relocalizing and self.check.update_from_estimate(t, self.monitor.smoothed, est):
+            self.relocalizing = False
+            a = self.log.converged(t, pose, self.truth() if self.truth else None)
+            if a is not None:
+                self._events.extend(e for e in self.log.events()[-1:] if e["type"] == "relocalized")
+
+    def estimate(self):
+        """The current estimate (map frame) or None before the first filter update."""
+        pose = self.mcl.pose_at(self.odom)
+        if pose is None:
+            if self.mcl.map_to_odom is None and not self.relocalizing:
+                pose = compose(self._start, self.odom)  # before the first scan: dead reckoning
+            else:
+                return None
+        h = self.monitor.smoothed
+        localized = bool(self.monitor.localized and not self.relocalizing)
+        if h is None:  # no scan yet since the start or a (re)initialization: the verdict stands
+            h = 1.0 if localized else 0.0
+        return self.make_estimate(pose=pose, health=float(h), localized=localized, stamp=self.t)
+
+    def request_global(self) -> bool:
+        """Nav2's ``reinitialize_global_localization``: scan-matched seed from the next scan."""
+        self._begin("global", None)
+        self.mcl.init_global()
+        return True
+
+    def request_around(self, pose: Pose2D, std_xy: float, std_yaw: float) -> bool:
+        """Nav2's ``/initialpose`` with a diagonal covariance."""
+        self._begin("around", pose)
+        self.mcl.init_pose(pose, std_xy=std_xy, std_yaw=std_yaw)
+        return True
+
+    # -- introspection -------------------------------------------------------------------
+    def particles(self) -> np.ndarray:
+        """(N, 4) x, y, yaw, weight of the particle cloud (map frame, at the last update)."""
+        return self.mcl.particles()
+
+    def drain_events(self) -> list[dict]:
+        out, self._events = self._events, []
+        return out
+
+    def _begin(self, reason: str, hint: Optional[Pose2D]) -> None:
+        self.requests += 1
+        self.relocalizing = True
+        self.monitor.reset(localized=False)
+        self.check.reset()
+        self.log.start(self.t, reason, sensed=None, hint=hint)
+        self._events.append({"t": self.t, "type": "relocalization_started", "mode": reason,
+                             "hint": _pose_list(hint) if hint else None, "attempt": len(self.log.attempts)})
+
+
+def _pose_list(p: Pose2D) -> list[float]:
+    return [round(p.x, 4), round(p.y, 4), round(p.yaw, 5)]
