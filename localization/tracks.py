@@ -18,7 +18,8 @@ noise for the drift of the localization). Its life:
     ``max_age_tentative`` seconds are dropped;
   * **rejection**: with a map, a track whose cone or target lies outside the map, in a wall
     or in unknown space is *illegal* (kept to absorb repeated sightings, never a target nor
-    a constraint), re-checked at each update;
+    a constraint), re-checked at each update; a single cone's virtual target is first
+    clamped into free space along the line to its cone (SPEC section 1);
   * **direction**: a gate's legal traversal heading comes from its cones' order
     (``planning.rules.Gate.direction``); a single cone's from its observations. A gate seen
     from its exit side is a one-way door for the planner (``planning_constraints`` hands
@@ -52,6 +53,7 @@ from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
+CONE_CLEARANCE_M = 0.3  # a clamped single-cone target stays at least this far from its cone
 
 
 @dataclass
@@ -67,7 +69,7 @@ class TrackParams:
     pass_margin: float = 0.3           # beyond the cones, still "through" the gate
     max_pose_jump: float = 1.0         # robot moves longer than this between ticks are jumps
     history: int = 60                  # observations kept per track (for rebuilds)
-    target_clearance: float = 0.0      # target must be free; and this far from walls (needs field)
+    target_clearance: float = 0.2      # targets at least this far from walls (m; 0 = only free)
 
 
 def _new_kf(x: float, y: float, var: float) -> KalmanFilter:
@@ -108,10 +110,15 @@ class GateTrack:
     seen_reversed: int = 0
     _dir_c: float = 0.0
     _dir_s: float = 0.0
+    _aim: Optional[Point2D] = None              # single cone: target clamped into free space
     history: deque = field(default_factory=deque)
 
     @property
     def target(self) -> Point2D:
+        """The point to drive through: the gate's midpoint; for a single cone the seed's
+        virtual midpoint, clamped into free space (SPEC section 1) when a map is known."""
+        if self._aim is not None:
+            return self._aim
         return _kf_point(self.target_kf)
 
     @property
@@ -175,12 +182,16 @@ class TrackConstraints(NamedTuple):
 
 
 class GateTracker:
-    """All gate tracks of a run. ``grid`` (OccupancyGrid-like) enables the map rejection;
-    ``field`` (a DistanceField of the same map) enables ``target_clearance``."""
+    """All gate tracks of a run. ``grid`` (OccupancyGrid-like) enables the map rejection and
+    the ``target_clearance`` check (with ``field``, a DistanceField of the same map, or one
+    built from the grid)."""
 
     def __init__(self, params: Optional[TrackParams] = None, grid=None, field=None):
         self.params = params or TrackParams()
         self.grid = grid
+        if field is None and grid is not None and self.params.target_clearance > 0.0:
+            from localization.field import DistanceField
+            field = DistanceField(grid, max(2.0, self.params.target_clearance))
         self.field = field
         self.tracks: list[GateTrack] = []
         self._ids = itertools.count(1)
@@ -224,7 +235,10 @@ class GateTracker:
                     obs.left.x, obs.left.y, obs.right.x, obs.right.y]
         except AttributeError:
             return False
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+        try:
+            if not all(math.isfinite(float(v)) for v in vals):
+                return False
+        except (TypeError, ValueError):
             return False
         return not (obs.left.virtual and obs.right.virtual)
 
@@ -319,9 +333,37 @@ class GateTracker:
             return "in unknown space"
         return ""
 
+    def _clamp_single(self, tr: GateTrack) -> None:
+        """Move a single cone's target along the line to its cone until it lies on a free
+        cell (``target_clearance`` from walls when a field is known)."""
+        tr._aim = None
+        if tr.kind != "single":
+            return
+        raw = _kf_point(tr.target_kf)
+        cone = tr.anchor
+        if self._target_ok(raw.x, raw.y):
+            return
+        n = max(2, int(math.hypot(raw.x - cone.x, raw.y - cone.y) / 0.02))
+        for k in range(1, n):
+            f = k / n
+            x, y = raw.x + f * (cone.x - raw.x), raw.y + f * (cone.y - raw.y)
+            if math.hypot(x - cone.x, y - cone.y) < CONE_CLEARANCE_M:
+                break
+            if self._target_ok(x, y):
+                tr._aim = Point2D(x, y)
+                return
+
+    def _target_ok(self, x: float, y: float) -> bool:
+        if self._cell_state(x, y):
+            return False
+        if self.field is not None and self.params.target_clearance > 0.0:
+            return bool(self.field.distance(np.array([x]), np.array([y]))[0] >= self.params.target_clearance)
+        return True
+
     def _check_legal(self, tr: GateTrack) -> None:
         if self.grid is None:
             return
+        self._clamp_single(tr)
         why = ""
         for name, pt in (("left cone", tr.left), ("right cone", tr.right), ("target", tr.target)):
             if pt is None:

@@ -254,3 +254,21 @@ def test_passed_mark_survives_a_rebuild():
     assert tracker.tracks[0].passed
     tracker.forget_since(1.0)  # passed at t = 2.0 (after 1.0): judged with a doubtful pose
     assert not tracker.tracks[0].passed
+
+
+def test_single_cone_target_is_clamped_into_free_space():
+    grid = _corridor_grid()  # wall cells along y = -1.55 (row 4) and y = 1.55 (row 35)
+    tracker = GateTracker(TrackParams(confirm_after=1), grid=grid)
+    # a red (keep-left) cone near the south wall: its virtual partner lies to its right
+    # (south) beyond the wall, and the midpoint inside the wall
+    obs = gate_obs((3.0, -1.0), (3.0, -2.4), 0.0, virtual="right")
+    assert obs.target.y == pytest.approx(-1.7)  # midpoint inside the wall band
+    tracker.update([obs])
+    (tr,) = tracker.tracks
+    assert tr.legal, tr.reject_reason
+    t = tr.target
+    assert grid.is_free_world(t.x, t.y)
+    assert -1.42 <= t.y <= -1.25 and t.x == pytest.approx(3.0)  # ~0.2 m clear of the wall (0.1 m cells)
+    # numpy scalars in observations are fine
+    tracker.update([gate_obs((np.float32(3.0), np.float32(-1.0)), (3.0, -2.4), 0.1, virtual="right")])
+    assert tr.n_obs == 2
