@@ -43,6 +43,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="pace at FACTOR x real time (default: as fast as possible)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--show-tree", action="store_true", help="print the tree whenever the active branch changes")
-    parser.add_argument("--localization", choices=("truth", "mcl"), default="truth",
-                        help="pose estimate: truth (+ odometry drift) or Monte Carlo localization")
+    parser.add_argument("--localization", choices=("mcl", "truth"), default="mcl",
+                        help="pose estimate: mcl (default, Monte Carlo localization on the simulated scan) or truth (odometry + drift, snapped to the truth on relocalization)")
     parser.set_defaults(func=run)

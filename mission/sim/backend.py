@@ -47,9 +47,18 @@ def _truth_factory(backend: "SimBackend") -> Localizer:
     return TruthLocalizer(backend.scenario.start, lambda: backend.true_pose, backend.params.truth_loc)
 
 
-#: localization modes by name (``SimParams.localization``); the localization package may add
-#: its own: ``LOCALIZERS["mcl"] = lambda backend: ...`` (called once, after the sensors exist).
-LOCALIZERS: dict[str, LocalizerFactory] = {"truth": _truth_factory}
+def _mcl_factory(backend: "SimBackend") -> Localizer:
+    """Monte Carlo localization (localization/) on the simulated scan and noisy odometry;
+    the true pose is passed only to log the true error at convergence."""
+    from localization.localizer import MclLocalizer
+    from mission.robot import PoseEstimate
+
+    return MclLocalizer(backend.grid, backend.scenario.start, rng=backend.loc_rng,
+                        make_estimate=PoseEstimate, truth=lambda: backend.true_pose)
+
+
+#: localization modes by name (``SimParams.localization``), each made once after the sensors exist.
+LOCALIZERS: dict[str, LocalizerFactory] = {"truth": _truth_factory, "mcl": _mcl_factory}
 
 
 class _Call:
@@ -294,6 +303,9 @@ class SimBackend:
     def drain_events(self) -> list[dict]:
         self._events.extend(self.nav.events)
         self.nav.events.clear()
+        drain = getattr(self.localizer, "drain_events", None)
+        if drain is not None:
+            self._events.extend(drain())
         out, self._events = self._events, []
         return out
 

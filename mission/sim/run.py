@@ -58,7 +58,7 @@ def _text_progress(stream) -> Progress:
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
-                 localization: str = "truth", stream=None) -> dict:
+                 localization: str = "mcl", stream=None) -> dict:
     """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder.
 
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
