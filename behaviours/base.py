@@ -1,4 +1,4 @@
-"""What every mission behaviour shares: the robot port, the config and an event sink.
+"""What every mission behaviour shares: the robot port, the config, an event sink, the map.
 
 Events are small dicts ``{"t": backend time s, "type": ..., ...}`` that runners write to
 ``events.jsonl`` (simulator) or the log (robot); behaviours never log wall time.
@@ -23,11 +23,14 @@ def _ignore(event: dict) -> None:
 
 @dataclass
 class MissionContext:
-    """Shared by all behaviours of one tree: the port, the config and where events go."""
+    """Shared by all behaviours of one tree: the port, the config, where events go and the
+    static map (an OccupancyGrid-like grid, the one the robot localizes in; None when not
+    known: the gate tracker then rejects no track for lying in a wall)."""
 
     robot: Robot
     config: MissionConfig
     emit: EventSink = field(default=_ignore)
+    grid: Any = None
 
     def event(self, type_: str, **fields: Any) -> None:
         self.emit({"t": self.robot.now(), "type": type_, **fields})

@@ -4,7 +4,7 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from behaviours.fusion import pending_observations
+from behaviours.fusion import pending_observations, track_candidates
 
 
 class _Condition(MissionBehaviour):
@@ -64,13 +64,15 @@ class IsMissionAlive(_Condition):
 
 
 class IsWaypointReady(_Condition):
-    """waypoint ready? -- a target is being pursued, or at least ``min_observations`` fresh
-    observations of a gate not yet reached or failed are queued.
+    """waypoint ready? -- a target is being pursued, or (fusion ``seed``) at least
+    ``min_observations`` fresh observations of a gate not yet reached or failed are queued,
+    or (fusion ``tracks``) a confirmed, legal, not passed track lies ahead that was not
+    reached or failed before.
 
-    Reads ``observations``, ``finished_targets``, ``current_target``.
+    Reads ``observations``, ``gate_tracks``, ``finished_targets``, ``current_target``.
     """
 
-    READS = ("observations", "finished_targets", "current_target")
+    READS = ("observations", "gate_tracks", "finished_targets", "current_target")
 
     def __init__(self, context: MissionContext, name: str = "waypoint ready?"):
         super().__init__(name, context)
@@ -81,6 +83,8 @@ class IsWaypointReady(_Condition):
         target = self.bb.current_target
         if target is not None and not any(f.target_id == target.target_id for f in finished):
             return True
+        if cfg.fusion == "tracks":
+            return bool(track_candidates(self.bb.gate_tracks, finished, cfg))
         pending = pending_observations(self.bb.observations, finished, cfg)
         return len(pending) >= cfg.min_observations
 

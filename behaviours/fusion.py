@@ -1,8 +1,18 @@
-"""Waypoint fusion: gate observations -> one target point (the seed's policy by default).
+"""Waypoint selection: gate observations or gate tracks -> the one target being pursued.
 
-The seed averaged the queued observations after dropping those farther than 2 m from their
-mean. :func:`fuse_observations` is the one function the gate tracker of the localization
-package replaces (see ``SelectWaypoint(fuse=...)``). Map frame, metres, radians.
+Two policies, chosen by ``waypoints.fusion`` in the config:
+
+* ``tracks`` (default): the gate tracker (localization.tracks, run by the gather behaviour
+  TrackGates, snapshot in ``gate_tracks``) replaces the seed's average. The target is the
+  nearest confirmed, legal, not yet passed gate or single cone the robot is on the entry side
+  of (the tracker's ``targets_ahead`` / ``select_target``), never one reached or failed
+  before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
+  and direction following the track's estimate, until it is finished (reached or given up)
+  or its track is gone (a kidnap); a gate passed on the way to it is never targeted.
+* ``seed``: the seed averaged the queued observations after dropping those farther than
+  2 m from their mean (:func:`fuse_observations`, replaceable with ``SelectWaypoint(fuse=...)``).
+
+Map frame, metres, radians.
 """
 from __future__ import annotations
 
@@ -12,7 +22,7 @@ from typing import Callable, Optional, Sequence
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from mission.blackboard import FinishedTarget, Target
+from mission.blackboard import FinishedTarget, Target, TrackedGate
 from mission.config import WaypointConfig
 from perception.observation import GateObservation
 from planning.geometry import Point2D, Pose2D
@@ -52,20 +62,35 @@ def fuse_observations(observations: Sequence[GateObservation], cfg: WaypointConf
     return Point2D(x, y), direction, len(kept), single
 
 
+def track_candidates(tracks: Sequence[TrackedGate], finished: Sequence[FinishedTarget],
+                     cfg: WaypointConfig) -> list[TrackedGate]:
+    """Tracks that can become the target: selectable (confirmed, legal, not passed, robot on
+    the entry side) and not reached or failed before (by id or position); nearest first."""
+    done_ids = {f.target_id for f in finished}
+    out = [t for t in tracks if t.selectable and t.track_id not in done_ids
+           and not is_finished(t.point, finished, cfg.finished_radius_m)]
+    out.sort(key=lambda t: (t.distance, t.track_id))
+    return out
+
+
 def goal_beyond(point: Point2D, direction: float, beyond_m: float) -> Pose2D:
     """The navigation goal just past the gate along its direction, oriented along it."""
     return Pose2D(point.x + beyond_m * math.cos(direction), point.y + beyond_m * math.sin(direction), direction)
 
 
 class SelectWaypoint(MissionBehaviour):
-    """select waypoint -- fuses pending observations into ``current_target`` (its one writer).
+    """select waypoint -- writes ``current_target`` (its one writer) by the config's policy.
 
-    Keeps the target's id while the fused point stays within ``finished_radius_m`` of it,
-    clears a target once it is finished or the observation queue is cleared (a kidnap). SUCCESS when there is a target, FAILURE otherwise.
-    Reads ``observations``, ``finished_targets``, ``observation_clear_request``; writes ``current_target``.
+    ``fusion: seed``: fuses pending observations; keeps the target's id while the fused point
+    stays within ``finished_radius_m`` of it. ``fusion: tracks``: picks from ``gate_tracks``
+    (see the module doc); the target's id is the track's, its point and direction follow the
+    track's estimate. Either way a target is cleared once it is finished or after a kidnap
+    (``observation_clear_request``). SUCCESS when there is a target, FAILURE otherwise.
+    Reads ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``;
+    writes ``current_target``.
     """
 
-    READS = ("observations", "finished_targets", "observation_clear_request")
+    READS = ("observations", "gate_tracks", "finished_targets", "observation_clear_request")
     WRITES = ("current_target",)
 
     def __init__(self, context: MissionContext, name: str = "select waypoint", fuse: Fusion = fuse_observations):
@@ -84,6 +109,35 @@ class SelectWaypoint(MissionBehaviour):
             self._target = None
         if self._target is not None and any(f.target_id == self._target.target_id for f in finished):
             self._target = None
+        if cfg.fusion == "tracks":
+            self._target = self._from_tracks(cfg, finished)
+        else:
+            self._target = self._from_observations(cfg, finished)
+        self.bb.current_target = self._target
+        return Status.SUCCESS if self._target is not None else Status.FAILURE
+
+    def _from_tracks(self, cfg: WaypointConfig, finished: Sequence[FinishedTarget]) -> Optional[Target]:
+        tracks = self.bb.gate_tracks
+        by_id = {t.track_id: t for t in tracks}
+        current = None
+        if self._target is not None:
+            current = by_id.get(self._target.target_id)
+            if current is not None and not current.legal:
+                current = None
+        chosen = current
+        if chosen is None:
+            candidates = track_candidates(tracks, finished, cfg)
+            if not candidates:
+                return None
+            chosen = candidates[0]
+            self.context.event("target_selected", target_id=chosen.track_id, kind=chosen.kind,
+                               x=round(chosen.point.x, 3), y=round(chosen.point.y, 3),
+                               distance=round(chosen.distance, 3), observations=chosen.observations)
+        return Target(chosen.track_id, chosen.point, chosen.direction,
+                      goal_beyond(chosen.point, chosen.direction, cfg.goal_beyond_gate_m),
+                      chosen.observations, chosen.single_cone)
+
+    def _from_observations(self, cfg: WaypointConfig, finished: Sequence[FinishedTarget]) -> Optional[Target]:
         pending = pending_observations(self.bb.observations, finished, cfg)
         if self._target is not None:
             # Keep pursuing the current gate: refine it only with observations of that gate.
@@ -100,7 +154,6 @@ class SelectWaypoint(MissionBehaviour):
             else:
                 target_id = self._next_id
                 self._next_id += 1
-            self._target = Target(target_id, point, direction, goal_beyond(point, direction, cfg.goal_beyond_gate_m),
-                                  count, single)
-        self.bb.current_target = self._target
-        return Status.SUCCESS if self._target is not None else Status.FAILURE
+            return Target(target_id, point, direction, goal_beyond(point, direction, cfg.goal_beyond_gate_m),
+                          count, single)
+        return self._target

@@ -10,6 +10,8 @@ import math
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
+from localization.tracks import GateTracker, TrackParams
+from mission.blackboard import TrackedGate
 from mission.robot import PlanningConstraints
 from planning.rules import Cone, Gate, make_gate
 
@@ -129,7 +131,8 @@ class LatchRelocalization(MissionBehaviour):
 
 
 class ShareKnownCones(MissionBehaviour):
-    """Owns ``known_cones``/``known_gates`` and gives them to the planner through the port.
+    """Owns ``known_cones``/``known_gates`` and gives them to the planner through the port
+    (fusion ``seed``; with fusion ``tracks`` TrackGates does this job instead).
 
     Real (not virtual) cones of every observation are merged with known cones of the same
     colour within ``merge_radius`` (running mean); gates are formed from observations whose
@@ -182,3 +185,98 @@ class ShareKnownCones(MissionBehaviour):
             self.robot.set_planning_constraints(PlanningConstraints(cones=cones, gates=gates_t))
             self._shared = (cones, gates_t)
         return Status.SUCCESS
+
+
+def _rounded(cone: Cone) -> Cone:
+    return Cone(round(float(cone.x), 3), round(float(cone.y), 3), cone.colour)
+
+
+class TrackGates(MissionBehaviour):
+    """Owns ``gate_tracks`` (fusion ``tracks``): the gate tracker of localization.tracks, and
+    what the planner is told of cones and gates (it replaces ShareKnownCones).
+
+    Every tick, while the estimated pose is trusted (not ``lost``, not ``kidnapped``, no
+    relocalization pending): the observations new in the queue go to the tracker (those
+    arriving while the pose is not trusted were placed with a wrong pose and are skipped), and
+    the estimated pose marks the tracks the robot goes through as passed. Tentative tracks
+    unseen for ``observation_max_age_s`` are dropped; a track is confirmed after
+    ``min_observations`` observations. It carries out ``observation_clear_request`` (a kidnap):
+    every track is dropped except those passed before the kidnap -- for a silent kidnap, which
+    is noticed late, before ``track_silent_rewind_s`` ahead of the request -- which still
+    constrain the path and are never targets again. Then it writes the snapshot (``selectable``
+    = the tracker's ``targets_ahead`` from the estimated pose) and, when they changed, gives the
+    port the tracker's planning constraints: the real cones and the gates (passed ones
+    included) with their legal direction, so that a gate approached from its exit side is a
+    one-way door. Tracker records go out as ``gate_track`` events.
+    """
+
+    READS = ("observations", "observation_clear_request", "pose", "lost", "kidnapped",
+             "relocalization_needed")
+    WRITES = ("gate_tracks",)
+
+    def __init__(self, context: MissionContext, name: str = "track gates"):
+        super().__init__(name, context)
+        cfg = self.config.waypoints
+        params = TrackParams(gate_radius=cfg.track_association_m, confirm_after=max(1, cfg.min_observations),
+                             max_age_tentative=cfg.observation_max_age_s)
+        self.tracker = GateTracker(params, grid=context.grid)
+        self._seen: set = set()
+        self._cleared_at = float("-inf")
+        self._untrusted_at = float("-inf")
+        self._shared: tuple = ((), ())
+
+    def update(self) -> Status:
+        cfg = self.config.waypoints
+        now = self.now()
+        tracker = self.tracker
+        if self.bb.observation_clear_request > self._cleared_at:
+            request = self.bb.observation_clear_request
+            self._cleared_at = request
+            cut = request if self.bb.kidnapped else request - cfg.track_silent_rewind_s
+            before = len(tracker.tracks)
+            tracker.clear(keep_passed_before=cut)
+            self.context.event("gate_track", event="cleared", kept=len(tracker.tracks),
+                               dropped=before - len(tracker.tracks), passed_before=round(cut, 3))
+        estimate = self.bb.pose
+        trusted = (estimate is not None and not self.bb.lost and not self.bb.kidnapped
+                   and not self.bb.relocalization_needed)
+        if not trusted:
+            self._untrusted_at = now
+        new, keys = [], set()
+        for obs in self.bb.observations:
+            key = (obs.stamp, obs.target.x, obs.target.y, obs.direction)
+            keys.add(key)
+            if key not in self._seen and trusted and obs.stamp > self._untrusted_at:
+                new.append(obs)
+        self._seen = keys
+        if new:
+            tracker.update(new)
+        tracker.prune(now)
+        if trusted:
+            tracker.observe_robot(now, estimate.pose)
+        else:
+            tracker.reset_robot()
+        for record in tracker.drain_events():
+            self.context.emit(record)
+        self.bb.gate_tracks = self._snapshot(None if estimate is None else estimate.pose)
+        constraints = tracker.planning_constraints()
+        cones = tuple(_rounded(c) for c in constraints.cones)
+        gates = tuple(Gate(_rounded(g.left), _rounded(g.right)) for g in constraints.gates)
+        if (cones, gates) != self._shared:
+            self.robot.set_planning_constraints(PlanningConstraints(cones=cones, gates=gates))
+            self._shared = (cones, gates)
+        return Status.SUCCESS
+
+    def _snapshot(self, pose) -> tuple:
+        ahead = {tr.id for tr in self.tracker.targets_ahead(pose)} if pose is not None else set()
+        out = []
+        for tr in self.tracker.tracks:
+            target = tr.target
+            distance = math.hypot(target.x - pose.x, target.y - pose.y) if pose is not None else float("inf")
+            out.append(TrackedGate(
+                track_id=tr.id, kind=tr.kind, point=target, direction=tr.direction,
+                confirmed=tr.confirmed, legal=tr.legal, passed=tr.passed, selectable=tr.id in ahead,
+                distance=distance, observations=tr.n_obs, cones=tuple(tr.cones()),
+                gate=tr.gate() if tr.kind == "gate" else None))
+        out.sort(key=lambda g: g.track_id)
+        return tuple(out)

@@ -29,7 +29,8 @@ noise for the drift of the localization). Its life:
     ``pass_margin``), or brings a single cone from ahead to behind within 1.5 m, the track
     is marked passed. A passed track never becomes a target again, and a passed gate seen
     again stays passed (it still constrains the path);
-  * **kidnap**: ``clear()`` forgets everything; ``forget_since(t)`` rebuilds the tracks
+  * **kidnap**: ``clear()`` forgets everything (``clear(keep_passed_before=t)`` all but the
+    tracks passed before t); ``forget_since(t)`` rebuilds the tracks
     from the observations stamped before ``t`` (a silent kidnap: later ones were placed
     with a wrong pose); ``reanchor(correction, since)`` instead moves those observations by
     a rigid map-frame correction (old estimate -> new estimate) and rebuilds.
@@ -462,9 +463,18 @@ class GateTracker:
         self.tracks = keep
 
     # -- kidnap ------------------------------------------------------------------------
-    def clear(self) -> None:
-        """Forget every track (their ids are not reused)."""
-        self.tracks = []
+    def clear(self, keep_passed_before: Optional[float] = None) -> None:
+        """Forget every track (their ids are not reused). With ``keep_passed_before`` = t, the
+        tracks passed before t are kept, rebuilt from their observations stamped before t (new
+        ids): a gate passed under a good pose still constrains the path and never becomes a
+        target again, while everything seen or passed since t is forgotten."""
+        if keep_passed_before is None:
+            self.tracks = []
+        else:
+            t = float(keep_passed_before)
+            self.tracks = [tr for tr in self.tracks
+                           if tr.passed and tr.passed_at is not None and tr.passed_at < t]
+            self.forget_since(t)
         self._prev_pose = None
 
     def forget_since(self, t: float) -> None:
@@ -494,7 +504,7 @@ class GateTracker:
                 if new is not None:
                     items.append((new, carry))
         items.sort(key=lambda it: it[0].stamp)
-        old_events = self._events
+        old_events, self._events = self._events, []  # a rebuild creates no records
         self.tracks = []
         for obs, carry in items:
             self._ingest(obs, passed=carry)

@@ -54,6 +54,41 @@ class FinishedTarget:
 
 
 @dataclass(frozen=True)
+class TrackedGate:
+    """One gate track as the tree sees it (a snapshot of localization.tracks.GateTrack).
+
+    track_id: the tracker's id (a target made from it has the same ``target_id``);
+    kind: "gate" (both cones real) or "single" (one cone, the seed's virtual partner);
+    point: where to pass (gate midpoint; a single cone's virtual midpoint clamped into free
+    space), map frame (m); direction: legal traversal heading (rad);
+    confirmed: seen ``min_observations`` times; legal: not rejected by the map (outside it, in
+    a wall or unknown space); passed: the robot went through it (never a target again);
+    selectable: confirmed, legal, not passed and the robot on its entry side now (a gate seen
+    from its exit side is a one-way door: never a target, still a constraint);
+    distance: from the estimated pose at the last tick (m); observations: count fused;
+    cones: its real cones (planning.rules.Cone); gate: the planning.rules.Gate, None for a
+    single cone.
+    """
+
+    track_id: int
+    kind: str
+    point: Point2D
+    direction: float
+    confirmed: bool
+    legal: bool
+    passed: bool
+    selectable: bool
+    distance: float
+    observations: int
+    cones: tuple = ()
+    gate: Optional[Gate] = None
+
+    @property
+    def single_cone(self) -> bool:
+        return self.kind == "single"
+
+
+@dataclass(frozen=True)
 class Key:
     name: str
     type: Any  # a type or a tuple of types, for isinstance checks
@@ -90,10 +125,12 @@ KEYS: dict[str, Key] = {k.name: k for k in (
         "ViewAround"),
     Key("final_goal_failed", bool, "navigation to the final goal failed max_attempts times",
         "NavigateToFinalGoal"),
-    Key("known_cones", tuple, "real cones (map) seen so far, merged; the planner's obstacles",
-        "ShareKnownCones"),
-    Key("known_gates", tuple, "gates (map) seen so far; one-way doors and closed flanks for the planner",
-        "ShareKnownCones"),
+    Key("known_cones", tuple, "fusion seed: real cones (map) seen so far, merged; the planner's obstacles "
+        "(empty with fusion tracks: see gate_tracks)", "ShareKnownCones"),
+    Key("known_gates", tuple, "fusion seed: gates (map) seen so far; one-way doors and closed flanks for "
+        "the planner (empty with fusion tracks: see gate_tracks)", "ShareKnownCones"),
+    Key("gate_tracks", tuple, "fusion tracks: TrackedGates by id; the confirmed legal ones (passed "
+        "included) are the planner's cones and gates", "TrackGates"),
     Key("mission_phase", str, "name of the active branch after the last tick", "MissionRunner"),
 )}
 
@@ -115,6 +152,7 @@ INITIAL_VALUES: dict[str, Any] = {
     "final_goal_failed": False,
     "known_cones": (),
     "known_gates": (),
+    "gate_tracks": (),
     "mission_phase": "",
 }
 
@@ -185,7 +223,7 @@ def type_errors() -> list[str]:
             errors.append(f"{key}: {type(value).__name__} is not {spec.type}")
         if spec.type is tuple:
             item_types = {"observations": GateObservation, "finished_targets": FinishedTarget,
-                          "known_cones": Cone, "known_gates": Gate}
+                          "known_cones": Cone, "known_gates": Gate, "gate_tracks": TrackedGate}
             item_type: Optional[type] = item_types.get(key)
             if item_type and not all(isinstance(v, item_type) for v in value):
                 errors.append(f"{key}: items are not all {item_type.__name__}")

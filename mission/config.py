@@ -63,6 +63,16 @@ class WaypointConfig:
     no_progress_timeout_s: float = 15.0  # seed MAX_TIME_WAYPOINTS, counted from the last progress
     progress_min_m: float = 0.1  # a distance decrease of at least this counts as progress
     finished_radius_m: float = 0.8  # a target within this of a reached/failed one is never chosen again
+    # Where targets come from: "tracks" (default) = the gate tracker (localization.tracks: one
+    # Kalman track per gate / single cone, confirmed after min_observations, marked passed when
+    # the robot goes through, a reversed gate a one-way door for the planner); the target is the
+    # nearest confirmed, not yet passed gate ahead. "seed" = the seed's average of the queued
+    # observations (outliers beyond outlier_distance_m dropped) and the merged known cones.
+    fusion: str = "tracks"
+    track_association_m: float = 0.6  # tracks: an observation joins a track whose cones lie this near
+    # tracks: after a silent kidnap (noticed late), passings this long before the detection are
+    # forgotten (they were judged with a wrong pose); a sensed kidnap is noticed at once.
+    track_silent_rewind_s: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -219,7 +229,17 @@ def _section(cls: type, data: Any, file: str, lines: dict, name: str) -> Any:
     return cls(**values)
 
 
+#: fields whose value is one of a few names
+CHOICES = {"waypoints.fusion": ("tracks", "seed")}
+
+
 def _coerce(value: Any, default: Any, file: str, line: Optional[int], fld: str) -> Any:
+    if isinstance(default, str):
+        choices = CHOICES.get(fld)
+        if not isinstance(value, str) or (choices is not None and value not in choices):
+            expected = " or ".join(choices) if choices else "a string"
+            raise ConfigError(f"expected {expected}, got {value!r}", file, line, fld)
+        return value
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise ConfigError(f"expected true or false, got {value!r}", file, line, fld)

@@ -4,8 +4,14 @@
 (moving obstacles every sim step), ``events.jsonl`` and ``ticks.jsonl`` to disk while the run
 goes on, writes ``scenario.yaml`` (map path absolute, seed filled in) at the start, and at
 :meth:`RunRecorder.finish` judges the run (mission.judge), writes ``summary.json`` and draws
-``mission.png``. Numbers are written with fixed formats (``%.4f``) so equal runs give
-byte-identical files. Map frame, metres, radians, sim seconds throughout.
+``mission.png``. Besides the SPEC files it writes ``estimate.csv`` (the estimated pose
+every sim step: ``t,est_x,est_y,est_yaw,health,localized``), so that the localization error
+can be computed afterwards against ``trajectory.csv``. mission.png shows the estimated path
+beside the true one, the particle clouds recorded with :meth:`RunRecorder.record_particles`
+(at a kidnap, at re-initialisation, at recovery) and the gate tracks of the ``gate_track``
+events (confirmed ones, passed ones filled). Numbers are written with fixed formats
+(``%.4f``) so equal runs give byte-identical files. Map frame, metres, radians, sim seconds
+throughout.
 """
 from __future__ import annotations
 
@@ -27,6 +33,11 @@ SUMMARY_KEYS = ("success", "reason", "sim_time_s", "wall_time_s", "path_length_m
 REASONS = ("goal_reached", "time_limit", "no_legal_path", "localization_lost", "collision_stop", "error")
 RUN_FILES = ("summary.json", "trajectory.csv", "obstacles.csv", "events.jsonl", "ticks.jsonl",
              "scenario.yaml", "mission.png")
+#: estimate.csv (beside trajectory.csv, whose header is fixed): the estimated pose every sim
+#: step where the backend had one; health in [0, 1], localized 0/1 (the backend's verdict).
+ESTIMATE_HEADER = "t,est_x,est_y,est_yaw,health,localized"
+#: particle clouds kept for mission.png: at most this many particles each
+CLOUD_MAX_POINTS = 600
 
 
 def _json_default(obj: Any) -> Any:
@@ -85,6 +96,11 @@ class RunRecorder:
         self._events = open(self.out_dir / "events.jsonl", "w", encoding="utf-8", newline="\n")
         self._ticks = open(self.out_dir / "ticks.jsonl", "w", encoding="utf-8", newline="\n",
                            buffering=1 << 16)
+        self._estf = open(self.out_dir / "estimate.csv", "w", encoding="utf-8", newline="\n",
+                          buffering=1 << 16)
+        self._estf.write(ESTIMATE_HEADER + "\n")
+        self._clouds: list[tuple[float, str, np.ndarray]] = []
+        self._tracks: dict[int, dict] = {}
         (self.out_dir / "scenario.yaml").write_text(scenario_to_yaml(scenario, map_abs=True),
                                                     encoding="utf-8")
         self.steps = 0
@@ -110,6 +126,11 @@ class RunRecorder:
                                     for o in obstacles))
         e = _pose_of(est_pose)
         if e is not None:
+            health = getattr(est_pose, "health", None)
+            localized = getattr(est_pose, "localized", None)
+            self._estf.write("%.4f,%.4f,%.4f,%.4f,%s,%s\n" % (
+                t, e.x, e.y, e.yaw, "" if health is None else "%.4f" % float(health),
+                "" if localized is None else int(bool(localized))))
             last = self._est_last
             if last is None or (e.x - last[0]) ** 2 + (e.y - last[1]) ** 2 >= 0.0004:
                 self._est.append((e.x, e.y))
@@ -131,6 +152,17 @@ class RunRecorder:
         elif kind in ("goal_requested", "goal_sent") and "x" in event and "y" in event:
             self._waypoints.append((float(event.get("t", self.last_t)), float(event["x"]),
                                     float(event["y"]), "target"))
+        elif kind == "gate_track" and "id" in event and "target" in event:
+            tr = self._tracks.setdefault(int(event["id"]), {"confirmed": False, "passed": False})
+            tr.update(x=float(event["target"][0]), y=float(event["target"][1]),
+                      direction=float(event.get("direction", 0.0)), kind=event.get("kind", "gate"))
+            what = event.get("event")
+            if what == "confirmed":
+                tr["confirmed"] = True
+            elif what == "passed":
+                tr["passed"] = tr["confirmed"] = True
+            elif what in ("rejected", "dropped"):
+                tr["confirmed"] = False
 
     def record_tick(self, tick: dict) -> None:
         """One tree tick (``t``, ``tick``, node statuses, active branch, blackboard values)."""
@@ -145,6 +177,15 @@ class RunRecorder:
         if len(pts) >= 2:
             self._plans.append((float(t), pts))
 
+    def record_particles(self, t: float, label: str, particles: Any) -> None:
+        """A particle cloud ((N, >= 2) map-frame x, y[, ...]) at sim time ``t`` for mission.png
+        (``label``: kidnap | reinit | recovered); evenly thinned to CLOUD_MAX_POINTS."""
+        pts = np.asarray(particles, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] < 2 or not len(pts):
+            return
+        step = max(1, int(math.ceil(len(pts) / CLOUD_MAX_POINTS)))
+        self._clouds.append((float(t), str(label), pts[::step, :2].astype(np.float32)))
+
     def record_waypoint(self, t: float, x: float, y: float, kind: str = "waypoint") -> None:
         """A waypoint / navigation target at (x, y) for mission.png (``kind``: waypoint|target)."""
         self._waypoints.append((float(t), float(x), float(y), kind))
@@ -152,7 +193,7 @@ class RunRecorder:
     # -------------------------------------------------------------------- finish
     def close(self) -> None:
         if not self._closed:
-            for fh in (self._traj, self._obs, self._events, self._ticks):
+            for fh in (self._traj, self._obs, self._events, self._ticks, self._estf):
                 fh.close()
             self._closed = True
 
@@ -185,7 +226,8 @@ class RunRecorder:
         if self.draw:
             draw_mission(self.out_dir / "mission.png", self.scenario, self.grid, traj,
                          np.asarray(self._est, dtype=float).reshape(-1, 2), obst, self._plans,
-                         self._waypoints, marks, out)
+                         self._waypoints, marks, out, clouds=self._clouds,
+                         tracks=[dict(v, id=k) for k, v in sorted(self._tracks.items()) if "x" in v])
         return out
 
     def _sort_events(self, judge_events: list[dict]) -> None:
@@ -258,6 +300,8 @@ _OBST_BGR = (90, 90, 90)
 _TRACK_BGR = (110, 110, 250)
 _KIDNAP_BGR = (0, 0, 200)
 _CONTACT_BGR = (0, 0, 255)
+_CLOUD_BGR = {"kidnap": (0, 0, 230), "reinit": (0, 165, 255), "recovered": (0, 170, 0)}
+_GATE_TRACK_BGR = (160, 120, 0)
 _MAX_SIDE_PX = 1800
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 
@@ -371,10 +415,14 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
                  est_xy: np.ndarray, obstacles_track: Optional[np.ndarray],
                  plans: Sequence[tuple[float, np.ndarray]] = (),
                  waypoints: Sequence[tuple[float, float, float, str]] = (),
-                 marks: Sequence[dict] = (), summary: Optional[dict] = None) -> None:
+                 marks: Sequence[dict] = (), summary: Optional[dict] = None,
+                 clouds: Sequence[tuple[float, str, np.ndarray]] = (),
+                 tracks: Sequence[dict] = ()) -> None:
     """Draw mission.png: map, cones by colour (gates joined), obstacles (static filled, moving
-    tracks), plans, waypoints/targets, estimated and true trajectory, kidnaps, contacts and
-    violations, start/goal, a legend and a title line."""
+    tracks), plans, waypoints/targets, particle clouds ((t, label, (N, 2) xy): small dots),
+    gate tracks (dicts with id, x, y, direction, confirmed, passed: confirmed ones as squares
+    with their direction, passed ones filled), estimated and true trajectory, kidnaps, contacts
+    and violations, start/goal, a legend and a title line."""
     import cv2
 
     from mission.judge import pair_gates
@@ -430,12 +478,27 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
             cv.circle(x, y, 4, _TARGET_BGR, 1)
         else:
             cv.cross(x, y, 4, _WAYPOINT_BGR, 1)
-    # trajectories
-    for seg in _split_jumps(np.asarray(est_xy, dtype=float).reshape(-1, 2)):
-        cv.polyline(seg, _EST_BGR, 1)
+    # particle clouds: one small dot per (thinned) particle
+    for _, label, pts in clouds:
+        colour = _CLOUD_BGR.get(label, (120, 120, 120))
+        for u, v in cv.px(pts) >> _SHIFT:
+            cv2.circle(cv.img, (int(u), int(v)), 1, colour, -1)
+    # gate tracks: confirmed ones (square + direction), passed ones filled
+    for tr in tracks:
+        if not tr.get("confirmed"):
+            continue
+        u, v = cv.ipx(tr["x"], tr["y"])
+        cv2.rectangle(cv.img, (u - 5, v - 5), (u + 5, v + 5), _GATE_TRACK_BGR, -1 if tr.get("passed") else 1)
+        d = float(tr.get("direction", 0.0))
+        cv2.arrowedLine(cv.img, (u, v), cv.ipx(tr["x"] + 0.5 * math.cos(d), tr["y"] + 0.5 * math.sin(d)),
+                        _GATE_TRACK_BGR, 1, cv2.LINE_AA, tipLength=0.3)
+        cv.text(tr["x"], tr["y"], f"T{tr['id']}{' passed' if tr.get('passed') else ''}", _GATE_TRACK_BGR, 0.35)
+    # trajectories: the estimate drawn thin over the true one, so that both show
     true_xy = _decimate(traj[:, 1:3], 0.02) if len(traj) else np.zeros((0, 2))
     for seg in _split_jumps(true_xy):
         cv.polyline(seg, _TRUE_BGR, 2)
+    for seg in _split_jumps(np.asarray(est_xy, dtype=float).reshape(-1, 2)):
+        cv.polyline(seg, _EST_BGR, 1)
     # kidnaps: lift point X, dashed line to the landing point
     if len(traj) > 1:
         xy = traj[:, 1:3]
@@ -469,7 +532,11 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
                ("plans (last darker)", "line", _LAST_PLAN_BGR, 1), ("moving obstacle", "line", _TRACK_BGR, 1),
                ("static obstacle", "box", _OBST_BGR, -1), ("waypoint", "x", _WAYPOINT_BGR, 1),
                ("nav target", "o", _TARGET_BGR, 1), ("kidnap", "x", _KIDNAP_BGR, 2),
-               ("contact", "o", _CONTACT_BGR, 2), ("violation", "o", (0, 120, 255), 2)]
+               ("contact", "o", _CONTACT_BGR, 2), ("violation", "o", (0, 120, 255), 2),
+               ("track (filled=passed)", "box", _GATE_TRACK_BGR, 1),
+               ("particles: kidnap", "dot", _CLOUD_BGR["kidnap"], -1),
+               ("particles: reinit", "dot", _CLOUD_BGR["reinit"], -1),
+               ("particles: recovered", "dot", _CLOUD_BGR["recovered"], -1)]
     entries += [(f"{name} cone", "dot", bgr, -1) for name, bgr in _CONE_BGR.items()]
     width = max(cv.img.shape[1], 900)
     per_row = max(1, width // 175)
@@ -490,7 +557,7 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
         if kind == "line":
             cv2.line(out, (x, y), (x + 22, y), bgr, th, cv2.LINE_AA)
         elif kind == "box":
-            cv2.rectangle(out, (x + 4, y - 6), (x + 18, y + 6), bgr, -1)
+            cv2.rectangle(out, (x + 4, y - 6), (x + 18, y + 6), bgr, th)
         elif kind == "x":
             cv2.line(out, (x + 6, y - 5), (x + 16, y + 5), bgr, th, cv2.LINE_AA)
             cv2.line(out, (x + 6, y + 5), (x + 16, y - 5), bgr, th, cv2.LINE_AA)

@@ -46,13 +46,14 @@ class MissionRunner:
     MAX_CONSECUTIVE_ERRORS = 10
 
     def __init__(self, config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-                 fuse: Optional[Fusion] = None, snapshot: bool = True):
+                 fuse: Optional[Fusion] = None, snapshot: bool = True, grid: Any = None):
         """``snapshot``: keep py_trees' SnapshotVisitor so that :meth:`tree_text` can mark the
-        ticked path (it costs about a third of a tick; fast batch runs switch it off)."""
+        ticked path (it costs about a third of a tick; fast batch runs switch it off).
+        ``grid``: the static map, for the gate tracker's map checks (None: none)."""
         self.config = config
         self.robot = robot
         self.emit = emit
-        self.tree = build_tree(config, robot, emit, fuse)
+        self.tree = build_tree(config, robot, emit, fuse, grid)
         self.root = self.tree.root
         self._priorities = branch_node(self.root, "priorities")
         self._nodes = list(self.root.iterate())
@@ -166,5 +167,12 @@ def blackboard_summary() -> dict[str, Any]:
         "reached": sum(f.outcome == "reached" for f in finished),
         "failed": sum(f.outcome == "failed" for f in finished),
         "known_cones": len(blackboard.read("known_cones")),
+        "gate_tracks": _tracks_summary(blackboard.read("gate_tracks")),
         "mission_phase": blackboard.read("mission_phase"),
     }
+
+
+def _tracks_summary(tracks) -> dict[str, int]:
+    """Counts of the gate tracks: all, confirmed, passed, selectable (targets ahead)."""
+    return {"tracks": len(tracks), "confirmed": sum(t.confirmed for t in tracks),
+            "passed": sum(t.passed for t in tracks), "selectable": sum(t.selectable for t in tracks)}

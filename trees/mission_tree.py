@@ -3,7 +3,8 @@
 Shape (memoryless unless noted; the README shows it rendered)::
 
     mission (Sequence)
-    ├── gather (Sequence): backend -> blackboard, always SUCCESS
+    ├── gather (Sequence): backend -> blackboard, always SUCCESS; its last step is
+    │                          track gates (fusion: tracks) or share known cones (fusion: seed)
     ├── mission alive?                      relocalization has not given up
     └── priorities (Selector), highest first
         ├── kidnap guard (Sequence)         kidnap detected? -> handle kidnap (RUNNING)
@@ -19,7 +20,7 @@ whose ``terminate()`` cancels its goal or stops the base.
 """
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Optional
 
 import py_trees
 from py_trees.composites import Selector, Sequence
@@ -31,7 +32,7 @@ from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsReloca
 from behaviours.costmap import ClearLocalCostmap
 from behaviours.fusion import Fusion, SelectWaypoint, fuse_observations
 from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherScan,
-                               LatchRelocalization, SetMissionPoses, ShareKnownCones)
+                               LatchRelocalization, SetMissionPoses, ShareKnownCones, TrackGates)
 from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
 from behaviours.relocalize import Relocalize
@@ -48,16 +49,28 @@ def _ignore(event: dict) -> None:
     return None
 
 
+FUSIONS = ("tracks", "seed")
+
+
 def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-               fuse: Fusion = fuse_observations) -> py_trees.behaviour.Behaviour:
-    """Build the mission tree's root for ``config`` over ``robot`` (and reset the blackboard)."""
+               fuse: Fusion = fuse_observations, grid: Any = None) -> py_trees.behaviour.Behaviour:
+    """Build the mission tree's root for ``config`` over ``robot`` (and reset the blackboard).
+
+    ``config.waypoints.fusion`` picks the waypoint policy: ``tracks`` (gate tracker: the last
+    gather step is ``track gates``) or ``seed`` (``share known cones``; ``fuse`` is the fusion
+    function). ``grid``: the static map (OccupancyGrid-like) the gate tracker rejects tracks
+    with (outside the map, in walls, in unknown space); None = no map checks."""
+    fusion = config.waypoints.fusion
+    if fusion not in FUSIONS:
+        raise ValueError(f"waypoints.fusion must be one of {', '.join(FUSIONS)}, got {fusion!r}")
     blackboard.reset()
-    ctx = MissionContext(robot=robot, config=config, emit=emit)
+    ctx = MissionContext(robot=robot, config=config, emit=emit, grid=grid)
     clock = robot.now
 
+    share = TrackGates(ctx) if fusion == "tracks" else ShareKnownCones(ctx)
     gather = Sequence("gather", memory=False, children=[
         SetMissionPoses(ctx), GatherLocalization(ctx), GatherKidnap(ctx), GatherScan(ctx),
-        GatherObservations(ctx), LatchRelocalization(ctx), ShareKnownCones(ctx),
+        GatherObservations(ctx), LatchRelocalization(ctx), share,
     ])
 
     silent = Sequence("silent kidnap?", memory=False, children=[
@@ -90,9 +103,9 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
 
 
 def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-               fuse: Optional[Fusion] = None) -> py_trees.trees.BehaviourTree:
-    """The mission tree wrapped in a py_trees ``BehaviourTree`` (setup done)."""
-    root = build_root(config, robot, emit, fuse or fuse_observations)
+               fuse: Optional[Fusion] = None, grid: Any = None) -> py_trees.trees.BehaviourTree:
+    """The mission tree wrapped in a py_trees ``BehaviourTree`` (setup done); see :func:`build_root`."""
+    root = build_root(config, robot, emit, fuse or fuse_observations, grid)
     tree = py_trees.trees.BehaviourTree(root)
     tree.setup(timeout=15.0)
     return tree

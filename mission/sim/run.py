@@ -58,11 +58,14 @@ def _text_progress(stream) -> Progress:
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
-                 localization: str = "mcl", stream=None) -> dict:
+                 localization: str = "mcl", stream=None,
+                 stop_when: Optional[Callable[[object], bool]] = None) -> dict:
     """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder.
 
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
     progress: called about once per sim second with t, branch, distance_to_goal, ...
+    stop_when: called with the SimBackend after every sim step; True ends the run there with
+    reason ``stopped`` (experiments that need only part of a mission; None = never).
     """
     from mission.sim.backend import SimBackend
     from mission.sim.params import SimParams
@@ -88,7 +91,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
         if recorder is not None:
             recorder.record_event(event)
 
-    runner = MissionRunner(cfg, backend, emit=emit, snapshot=show_tree)
+    runner = MissionRunner(cfg, backend, emit=emit, snapshot=show_tree, grid=grid)
     if progress is None and not quiet:
         progress = _text_progress(stream)
 
@@ -113,7 +116,14 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
             obstacle_rows.append((t, oid, ox, oy, r))
         if recorder is not None:
             est = backend.pose_estimate()
-            recorder.record_step(t, p, None if est is None else est.pose, states)
+            recorder.record_step(t, p, est, states)
+
+    particles = getattr(backend.localizer, "particles", None)
+    reinit_after: Optional[float] = None  # a re-initialisation asked at this time: cloud after the next scan
+
+    def record_cloud(label: str) -> None:
+        if recorder is not None and particles is not None:
+            recorder.record_particles(backend.time, label, particles())
 
     record_state()
     while True:
@@ -133,9 +143,18 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
             kind = event.get("type")
             if kind == "kidnap":
                 kidnaps += 1
+                record_cloud("kidnap")  # where the filter believes the robot is when it is moved
+            elif kind == "relocalization_started":
+                reinit_after = float(event.get("t", backend.time))
+            elif kind == "relocalized" and "time_to_converge_s" in event:
+                record_cloud("recovered")
             if kind == "collision":
                 collisions_seen += 1
             emit(event)
+        scan = backend.last_scan
+        if reinit_after is not None and scan is not None and scan.stamp > reinit_after + 1e-9:
+            reinit_after = None
+            record_cloud("reinit")
         plan = getattr(backend, "current_plan", None)
         if recorder is not None and plan is not None and id(plan) != last_plan_id:
             last_plan_id = id(plan)
@@ -145,6 +164,9 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
             break
         if backend.time >= scenario.time_limit:
             reason = "time_limit"
+            break
+        if stop_when is not None and stop_when(backend):
+            reason = "stopped"
             break
         if realtime > 0:
             ahead = backend.time / realtime - (time.perf_counter() - wall_start)

@@ -12,7 +12,9 @@ from mission.blackboard import FinishedTarget
 from mission.config import WaypointConfig
 from planning.geometry import Point2D
 from tests.scripted_robot import ScriptedRobot
-from tests.support import context, set_bb, tick_behaviour
+from tests.support import config, context, set_bb, tick_behaviour
+
+SEED = config(waypoints={"fusion": "seed"})  # these tests are about the seed's fusion
 
 
 def obs(robot, x, y, **kw):
@@ -46,7 +48,7 @@ def test_pending_excludes_reversed_and_finished():
 
 def test_select_needs_two_observations_then_keeps_the_target_id():
     robot = ScriptedRobot()
-    ctx = context(robot)
+    ctx = context(robot, SEED)
     select = SelectWaypoint(ctx)
     set_bb(observations=(obs(robot, 3.0, 0.0),))
     assert tick_behaviour(select, robot) == Status.FAILURE
@@ -61,7 +63,7 @@ def test_select_needs_two_observations_then_keeps_the_target_id():
 
 def test_select_keeps_the_current_gate_when_the_next_one_appears():
     robot = ScriptedRobot()
-    ctx = context(robot)
+    ctx = context(robot, SEED)
     select = SelectWaypoint(ctx)
     set_bb(observations=(obs(robot, 3.0, 0.0), obs(robot, 3.0, 0.0)))
     tick_behaviour(select, robot)
@@ -73,7 +75,7 @@ def test_select_keeps_the_current_gate_when_the_next_one_appears():
 
 def test_select_clears_a_finished_target():
     robot = ScriptedRobot()
-    ctx = context(robot)
+    ctx = context(robot, SEED)
     select = SelectWaypoint(ctx)
     set_bb(observations=(obs(robot, 3.0, 0.0), obs(robot, 3.0, 0.0)))
     tick_behaviour(select, robot)

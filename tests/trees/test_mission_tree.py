@@ -32,7 +32,7 @@ def test_acceptance_final_goal_reached_gives_success():
 
 
 def test_two_fresh_observations_preempt_the_final_goal():
-    h = Harness()
+    h = Harness(config(waypoints={"fusion": "seed"}))  # the seed's mean of the observations
     h.tick()
     final_id = h.robot.active_goal().goal_id
     h.robot.see_gate(3.0, 0.5)
@@ -129,7 +129,7 @@ def test_reached_waypoint_is_never_targeted_again():
 
 
 def test_waypoint_goal_resent_only_when_target_moves_and_superseded_result_ignored():
-    h = Harness()
+    h = Harness(config(waypoints={"fusion": "seed"}))  # the seed's mean follows far sightings
     start_waypoint(h)
     first = h.robot.active_goal()
     h.robot.see_gate(3.1, 0.0)  # small shift: fused mean moves ~0.03 m
