@@ -1,0 +1,371 @@
+"""Relocalization after kidnaps through the REAL mission tree and simulator (MCL localization).
+
+    python benchmarks/bench_relocalization_tree.py                       # 100 trials per map
+    python benchmarks/bench_relocalization_tree.py --trials 10 --jobs 2  # a quick look
+    python benchmarks/bench_relocalization_tree.py --maps default --kind silent
+    python benchmarks/bench_relocalization_tree.py --diem PATH/diem_map.yaml --keep runs/reloc
+
+Each trial is a short scenario run by ``mission.sim.run.run_scenario`` (``cone-mission sim``
+with its defaults: MCL localization, the simulator's odometry noise alpha1-4 = 0.2, lidar
+sigma 0.03 m; no cones, no obstacles): the robot starts at the map's mission start and drives
+towards its goal; at a random time between 5 and 10 s it is kidnapped to a random free pose
+(clearance >= 0.4 m, in the start's connected free space, random heading), either *sensed*
+(lifted for 3 s with the kidnap flag) or *silent* (moved instantly, no flag: the health value
+must notice). The tree then does what it always does (kidnap guard, relocalize branch, then the
+mission goes on). A trial stops once the estimate is relocalized and the tree has released its
+relocalization latch, or 60 s after set-down (``run_scenario(stop_when=...)``).
+
+Measured afterwards from the run folder (``trajectory.csv``: true pose; ``estimate.csv``:
+estimated pose and the backend's ``localized`` verdict, every 0.05 s step):
+
+* time to relocalize: from set-down (end of the lift; the teleport for a silent kidnap) to
+  the start of the first stretch of at least ``--hold`` s (1 s) in which the estimate's
+  position error is < 0.2 m and its yaw error < 10 deg;
+* the success rate within 30 s (default map; target >= 95 %) and 60 s (DIEM; >= 90 %), the
+  time distribution (median, p90, max) overall and per kind;
+* health exceptions: trials in which the health verdict said *localized* while the position
+  error exceeded 0.5 m after the loss was noticed (the verdict had once said "not localized"
+  since set-down), and silent kidnaps never noticed at all; the detection delay of silent
+  kidnaps (set-down -> first "not localized") and the time with "localized" and error > 0.5 m
+  before detection are printed too.
+
+Sim time only (wall time is printed for information, with the machine). The DIEM map is
+``<repo>/../shared/maps/diem_map.yaml`` (``--diem`` to point elsewhere); skipped with a
+message when absent.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import multiprocessing as mp
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_mcl import machine  # noqa: E402
+from mission.scenario import Kidnap, Scenario, default_scenario  # noqa: E402
+from planning.geometry import Pose2D, wrap_angle  # noqa: E402
+
+POS_TOL_M = 0.2
+YAW_TOL_RAD = math.radians(10.0)
+BAD_M = 0.5
+LIFT_S = 3.0
+MAX_AFTER_S = 60.0
+LANDING_CLEARANCE_M = 0.4
+DIEM_START = Pose2D(-19.5, 0.0, 0.0)          # the seed's mission (path_config.txt)
+DIEM_GOAL = Pose2D(11.8, -9.81, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    map_name: str
+    map_path: Optional[str]
+    index: int
+    seed: int
+    sensed: bool
+    kidnap_at: float
+    to: tuple[float, float, float]
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+
+
+# ------------------------------------------------------------------------------ trials
+def landing_cells(grid, start: Pose2D) -> np.ndarray:
+    """(N, 2) centres of coarse cells with clearance >= LANDING_CLEARANCE_M that lie in the
+    start's connected free space (8-connected on the generator's passable grid)."""
+    import cv2
+
+    from mission.bench import FreeSpace
+
+    fs = FreeSpace(grid)
+    n, labels = cv2.connectedComponents(fs.passable.astype(np.uint8), connectivity=8)
+    sx, sy = fs.to_coarse(start.x, start.y)
+    lab = labels[sy, sx]
+    if lab == 0:
+        raise SystemExit(f"the start {start} is not in free space")
+    iy, ix = np.nonzero(labels == lab)
+    cx, cy = fs.coarse_centre(ix, iy)
+    xy = np.stack([cx, cy], axis=1)
+    return xy[fs.clearance_at(xy) >= LANDING_CLEARANCE_M]
+
+
+def make_trials(map_name: str, map_path: Optional[str], grid, start: Pose2D, goal: Pose2D, n: int,
+                base_seed: int, kind: str) -> list[Trial]:
+    cells = landing_cells(grid, start)
+    out = []
+    for i in range(n):
+        rng = np.random.default_rng([base_seed, 0 if map_name == "default" else 1, i])
+        x, y = cells[rng.integers(len(cells))] + rng.uniform(-0.05, 0.05, 2)
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        sensed = {"sensed": True, "silent": False}.get(kind, bool(i % 2 == 0))
+        out.append(Trial(map_name, map_path, i, int(rng.integers(1, 2**31 - 1)), sensed,
+                         round(float(rng.uniform(5.0, 10.0)), 2), (float(x), float(y), yaw),
+                         (start.x, start.y, start.yaw), (goal.x, goal.y, goal.yaw)))
+    return out
+
+
+def scenario_of(t: Trial) -> Scenario:
+    base = default_scenario()
+    set_down = t.kidnap_at + (LIFT_S if t.sensed else 0.0)
+    return dataclasses.replace(
+        base, map_path=None if t.map_path is None else Path(t.map_path), start=Pose2D(*t.start),
+        goal=Pose2D(*t.goal), cones=[], obstacles=[],
+        kidnaps=[Kidnap(at=t.kidnap_at, to=Pose2D(*t.to), sensed=t.sensed, lift_s=LIFT_S if t.sensed else 0.0)],
+        time_limit=set_down + MAX_AFTER_S + 1.0, seed=t.seed,
+        source=Path(f"reloc-{t.map_name}-{t.index:03d}.yaml"))
+
+
+# ------------------------------------------------------------------------------ one run
+def _stop_predicate(set_down: float, hold: float):
+    """Stop once relocalized (live check, for stopping only) and the tree released its latch,
+    or MAX_AFTER_S after set-down."""
+    from mission import blackboard
+
+    state = {"ok_since": None, "latched": False}
+
+    def stop(backend) -> bool:
+        t = backend.time
+        if t < set_down:
+            return False
+        if t > set_down + MAX_AFTER_S:
+            return True
+        if blackboard.read("relocalization_needed") or blackboard.read("lost"):
+            state["latched"] = True
+        est = backend.pose_estimate()
+        tp = backend.true_pose
+        ok = est is not None and (math.hypot(est.pose.x - tp.x, est.pose.y - tp.y) < POS_TOL_M
+                                  and abs(wrap_angle(est.pose.yaw - tp.yaw)) < YAW_TOL_RAD)
+        if not ok:
+            state["ok_since"] = None
+            return False
+        if state["ok_since"] is None:
+            state["ok_since"] = t
+        released = not (blackboard.read("relocalization_needed") or blackboard.read("lost"))
+        return t - state["ok_since"] >= hold and released
+    return stop
+
+
+def read_run(run_dir: Path) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    from mission.judge import TRAJECTORY_HEADER, read_csv_table
+
+    traj = read_csv_table(run_dir / "trajectory.csv", TRAJECTORY_HEADER)
+    est = np.genfromtxt(run_dir / "estimate.csv", delimiter=",", names=True, dtype=float)
+    est = np.stack([est[k] for k in ("t", "est_x", "est_y", "est_yaw", "health", "localized")], axis=1)
+    events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines() if line]
+    return traj, est.reshape(-1, 6), events
+
+
+def measure(traj: np.ndarray, est: np.ndarray, events: list[dict], sensed: bool, hold: float) -> dict:
+    """The trial's numbers from the run folder's true and estimated poses (see module doc)."""
+    kind = "kidnap_end" if sensed else "kidnap"
+    set_down = next(float(e["t"]) for e in events if e["type"] == kind)
+    # pair each estimate row with the true pose of the same step (both written every step)
+    ti = {round(t, 4): i for i, t in enumerate(traj[:, 0])}
+    rows = [(i, ti.get(round(t, 4))) for i, t in enumerate(est[:, 0])]
+    rows = [(i, j) for i, j in rows if j is not None]
+    e = est[[i for i, _ in rows]]
+    tr = traj[[j for _, j in rows]]
+    after = e[:, 0] >= set_down - 1e-9
+    e, tr = e[after], tr[after]
+    t = e[:, 0]
+    err_xy = np.hypot(e[:, 1] - tr[:, 1], e[:, 2] - tr[:, 2])
+    err_yaw = np.abs((e[:, 3] - tr[:, 3] + np.pi) % (2 * np.pi) - np.pi)
+    good = (err_xy < POS_TOL_M) & (err_yaw < YAW_TOL_RAD)
+    localized = e[:, 5] > 0.5
+    reloc = None
+    start = None
+    for k in range(len(t)):
+        if good[k]:
+            if start is None:
+                start = t[k]
+            if t[k] - start >= hold - 1e-9:
+                reloc = start - set_down
+                break
+        else:
+            start = None
+    not_loc = np.nonzero(~localized)[0]
+    detected_at = float(t[not_loc[0]]) if len(not_loc) else None
+    bad = localized & (err_xy > BAD_M)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.05
+    if detected_at is None:
+        exception_s = float(bad.sum() * dt)
+        before_s = 0.0
+    else:
+        exception_s = float((bad & (t > detected_at)).sum() * dt)
+        before_s = float((bad & (t <= detected_at)).sum() * dt)
+    tree_done = [float(ev["t"]) - set_down for ev in events
+                 if ev["type"] == "relocalized" and "attempts" in ev and float(ev["t"]) >= set_down]
+    return {"set_down": set_down, "time_s": reloc, "sensed": sensed,
+            "detected_after_s": None if detected_at is None else detected_at - set_down,
+            "undetected": bool(detected_at is None and bad.any()),
+            "exception_s": exception_s, "bad_before_detection_s": before_s,
+            "tree_relocalized_s": tree_done[0] if tree_done else None,
+            "max_err_when_localized_after_detection_m": float(err_xy[localized & (t > (detected_at or t[-1] + 1))].max())
+            if detected_at is not None and (localized & (t > detected_at)).any() else 0.0}
+
+
+_GRIDS: dict = {}
+
+
+def run_trial(args: tuple) -> dict:
+    trial, hold, keep = args
+    from mission.sim.run import run_scenario
+
+    scenario = scenario_of(trial)
+    set_down = trial.kidnap_at + (LIFT_S if trial.sensed else 0.0)
+    tmp = Path(tempfile.mkdtemp(prefix="reloc-"))
+    out = (Path(keep) if keep else tmp) / f"{trial.map_name}-{trial.index:03d}"
+    wall = time.perf_counter()
+    try:
+        summary = run_scenario(scenario, out_dir=out, stop_when=_stop_predicate(set_down, hold))
+        traj, est, events = read_run(out)
+        row = measure(traj, est, events, trial.sensed, hold)
+    except Exception as err:  # a crashed trial is a failed trial, reported
+        summary = {"reason": "error"}
+        row = {"time_s": None, "sensed": trial.sensed, "error": repr(err), "undetected": False,
+               "exception_s": 0.0, "detected_after_s": None, "bad_before_detection_s": 0.0,
+               "tree_relocalized_s": None}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    row.update(map=trial.map_name, index=trial.index, seed=trial.seed, reason=summary.get("reason"),
+               to=trial.to, wall_s=time.perf_counter() - wall,
+               collisions=summary.get("collisions"), sim_time_s=summary.get("sim_time_s"))
+    return row
+
+
+# ------------------------------------------------------------------------------ report
+def dist(values) -> str:
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if not v.size:
+        return "-"
+    return f"median {np.median(v):5.1f} s  p90 {np.percentile(v, 90):5.1f} s  max {v.max():5.1f} s  (n={v.size})"
+
+
+def report(name: str, rows: list[dict], within: float, target: float, wall: float) -> dict:
+    n = len(rows)
+
+    def rate(sub, w):
+        return sum(1 for r in sub if r["time_s"] is not None and r["time_s"] <= w) / max(len(sub), 1)
+
+    ok = rate(rows, within)
+    print(f"\n== {name}: {n} trials ({sum(r['sensed'] for r in rows)} sensed, "
+          f"{sum(not r['sensed'] for r in rows)} silent), {wall:.0f} s wall ==")
+    print(f"relocalized (err < {POS_TOL_M} m and < {math.degrees(YAW_TOL_RAD):.0f} deg for {ARGS.hold:.0f} s, "
+          f"from set-down) within {within:.0f} s: {100 * ok:.1f} %  (target >= {100 * target:.0f} %: "
+          f"{'met' if ok >= target else 'NOT met'})")
+    other = 60.0 if within < 60.0 else 30.0
+    print(f"  within {other:.0f} s: {100 * rate(rows, other):.1f} %")
+    for label, sub in (("sensed", [r for r in rows if r["sensed"]]), ("silent", [r for r in rows if not r["sensed"]])):
+        if sub:
+            print(f"  {label:6s}: within {within:.0f} s {100 * rate(sub, within):5.1f} %   time {dist(r['time_s'] for r in sub)}")
+    print(f"  all   : time {dist(r['time_s'] for r in rows)}")
+    print(f"  tree's relocalize branch done after set-down: {dist(r['tree_relocalized_s'] for r in rows)}")
+    silent = [r for r in rows if not r["sensed"]]
+    if silent:
+        print(f"  silent kidnaps noticed (health 'not localized') after: {dist(r['detected_after_s'] for r in silent)}; "
+              f"'localized' with error > {BAD_M} m before that: {dist(r['bad_before_detection_s'] for r in silent)}")
+    exc = [r for r in rows if r["exception_s"] > 0.0]
+    und = [r for r in rows if r["undetected"]]
+    print(f"health exceptions ('localized' while error > {BAD_M} m, after the loss was noticed): "
+          f"{len(exc) - len(und)} trial(s); kidnaps never noticed: {len(und)}")
+    for r in exc[:10]:
+        print(f"    trial {r['index']} ({'sensed' if r['sensed'] else 'silent'}, seed {r['seed']}): "
+              f"{r['exception_s']:.1f} s{' (never noticed)' if r['undetected'] else ''}")
+    fails = [r for r in rows if r["time_s"] is None or r["time_s"] > within]
+    reasons: dict = {}
+    for r in fails:
+        reasons[r.get("reason")] = reasons.get(r.get("reason"), 0) + 1
+    if fails:
+        print(f"  not relocalized within {within:.0f} s: {len(fails)} (run ended by: {reasons})")
+        for r in fails[:10]:
+            took = "never" if r["time_s"] is None else f"after {r['time_s']:.1f} s"
+            print(f"    trial {r['index']} ({'sensed' if r['sensed'] else 'silent'}, seed {r['seed']}, to "
+                  f"({r['to'][0]:.2f}, {r['to'][1]:.2f}, {math.degrees(r['to'][2]):.0f} deg)): {took}, "
+                  f"run ended {r.get('reason')}{' ' + r['error'] if 'error' in r else ''}")
+    errors = [r for r in rows if "error" in r]
+    if errors:
+        print(f"  trials that raised: {len(errors)}")
+    collided = [r for r in rows if r.get("collisions")]
+    if collided:
+        print(f"  trials with a contact: {len(collided)}")
+    return {"map": name, "trials": n, "rate": ok, "within_s": within, "exceptions": len(exc) - len(und),
+            "undetected": len(und)}
+
+
+ARGS = argparse.Namespace(hold=1.0)
+
+
+def main(argv=None) -> int:
+    global ARGS
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trials", type=int, default=100, help="trials per map (default 100)")
+    ap.add_argument("--maps", default="default,diem", help="comma list of default, diem")
+    ap.add_argument("--diem", default=str(ROOT.parent / "shared" / "maps" / "diem_map.yaml"),
+                    help="DIEM map YAML (default <repo>/../shared/maps/diem_map.yaml)")
+    ap.add_argument("--kind", choices=("mixed", "sensed", "silent"), default="mixed",
+                    help="kidnap kind: mixed = sensed and silent alternately (default)")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--seed", type=int, default=1, help="base seed of the trials")
+    ap.add_argument("--hold", type=float, default=1.0, help="s the error must stay under the tolerance")
+    ap.add_argument("--keep", metavar="DIR", help="keep every trial's run folder under DIR")
+    ap.add_argument("--json", metavar="FILE", help="write every trial's row to FILE")
+    ARGS = ap.parse_args(argv)
+    from planning.maps import default_map_path, load_map
+
+    print(f"machine: {machine()}")
+    print(f"jobs: {ARGS.jobs}; sim: MCL, odometry alpha1-4 0.2, lidar sigma 0.03 m (SimParams defaults)")
+    plans = []
+    for name in [m.strip() for m in ARGS.maps.split(",") if m.strip()]:
+        if name == "default":
+            sc = default_scenario()
+            grid = load_map(default_map_path())
+            plans.append((name, None, grid, sc.start, sc.goal, 30.0, 0.95))
+        elif name == "diem":
+            path = Path(ARGS.diem)
+            if not path.is_file():
+                print(f"\n== diem: skipped: {path} not found (the shared data lives beside the checkout) ==")
+                continue
+            plans.append((name, str(path.resolve()), load_map(path), DIEM_START, DIEM_GOAL, 60.0, 0.90))
+        else:
+            raise SystemExit(f"unknown map {name!r} (default, diem)")
+    results, all_rows = [], []
+    for name, path, grid, start, goal, within, target in plans:
+        trials = make_trials(name, path, grid, start, goal, ARGS.trials, ARGS.seed, ARGS.kind)
+        t0 = time.perf_counter()
+        rows = []
+        work = [(t, ARGS.hold, ARGS.keep) for t in trials]
+        ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
+        with ctx.Pool(max(1, ARGS.jobs)) as pool:
+            for row in pool.imap_unordered(run_trial, work):
+                rows.append(row)
+                done = len(rows)
+                ok = sum(1 for r in rows if r["time_s"] is not None and r["time_s"] <= within)
+                tt = "never" if row["time_s"] is None else f"{row['time_s']:.1f} s"
+                print(f"[{name} {done:3d}/{len(trials)}] trial {row['index']:3d} "
+                      f"{'sensed' if row['sensed'] else 'silent'}: relocalized {tt:>8s}  "
+                      f"(ok so far {ok}/{done}; {row['wall_s']:.1f} s wall, "
+                      f"{time.perf_counter() - t0:.0f} s total)", flush=True)
+        rows.sort(key=lambda r: r["index"])
+        all_rows.extend(rows)
+        results.append(report(name, rows, within, target, time.perf_counter() - t0))
+    if ARGS.json:
+        Path(ARGS.json).write_text(json.dumps(all_rows, indent=1, default=float) + "\n")
+    print("\nsummary: " + "; ".join(f"{r['map']}: {100 * r['rate']:.1f} % within {r['within_s']:.0f} s "
+                                   f"({r['trials']} trials), health exceptions {r['exceptions']}, "
+                                   f"never noticed {r['undetected']}" for r in results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
