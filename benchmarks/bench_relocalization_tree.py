@@ -6,7 +6,8 @@
     python benchmarks/bench_relocalization_tree.py --diem PATH/diem_map.yaml --keep runs/reloc
 
 Each trial is a short scenario run by ``mission.sim.run.run_scenario`` (``cone-mission sim``
-with its defaults: MCL localization, the simulator's odometry noise alpha1-4 = 0.2, lidar
+with its defaults: MCL localization, the simulator's odometry noise alpha1-4 = 0.2 with its
+variance growing linearly with the motion (``--odom-segment-m`` to make it harsher), lidar
 sigma 0.03 m; no cones, no obstacles): the robot starts at the map's mission start and drives
 towards its goal; at a random time between 5 and 10 s it is kidnapped to a random free pose
 (clearance >= 0.4 m, in the start's connected free space, random heading), either *sensed*
@@ -219,7 +220,8 @@ _GRIDS: dict = {}
 
 
 def run_trial(args: tuple) -> dict:
-    trial, hold, keep = args
+    trial, hold, keep, segment_m = args
+    from mission.sim.params import OdometryParams, SimParams
     from mission.sim.run import run_scenario
 
     scenario = scenario_of(trial)
@@ -228,7 +230,8 @@ def run_trial(args: tuple) -> dict:
     out = (Path(keep) if keep else tmp) / f"{trial.map_name}-{trial.index:03d}"
     wall = time.perf_counter()
     try:
-        summary = run_scenario(scenario, out_dir=out, stop_when=_stop_predicate(set_down, hold))
+        params = SimParams() if segment_m is None else SimParams(odom=OdometryParams(segment_m=segment_m))
+        summary = run_scenario(scenario, out_dir=out, stop_when=_stop_predicate(set_down, hold), params=params)
         traj, est, events = read_run(out)
         row = measure(traj, est, events, trial.sensed, hold)
     except Exception as err:  # a crashed trial is a failed trial, reported
@@ -293,6 +296,17 @@ def report(name: str, rows: list[dict], within: float, target: float, wall: floa
             print(f"    trial {r['index']} ({'sensed' if r['sensed'] else 'silent'}, seed {r['seed']}, to "
                   f"({r['to'][0]:.2f}, {r['to'][1]:.2f}, {math.degrees(r['to'][2]):.0f} deg)): {took}, "
                   f"run ended {r.get('reason')}{' ' + r['error'] if 'error' in r else ''}")
+    ended: dict = {}
+    for r in rows:
+        ended[r.get("reason")] = ended.get(r.get("reason"), 0) + 1
+    print(f"  runs ended by: {ended}  (stopped = relocalized and the tree went back to its mission, or "
+          f"{MAX_AFTER_S:.0f} s after set-down; localization_lost = the relocalize branch gave up)")
+    gave_up = [r for r in rows if r.get("reason") == "localization_lost"]
+    for r in gave_up[:10]:
+        took = "never" if r["time_s"] is None else f"{r['time_s']:.1f} s"
+        print(f"    trial {r['index']} ({'sensed' if r['sensed'] else 'silent'}, seed {r['seed']}, to "
+              f"({r['to'][0]:.2f}, {r['to'][1]:.2f}, {math.degrees(r['to'][2]):.0f} deg)): estimate right after "
+              f"{took}, but the health verdict never said localized: the mission ended localization_lost")
     errors = [r for r in rows if "error" in r]
     if errors:
         print(f"  trials that raised: {len(errors)}")
@@ -300,7 +314,7 @@ def report(name: str, rows: list[dict], within: float, target: float, wall: floa
     if collided:
         print(f"  trials with a contact: {len(collided)}")
     return {"map": name, "trials": n, "rate": ok, "within_s": within, "exceptions": len(exc) - len(und),
-            "undetected": len(und)}
+            "undetected": len(und), "gave_up": len(gave_up)}
 
 
 ARGS = argparse.Namespace(hold=1.0)
@@ -320,11 +334,19 @@ def main(argv=None) -> int:
     ap.add_argument("--hold", type=float, default=1.0, help="s the error must stay under the tolerance")
     ap.add_argument("--keep", metavar="DIR", help="keep every trial's run folder under DIR")
     ap.add_argument("--json", metavar="FILE", help="write every trial's row to FILE")
+    ap.add_argument("--odom-segment-m", type=float, default=None, metavar="M",
+                    help="the simulator's odometry noise segment (OdometryParams.segment_m; default its "
+                         "1e-5): 0.25 gives AMCL's alpha model over update_min_d = 0.25 m segments")
     ARGS = ap.parse_args(argv)
     from planning.maps import default_map_path, load_map
 
     print(f"machine: {machine()}")
-    print(f"jobs: {ARGS.jobs}; sim: MCL, odometry alpha1-4 0.2, lidar sigma 0.03 m (SimParams defaults)")
+    from mission.sim.params import SimParams
+    sp = SimParams()
+    seg = sp.odom.segment_m if ARGS.odom_segment_m is None else ARGS.odom_segment_m
+    print(f"jobs: {ARGS.jobs}; sim: MCL localization, odometry alpha1-4 {sp.odom.alpha1:g}/{sp.odom.alpha2:g}/"
+          f"{sp.odom.alpha3:g}/{sp.odom.alpha4:g} (segment {seg:g} m), lidar sigma {sp.lidar.sigma:g} m, "
+          f"seed {ARGS.seed}, kidnaps {ARGS.kind}")
     plans = []
     for name in [m.strip() for m in ARGS.maps.split(",") if m.strip()]:
         if name == "default":
@@ -344,7 +366,7 @@ def main(argv=None) -> int:
         trials = make_trials(name, path, grid, start, goal, ARGS.trials, ARGS.seed, ARGS.kind)
         t0 = time.perf_counter()
         rows = []
-        work = [(t, ARGS.hold, ARGS.keep) for t in trials]
+        work = [(t, ARGS.hold, ARGS.keep, ARGS.odom_segment_m) for t in trials]
         ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
         with ctx.Pool(max(1, ARGS.jobs)) as pool:
             for row in pool.imap_unordered(run_trial, work):
@@ -363,7 +385,8 @@ def main(argv=None) -> int:
         Path(ARGS.json).write_text(json.dumps(all_rows, indent=1, default=float) + "\n")
     print("\nsummary: " + "; ".join(f"{r['map']}: {100 * r['rate']:.1f} % within {r['within_s']:.0f} s "
                                    f"({r['trials']} trials), health exceptions {r['exceptions']}, "
-                                   f"never noticed {r['undetected']}" for r in results))
+                                   f"never noticed {r['undetected']}, relocalize branch gave up {r['gave_up']}"
+                                   for r in results))
     return 0
 
 
