@@ -17,13 +17,15 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{name}-seed{seed}"
     quiet = args.quiet
     summary = run_scenario(scenario, seed=seed, out_dir=out, quiet=quiet, realtime=args.realtime,
-                           show_tree=args.show_tree, localization=args.localization, stream=sys.stderr)
+                           show_tree=args.show_tree, localization=args.localization, stream=sys.stderr,
+                           camera=args.camera)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         verdict = "SUCCESS" if summary["success"] else "FAILED"
         print(f"{verdict}: {summary['reason']} after {summary['sim_time_s']:.1f} s sim "
-              f"({summary['wall_time_s']:.1f} s wall, x{summary['realtime_factor']:.0f}); "
+              f"({summary['wall_time_s']:.1f} s wall, x{summary['realtime_factor']:.0f}, "
+              f"{summary['cpu_time_s']:.1f} s CPU); "
               f"gates {summary['gates_passed']}, violations {summary['cone_violations']}, "
               f"collisions {summary['collisions']}, kidnaps {summary['kidnaps']} "
               f"({summary['kidnaps_recovered']} recovered); run folder {out}")
@@ -45,4 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--show-tree", action="store_true", help="print the tree whenever the active branch changes")
     parser.add_argument("--localization", choices=("truth", "mcl"), default="truth",
                         help="pose estimate: truth (+ odometry drift) or Monte Carlo localization")
+    parser.add_argument("--camera", choices=("geometric", "rendered"), default="geometric",
+                        help="camera: geometric (projected boxes, fast) or rendered (RGB-D images through "
+                             "the robot's detector -> colour -> waypoint pipeline)")
     parser.set_defaults(func=run)

@@ -13,6 +13,9 @@ Owns the simulated world's clock and the order of one step (``params.dt`` of sim
 4. odometry (noisy), localization (:mod:`mission.sim.localizer`), then the sensors due at the
    new time: lidar at ``lidar.rate_hz``, camera at ``camera.rate_hz`` (gate observations come
    out after the latency), and asynchronous service calls whose delay has passed.
+   The camera is ``SimParams.camera_mode``: "geometric" (projected boxes,
+   :mod:`mission.sim.camera`) or "rendered" (images through the real detector,
+   :mod:`mission.sim.rendered_camera`).
 
 Everything runs on sim time (``time = steps * dt``) and all noise comes from numpy Generators
 spawned from the one ``seed``: same scenario, params and seed => the same trajectory.
@@ -51,6 +54,22 @@ def _truth_factory(backend: "SimBackend") -> Localizer:
 #: its own: ``LOCALIZERS["mcl"] = lambda backend: ...`` (called once, after the sensors exist).
 LOCALIZERS: dict[str, LocalizerFactory] = {"truth": _truth_factory}
 
+CameraFactory = Callable[["SimBackend", Optional[CameraModel], np.random.Generator], object]
+
+
+def _geometric_camera(backend: "SimBackend", model: Optional[CameraModel], rng: np.random.Generator):
+    return GeometricCamera(backend.params.camera, model, rng)
+
+
+def _rendered_camera(backend: "SimBackend", model: Optional[CameraModel], rng: np.random.Generator):
+    from mission.sim.rendered_camera import RenderedCamera   # OpenCV renderer: only when asked for
+    return RenderedCamera(backend.params.camera, backend.grid, model, rng)
+
+
+#: camera modes by name (``SimParams.camera_mode``): factory(backend, camera model, the camera's
+#: own Generator) -> an object with ``frame(world, true_base, est_base, t)``, ``ready(t)``, ``stats``.
+CAMERAS: dict[str, CameraFactory] = {"geometric": _geometric_camera, "rendered": _rendered_camera}
+
 
 class _Call:
     __slots__ = ("call", "due", "action")
@@ -80,7 +99,10 @@ class SimBackend:
         self.base = DiffDrive(params.base)
         self.odometry = Odometry(params.odom, rng_odom, scenario.start)
         self.lidar = Lidar(params.lidar, rng_lidar)
-        self.camera = GeometricCamera(params.camera, camera_model, rng_cam)
+        cam_mode = getattr(params, "camera_mode", "geometric")
+        if cam_mode not in CAMERAS:
+            raise ValueError(f"unknown camera mode {cam_mode!r}; known: {sorted(CAMERAS)}")
+        self.camera = CAMERAS[cam_mode](self, camera_model, rng_cam)
         self.nav = NavigationServer(grid, params.nav, params.base, params.base.radius)
         self._events: list[dict] = []
         self._cmd = (0.0, 0.0)

@@ -149,5 +149,6 @@ class SimParams:
     services: ServiceParams = field(default_factory=ServiceParams)
     truth_loc: TruthLocalizationParams = field(default_factory=TruthLocalizationParams)
     localization: str = "truth"   # mission.sim.backend.LOCALIZERS key; "truth": see mission/sim/localizer.py
+    camera_mode: str = "geometric"  # mission.sim.backend.CAMERAS key: "geometric" | "rendered"
     camera_enabled: bool = True
     lidar_enabled: bool = True

@@ -55,14 +55,26 @@ def _text_progress(stream) -> Progress:
     return show
 
 
+def _camera_counts(backend) -> dict:
+    """The camera's frame counters (frames, processed, dropped_busy, errors, ...) as a dict."""
+    stats = getattr(getattr(backend, "camera", None), "stats", None)
+    if stats is None:
+        return {}
+    if dataclasses.is_dataclass(stats):
+        return {k: int(v) for k, v in dataclasses.asdict(stats).items()}
+    return dict(stats)
+
+
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
-                 localization: str = "truth", stream=None) -> dict:
+                 localization: str = "truth", stream=None, camera: str = "geometric") -> dict:
     """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder.
 
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
     progress: called about once per sim second with t, branch, distance_to_goal, ...
+    camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames through the
+    real detector pipeline); both on sim time, so either run is deterministic.
     """
     from mission.sim.backend import SimBackend
     from mission.sim.params import SimParams
@@ -74,6 +86,8 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     params = params or SimParams()
     if hasattr(params, "localization"):
         params = dataclasses.replace(params, localization=localization)
+    if hasattr(params, "camera_mode"):
+        params = dataclasses.replace(params, camera_mode=camera)
     backend = SimBackend(scenario, grid, params, seed)
     cfg = mission_config_for(scenario, config)
 
@@ -97,6 +111,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     trajectory: list[tuple[float, float, float, float]] = []
     obstacle_rows: list[tuple[float, int, float, float, float]] = []
     wall_start = time.perf_counter()
+    cpu_start = time.process_time()
     reason = ""
     step = 0
     next_progress = 0.0
@@ -158,6 +173,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
                       "distance_to_goal": None if est is None else est.pose.distance_to(scenario.goal),
                       "realtime_factor": backend.time / wall})
     wall_time = time.perf_counter() - wall_start
+    cpu_time = time.process_time() - cpu_start
     if progress is not None and not quiet and hasattr(stream, "isatty") and stream.isatty():
         stream.write("\n")
         stream.flush()
@@ -187,6 +203,9 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
         "seed": seed,
         "realtime_factor": round(backend.time / max(wall_time, 1e-9), 1),
         "final_distance_to_goal_m": round(backend.true_pose.distance_to(scenario.goal), 3),
+        "cpu_time_s": round(cpu_time, 3),
+        "camera": camera,
+        "camera_frames": _camera_counts(backend),
     }
     if recorder is not None:
         for event in verdict.events:
