@@ -8,6 +8,8 @@ The loop advances the simulator in fixed steps of sim time and ticks the tree ev
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import sys
 import time
 from pathlib import Path
@@ -65,6 +67,31 @@ def _camera_counts(backend) -> dict:
     return dict(stats)
 
 
+def _one_opencv_thread_for_rendered(fn):
+    """Run ``fn`` with OpenCV on one thread when ``camera == "rendered"`` (restored after).
+
+    The renderer and detector work on small images where OpenCV's thread pool costs more than
+    it gains (measured on 2 cores: 18.6 s -> 12.9 s CPU for the default mission), and one
+    thread makes the run independent of the core count: cv2.distanceTransform (PRECISE), used
+    by the costmaps, differs in the last float bits between one and several threads.
+    """
+    sig = inspect.signature(fn)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        if sig.bind(*args, **kwargs).arguments.get("camera", "geometric") != "rendered":
+            return fn(*args, **kwargs)
+        import cv2
+        previous = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            cv2.setNumThreads(previous)
+    return wrapper
+
+
+@_one_opencv_thread_for_rendered
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
@@ -74,7 +101,8 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
     progress: called about once per sim second with t, branch, distance_to_goal, ...
     camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames through the
-    real detector pipeline); both on sim time, so either run is deterministic.
+    real detector pipeline, OpenCV on one thread for the run); both on sim time, so either run
+    is deterministic.
     """
     from mission.sim.backend import SimBackend
     from mission.sim.params import SimParams

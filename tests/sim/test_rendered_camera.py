@@ -229,9 +229,12 @@ class FlakyDetector:
     def __init__(self):
         self.inner = make_detector("color")
         self.calls = 0
+        self.threads = set()
 
     def detect(self, bgr):
+        import cv2
         self.calls += 1
+        self.threads.add(cv2.getNumThreads())
         if self.calls % 2 == 0:
             raise RuntimeError("detector blew up")
         return self.inner.detect(bgr)
@@ -244,14 +247,18 @@ def test_a_frame_that_makes_the_detector_raise_is_counted_and_the_mission_goes_o
         cam = RenderedCamera(backend.params.camera, backend.grid, model, rng, detector=FlakyDetector())
         made.append(cam)
         return cam
-    monkeypatch.setitem(backend_mod.CAMERAS, "flaky", flaky)
-    summary = run_scenario(short_scenario(), out_dir=tmp_path / "run", camera="flaky")
+    import cv2
+    monkeypatch.setitem(backend_mod.CAMERAS, "rendered", flaky)
+    threads_before = cv2.getNumThreads()
+    summary = run_scenario(short_scenario(), out_dir=tmp_path / "run", camera="rendered")
+    assert cv2.getNumThreads() == threads_before          # restored after the run
     cam = made[0]
     frames = summary["camera_frames"]
     assert summary["success"] and summary["reason"] == "goal_reached"
     assert frames["errors"] > 20 and frames["processed"] > 20 and frames["observations"] > 5
     assert cam.pipeline.errors == frames["errors"] == cam.pipeline.error_reasons["RuntimeError"]
     assert frames["rendered"] == frames["processed"] + frames["errors"]
+    assert cam.pipeline.detector.threads == {1}           # a rendered run keeps OpenCV on one thread
 
 
 def test_a_frame_the_renderer_cannot_draw_is_counted_and_skipped():
