@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import inspect
 import sys
 import time
 from pathlib import Path
@@ -67,20 +66,16 @@ def _camera_counts(backend) -> dict:
     return dict(stats)
 
 
-def _one_opencv_thread_for_rendered(fn):
-    """Run ``fn`` with OpenCV on one thread when ``camera == "rendered"`` (restored after).
+def _one_opencv_thread(fn):
+    """Run ``fn`` with OpenCV on one thread (restored after).
 
-    The renderer and detector work on small images where OpenCV's thread pool costs more than
-    it gains (measured on 2 cores: 18.6 s -> 12.9 s CPU for the default mission), and one
-    thread makes the run independent of the core count: cv2.distanceTransform (PRECISE), used
-    by the costmaps, differs in the last float bits between one and several threads.
+    One thread makes a run independent of the core count -- cv2.distanceTransform (PRECISE),
+    used by the costmaps, differs in the last float bits between one and several threads --
+    and is faster on the small images here (rendered default mission on 2 cores: 18.6 s ->
+    12.9 s CPU).
     """
-    sig = inspect.signature(fn)
-
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        if sig.bind(*args, **kwargs).arguments.get("camera", "geometric") != "rendered":
-            return fn(*args, **kwargs)
         import cv2
         previous = cv2.getNumThreads()
         cv2.setNumThreads(1)
@@ -91,7 +86,7 @@ def _one_opencv_thread_for_rendered(fn):
     return wrapper
 
 
-@_one_opencv_thread_for_rendered
+@_one_opencv_thread
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
