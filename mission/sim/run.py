@@ -8,6 +8,7 @@ The loop advances the simulator in fixed steps of sim time and ticks the tree ev
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 import time
 from pathlib import Path
@@ -55,15 +56,49 @@ def _text_progress(stream) -> Progress:
     return show
 
 
+def _camera_counts(backend) -> dict:
+    """The camera's frame counters (frames, processed, dropped_busy, errors, ...) as a dict."""
+    stats = getattr(getattr(backend, "camera", None), "stats", None)
+    if stats is None:
+        return {}
+    if dataclasses.is_dataclass(stats):
+        return {k: int(v) for k, v in dataclasses.asdict(stats).items()}
+    return dict(stats)
+
+
+def _one_opencv_thread(fn):
+    """Run ``fn`` with OpenCV on one thread (restored after).
+
+    One thread makes a run independent of the core count -- cv2.distanceTransform (PRECISE),
+    used by the costmaps, differs in the last float bits between one and several threads --
+    and is faster on the small images here (rendered default mission on 2 cores: 18.6 s ->
+    12.9 s CPU).
+    """
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        import cv2
+        previous = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            cv2.setNumThreads(previous)
+    return wrapper
+
+
+@_one_opencv_thread
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
-                 localization: str = "mcl", stream=None,
+                 localization: str = "mcl", stream=None, camera: str = "geometric",
                  stop_when: Optional[Callable[[object], bool]] = None) -> dict:
     """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder.
 
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
     progress: called about once per sim second with t, branch, distance_to_goal, ...
+    camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames through the
+    real detector pipeline, OpenCV on one thread for the run); both on sim time, so either run
+    is deterministic.
     stop_when: called with the SimBackend after every sim step; True ends the run there with
     reason ``stopped`` (experiments that need only part of a mission; None = never).
     """
@@ -77,6 +112,8 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     params = params or SimParams()
     if hasattr(params, "localization"):
         params = dataclasses.replace(params, localization=localization)
+    if hasattr(params, "camera_mode"):
+        params = dataclasses.replace(params, camera_mode=camera)
     backend = SimBackend(scenario, grid, params, seed)
     cfg = mission_config_for(scenario, config)
 
@@ -100,6 +137,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     trajectory: list[tuple[float, float, float, float]] = []
     obstacle_rows: list[tuple[float, int, float, float, float]] = []
     wall_start = time.perf_counter()
+    cpu_start = time.process_time()
     reason = ""
     step = 0
     next_progress = 0.0
@@ -180,6 +218,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
                       "distance_to_goal": None if est is None else est.pose.distance_to(scenario.goal),
                       "realtime_factor": backend.time / wall})
     wall_time = time.perf_counter() - wall_start
+    cpu_time = time.process_time() - cpu_start
     if progress is not None and not quiet and hasattr(stream, "isatty") and stream.isatty():
         stream.write("\n")
         stream.flush()
@@ -209,6 +248,9 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
         "seed": seed,
         "realtime_factor": round(backend.time / max(wall_time, 1e-9), 1),
         "final_distance_to_goal_m": round(backend.true_pose.distance_to(scenario.goal), 3),
+        "cpu_time_s": round(cpu_time, 3),
+        "camera": camera,
+        "camera_frames": _camera_counts(backend),
     }
     if recorder is not None:
         for event in verdict.events:
