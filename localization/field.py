@@ -1,7 +1,7 @@
 """The distance field of a map: distance from every cell to the nearest occupied cell.
 
-Built once per map with ``cv2.distanceTransform`` (exact Euclidean, cell centre to cell
-centre, like AMCL's ``map_update_cspace``) and capped at ``max_dist`` (AMCL's
+Built once per map with ``planning.distance.distance_transform`` (exact Euclidean, cell
+centre to cell centre, like AMCL's ``map_update_cspace``) and capped at ``max_dist`` (AMCL's
 ``laser_likelihood_max_dist``, 2.0 m). Every consumer of "how close is this point to a
 wall" uses it: the MCL likelihood-field model, the localization health, the scan matcher
 and the ray caster.
@@ -13,10 +13,10 @@ are map-frame metres. Points outside the map read ``max_dist``.
 """
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from localization.errors import LocalizationError
+from planning.distance import distance_transform
 
 
 class DistanceField:
@@ -47,7 +47,7 @@ class DistanceField:
         self.free = free
         if occ.any():
             not_occ = np.where(occ, 0, 255).astype(np.uint8)
-            d = cv2.distanceTransform(not_occ, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            d = distance_transform(not_occ)
             dist = d.astype(np.float32) * np.float32(res)
         else:
             dist = np.full(occ.shape, self.max_dist, dtype=np.float32)

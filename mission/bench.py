@@ -38,6 +38,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 import numpy as np
 
 from mission.scenario import Kidnap, Obstacle, Scenario
+from planning.distance import distance_transform
 from planning.geometry import Pose2D, wrap_angle
 from planning.rules import Cone
 
@@ -58,14 +59,12 @@ class FreeSpace:
     corridor cross-sections. Built once per grid (OccupancyGrid of planning.maps)."""
 
     def __init__(self, grid: Any, clearance: float = ROBOT_CLEARANCE_M):
-        import cv2
         self.grid = grid
         self.res = float(grid.resolution)
         self.ox, self.oy = float(grid.origin[0]), float(grid.origin[1])
         self.free = np.asarray(grid.free, dtype=bool) & ~np.asarray(grid.occupied, dtype=bool)
         self.h, self.w = self.free.shape
-        edt = cv2.distanceTransform(np.where(self.free, 255, 0).astype(np.uint8), cv2.DIST_L2,
-                                    cv2.DIST_MASK_PRECISE)
+        edt = distance_transform(np.where(self.free, 255, 0).astype(np.uint8))
         self.clear = np.maximum(edt * self.res - self.res / 2.0, 0.0)  # m to the nearest non-free cell
         k = max(1, int(round(COARSE_RES_M / self.res)))
         self.k = k

@@ -37,6 +37,7 @@ import numpy as np
 
 from mission.errors import InputError
 from mission.scenario import Scenario, bundled_map_path, load_scenario
+from planning.distance import distance_transform
 from planning.rules import CONE_BASE_RADIUS_M, DEFAULT_SIDES, Cone, Gate, Side, make_gate, side_of
 
 ROBOT_RADIUS_M = 0.17
@@ -245,12 +246,11 @@ def _wall_contact(xy: np.ndarray, grid: Any, radius: float) -> np.ndarray:
     occ = np.asarray(grid.occupied, dtype=bool)
     if not occ.any() or len(xy) == 0:
         return out
-    import cv2
     res = float(grid.resolution)
     ox, oy = float(grid.origin[0]), float(grid.origin[1])
     h, w = occ.shape
     # distance (cells) from each cell centre to the nearest occupied cell centre
-    edt = cv2.distanceTransform(np.where(occ, 0, 255).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    edt = distance_transform(np.where(occ, 0, 255).astype(np.uint8))
     ix = np.floor((xy[:, 0] - ox) / res).astype(np.int64)
     iy = np.floor((xy[:, 1] - oy) / res).astype(np.int64)
     inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)

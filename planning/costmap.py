@@ -29,6 +29,7 @@ from typing import Iterable, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from planning.distance import distance_transform
 from planning.maps import OccupancyGrid
 from planning.rules import CONE_BASE_RADIUS_M, Cone, Gate
 
@@ -168,7 +169,7 @@ def _add_obstacles(cost: np.ndarray, ix: np.ndarray, iy: np.ndarray, resolution:
     y0, y1 = max(int(iy.min()) - r, 0), min(int(iy.max()) + r + 1, h)
     src = np.full((y1 - y0, x1 - x0), 255, dtype=np.uint8)
     src[iy - y0, ix - x0] = 0
-    dist = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = distance_transform(src)
     add = inflation_costs(dist, resolution, robot_radius, inflation_radius, csf)
     out = np.array(cost, copy=True)
     np.maximum(out[y0:y1, x0:x1], add, out=out[y0:y1, x0:x1])
@@ -204,7 +205,7 @@ def _static_cost(grid: OccupancyGrid, robot_radius: float, inflation_radius: flo
     if unknown_cost >= LETHAL:
         obstacles = obstacles | grid.unknown
     src = np.where(obstacles, 0, 255).astype(np.uint8)
-    dist = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = distance_transform(src)
     cost = inflation_costs(dist, grid.resolution, robot_radius, inflation_radius, csf)
     if 0 < unknown_cost < LETHAL:
         unk = grid.unknown

@@ -69,10 +69,10 @@ def _camera_counts(backend) -> dict:
 def _one_opencv_thread(fn):
     """Run ``fn`` with OpenCV on one thread (restored after).
 
-    One thread makes a run independent of the core count -- cv2.distanceTransform (PRECISE),
-    used by the costmaps, differs in the last float bits between one and several threads --
-    and is faster on the small images here (rendered default mission on 2 cores: 18.6 s ->
-    12.9 s CPU).
+    One thread makes a run independent of the core count and is faster on the small images
+    here (rendered default mission on 2 cores: 18.6 s -> 12.9 s CPU). The distance transform,
+    whose single-threaded path is inexact and not even repeatable, goes through
+    planning.distance.distance_transform, which snaps it to the exact values.
     """
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):

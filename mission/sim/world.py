@@ -15,10 +15,10 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-import cv2
 import numpy as np
 
 from mission.scenario import Obstacle
+from planning.distance import distance_transform
 from planning.rules import CONE_BASE_RADIUS_M, Cone
 
 _SQRT2 = math.sqrt(2.0)
@@ -75,7 +75,7 @@ class StaticMap:
         if not occ.any():
             return np.full(occ.shape, 1e6, dtype=np.float32)
         free = np.where(occ, 0, 255).astype(np.uint8)
-        edt = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        edt = distance_transform(free)
         return edt.astype(np.float32) * self.res
 
     # -- cells ----------------------------------------------------------------------------
