@@ -44,10 +44,9 @@ import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Iterable, NamedTuple, Optional
+from typing import TYPE_CHECKING, Iterable, NamedTuple, Optional
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 from localization.se2 import compose
 from planning.geometry import Point2D, Pose2D
@@ -73,7 +72,13 @@ class TrackParams:
     target_clearance: float = 0.2      # targets at least this far from walls (m; 0 = only free)
 
 
-def _new_kf(x: float, y: float, var: float) -> KalmanFilter:
+if TYPE_CHECKING:  # filterpy.kalman imports scipy.stats (~0.6 s): only when a track is made
+    from filterpy.kalman import KalmanFilter
+
+
+def _new_kf(x: float, y: float, var: float) -> "KalmanFilter":
+    from filterpy.kalman import KalmanFilter
+
     kf = KalmanFilter(dim_x=2, dim_z=2)
     kf.x = np.array([[x], [y]], dtype=float)
     kf.F = np.eye(2)
