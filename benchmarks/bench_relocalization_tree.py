@@ -216,9 +216,6 @@ def measure(traj: np.ndarray, est: np.ndarray, events: list[dict], sensed: bool,
             if detected_at is not None and (localized & (t > detected_at)).any() else 0.0}
 
 
-_GRIDS: dict = {}
-
-
 def run_trial(args: tuple) -> dict:
     trial, hold, keep, segment_m = args
     from mission.sim.params import OdometryParams, SimParams
@@ -367,7 +364,9 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         rows = []
         work = [(t, ARGS.hold, ARGS.keep, ARGS.odom_segment_m) for t in trials]
-        ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
+        # spawn, not fork: a child forked while OpenCV / OpenBLAS threads of the parent hold a
+        # lock can hang for ever
+        ctx = mp.get_context("spawn")
         with ctx.Pool(max(1, ARGS.jobs)) as pool:
             for row in pool.imap_unordered(run_trial, work):
                 rows.append(row)
