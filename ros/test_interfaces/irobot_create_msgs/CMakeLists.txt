@@ -1,0 +1,14 @@
+cmake_minimum_required(VERSION 3.8)
+project(irobot_create_msgs)
+# Test-only copy of the interfaces the adapter uses; robots use the real package.
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/KidnapStatus.msg"
+  "msg/DockStatus.msg"
+  "action/Undock.action"
+  DEPENDENCIES std_msgs action_msgs)
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
