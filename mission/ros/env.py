@@ -164,8 +164,11 @@ def add_interface_prefix(prefix: Optional[str] = None) -> Optional[Path]:
     ``scripts/ros_build_interfaces.sh``) on ``sys.path`` and AMENT_PREFIX_PATH.
 
     prefix: the build prefix; None reads CONE_MISSION_ROS_IFACES. Returns the site-packages
-    folder added, or None when there is no such prefix. Their libraries carry an RPATH to the
-    prefix's ``lib``, so LD_LIBRARY_PATH need not change inside a running process.
+    folder added, or None when there is no such prefix.
+
+    The typesupport dispatch of rosidl dlopens the packages' libraries by bare name, which the
+    dynamic loader resolves with the LD_LIBRARY_PATH the process started with; so the libraries
+    are preloaded here (ctypes, RTLD_GLOBAL), and LD_LIBRARY_PATH is extended for children.
     """
     prefix = prefix or os.environ.get(IFACES_ENV)
     if not prefix:
@@ -178,10 +181,30 @@ def add_interface_prefix(prefix: Optional[str] = None) -> Optional[Path]:
     pp = os.environ.get("PYTHONPATH", "")
     if str(site) not in pp.split(os.pathsep):
         os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), pp) if p)
+    lib = Path(prefix) / "lib"
+    ld = os.environ.get("LD_LIBRARY_PATH", "")
+    if str(lib) not in ld.split(os.pathsep):
+        os.environ["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (str(lib), ld) if p)
+    _preload(lib)
     ament = os.environ.get("AMENT_PREFIX_PATH", "")
     if str(prefix) not in ament.split(os.pathsep):
         os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(p for p in (str(prefix), ament) if p)
     return site
+
+
+_PRELOADED: list = []
+
+
+def _preload(lib: Path) -> None:
+    import ctypes
+
+    for so in sorted(lib.glob("lib*.so")):
+        if any(str(so) == getattr(h, "_name", None) for h in _PRELOADED):
+            continue
+        try:
+            _PRELOADED.append(ctypes.CDLL(str(so), mode=ctypes.RTLD_GLOBAL))
+        except OSError:  # ROS libraries not loadable here: the import of the packages will say so
+            return
 
 
 def shell_exports(values: dict[str, str]) -> str:

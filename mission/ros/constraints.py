@@ -1,0 +1,138 @@
+"""Planning constraints as obstacle points for stock Nav2 (the robot's planner).
+
+Owns: turning the port's :class:`mission.robot.PlanningConstraints` (known cones and gates, map
+frame) into 2D points that Nav2's obstacle/voxel layer marks as an extra observation source, so
+that NavFn plans by the rules of SPEC section 1:
+
+- points on each cone (centre and a ring of the base radius, 0.075 m);
+- across a gate whose exit side the robot is on ((robot - midpoint) . direction > 0): the gate
+  is then a closed one-way door;
+- on each gate's outer flanks: from each cone outwards along the cone-cone line to the nearest
+  occupied map cell (at most ``flank_max_m``), so that the robot never goes around a gate.
+
+Same rules as planning/costmap.py applies in the simulator. Map frame, metres. No ROS import:
+:mod:`mission.ros.adapter` packs the result into a sensor_msgs/PointCloud2.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Protocol, Sequence, Tuple
+
+import numpy as np
+
+from mission.robot import PlanningConstraints
+from planning.rules import CONE_BASE_RADIUS_M, Gate
+
+
+class OccupancyLookup(Protocol):
+    """What the flank search needs of a map: is the world point (m, map frame) occupied?"""
+
+    def occupied_world(self, x: float, y: float) -> bool: ...
+
+
+@dataclass
+class GridView:
+    """A nav_msgs/OccupancyGrid reduced to what the constraints need (no rotation of the origin).
+
+    occupied: bool array (height, width), row 0 at the map's ``origin`` y (y up); cells with
+              occupancy >= ``threshold`` (0-100) or, when ``unknown_is_occupied``, -1.
+    origin: map-frame (x, y) of the lower-left corner of cell (0, 0); resolution m/cell.
+    Outside the grid counts as occupied (a wall).
+    """
+
+    occupied: np.ndarray
+    origin: Tuple[float, float]
+    resolution: float
+
+    @classmethod
+    def from_data(cls, data: Sequence[int], width: int, height: int, resolution: float,
+                  origin: Tuple[float, float], threshold: int = 65,
+                  unknown_is_occupied: bool = False) -> "GridView":
+        arr = np.asarray(data, dtype=np.int16).reshape(height, width)
+        occ = arr >= threshold
+        if unknown_is_occupied:
+            occ |= arr < 0
+        return cls(occ, (float(origin[0]), float(origin[1])), float(resolution))
+
+    def occupied_world(self, x: float, y: float) -> bool:
+        ix = math.floor((x - self.origin[0]) / self.resolution)
+        iy = math.floor((y - self.origin[1]) / self.resolution)
+        h, w = self.occupied.shape
+        if not (0 <= ix < w and 0 <= iy < h):
+            return True
+        return bool(self.occupied[iy, ix])
+
+
+@dataclass(frozen=True)
+class ConstraintParams:
+    """spacing_m: distance between points (<= the costmap resolution, 0.06 m in the seed);
+    cone_radius_m: ring radius of a cone; flank_max_m: longest flank closed when no wall is found."""
+
+    spacing_m: float = 0.05
+    cone_radius_m: float = CONE_BASE_RADIUS_M
+    flank_max_m: float = 3.0
+
+
+def _segment(ax: float, ay: float, bx: float, by: float, spacing: float) -> np.ndarray:
+    n = max(2, int(math.ceil(math.hypot(bx - ax, by - ay) / spacing)) + 1)
+    s = np.linspace(0.0, 1.0, n)
+    return np.column_stack([ax + s * (bx - ax), ay + s * (by - ay)])
+
+
+def cone_points(x: float, y: float, radius: float, spacing: float) -> np.ndarray:
+    """Centre plus a ring of points of ``radius`` around (x, y)."""
+    n = max(6, int(math.ceil(2 * math.pi * radius / spacing)))
+    a = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    ring = np.column_stack([x + radius * np.cos(a), y + radius * np.sin(a)])
+    return np.vstack([[x, y], ring])
+
+
+def flank_end(x: float, y: float, ux: float, uy: float, grid: Optional[OccupancyLookup],
+              max_len: float, step: float) -> Tuple[float, float]:
+    """Walk from (x, y) along unit (ux, uy) until an occupied cell or ``max_len``; the end point."""
+    if grid is None:
+        return x + ux * max_len, y + uy * max_len
+    d = step
+    while d < max_len:
+        px, py = x + ux * d, y + uy * d
+        if grid.occupied_world(px, py):
+            return px, py
+        d += step
+    return x + ux * max_len, y + uy * max_len
+
+
+def door_closed(gate: Gate, robot_xy: Optional[Tuple[float, float]]) -> bool:
+    """A gate is a closed one-way door when the robot is on its exit side."""
+    if robot_xy is None:
+        return False
+    m = gate.midpoint
+    d = gate.direction
+    return (robot_xy[0] - m.x) * math.cos(d) + (robot_xy[1] - m.y) * math.sin(d) > 0.0
+
+
+def constraint_points(constraints: PlanningConstraints, robot_xy: Optional[Tuple[float, float]],
+                      grid: Optional[OccupancyLookup] = None,
+                      params: ConstraintParams = ConstraintParams()) -> np.ndarray:
+    """All constraint points, (N, 2) float array in the map frame (m)."""
+    parts = []
+    sp = params.spacing_m
+    for cone in constraints.cones:
+        parts.append(cone_points(cone.x, cone.y, params.cone_radius_m, sp))
+    for gate in constraints.gates:
+        l, r = gate.left, gate.right
+        parts.append(cone_points(l.x, l.y, params.cone_radius_m, sp))
+        parts.append(cone_points(r.x, r.y, params.cone_radius_m, sp))
+        w = gate.width
+        if w <= 1e-6:
+            continue
+        ux, uy = (l.x - r.x) / w, (l.y - r.y) / w  # right -> left
+        ex, ey = flank_end(l.x, l.y, ux, uy, grid, params.flank_max_m, sp)
+        parts.append(_segment(l.x, l.y, ex, ey, sp))
+        ex, ey = flank_end(r.x, r.y, -ux, -uy, grid, params.flank_max_m, sp)
+        parts.append(_segment(r.x, r.y, ex, ey, sp))
+        if door_closed(gate, robot_xy):
+            parts.append(_segment(l.x, l.y, r.x, r.y, sp))
+    if not parts:
+        return np.zeros((0, 2))
+    return np.vstack(parts)

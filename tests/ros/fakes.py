@@ -1,0 +1,204 @@
+"""Fake Nav2 / AMCL / Create3 for the adapter tests: one rclpy node, scripted by the test.
+
+- ``navigate_to_pose`` action server with Nav2's preemption semantics: a newly accepted goal
+  aborts the running one; cancel requests are accepted; feedback carries
+  ``distance_remaining``; the outcome of the running goal is set by the test (:attr:`mode`).
+- ``local_costmap/clear_entirely_local_costmap`` (optional, with an answer delay) and
+  ``reinitialize_global_localization`` services, counting calls.
+- records ``cmd_vel`` (Twist or TwistStamped), ``initialpose`` and the constraint cloud;
+  publishes ``/clock``, ``/tf``, ``/tf_static``, ``amcl_pose``, ``kidnap_status``, ``scan``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import List, Optional
+
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped, Twist, TwistStamped
+from irobot_create_msgs.msg import KidnapStatus
+from nav2_msgs.action import NavigateToPose
+from nav2_msgs.srv import ClearEntireCostmap
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan, PointCloud2
+from std_srvs.srv import Empty
+from tf2_msgs.msg import TFMessage
+
+from mission.ros.tf_buffer import quaternion_of_yaw
+
+
+def stamp(t: float) -> TimeMsg:
+    msg = TimeMsg()
+    msg.sec = int(t)
+    msg.nanosec = int(round((t - int(t)) * 1e9))
+    return msg
+
+
+class FakeNav2:
+    """mode: 'run' (keep executing), 'succeed' or 'abort' (ends the running goal)."""
+
+    def __init__(self, context, with_clear_service: bool = True, clear_delay_s: float = 0.0,
+                 stamped_cmd_vel: bool = False, action_name: str = "navigate_to_pose"):
+        self.node = rclpy.create_node("fake_nav2", context=context)
+        n = self.node
+        group = ReentrantCallbackGroup()
+        self._lock = threading.Lock()
+        self.mode = "run"
+        self.distance = 3.0
+        self.goals: List = []            # goal requests received (NavigateToPose.Goal)
+        self.outcomes: List[str] = []    # server-side end of each goal: succeeded|aborted|canceled|preempted
+        self.cancel_requests = 0
+        self._active = None
+        self._server = ActionServer(
+            n, NavigateToPose, action_name, execute_callback=self._execute,
+            goal_callback=self._on_goal, handle_accepted_callback=self._on_accepted,
+            cancel_callback=self._on_cancel, callback_group=group)
+        self.clear_calls = 0
+        self.clear_delay_s = clear_delay_s
+        if with_clear_service:
+            n.create_service(ClearEntireCostmap, "local_costmap/clear_entirely_local_costmap",
+                             self._on_clear, callback_group=group)
+        self.reinit_calls = 0
+        n.create_service(Empty, "reinitialize_global_localization", self._on_reinit,
+                         callback_group=group)
+        self.cmd_vel: List[tuple] = []
+        n.create_subscription(TwistStamped if stamped_cmd_vel else Twist, "cmd_vel",
+                              self._on_cmd, 50, callback_group=group)
+        self.initialposes: List[PoseWithCovarianceStamped] = []
+        n.create_subscription(PoseWithCovarianceStamped, "initialpose",
+                              lambda m: self.initialposes.append(m), 10, callback_group=group)
+        self.clouds: List[PointCloud2] = []
+        n.create_subscription(PointCloud2, "cone_mission/constraints",
+                              lambda m: self.clouds.append(m), 10, callback_group=group)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        static = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.clock_pub = n.create_publisher(Clock, "/clock", 10)
+        self.tf_pub = n.create_publisher(TFMessage, "/tf", 100)
+        self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", static)
+        self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", latched)
+        self.kidnap_pub = n.create_publisher(KidnapStatus, "kidnap_status", qos_profile_sensor_data)
+        self.scan_pub = n.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
+
+    # -- action server -------------------------------------------------------------
+    def _on_goal(self, request) -> GoalResponse:
+        self.goals.append(request)
+        return GoalResponse.ACCEPT
+
+    def _on_accepted(self, handle) -> None:
+        with self._lock:
+            self._active = handle  # the running goal (if any) sees this and ends: preempted
+        handle.execute()
+
+    def _on_cancel(self, handle) -> CancelResponse:
+        self.cancel_requests += 1
+        return CancelResponse.ACCEPT
+
+    def _execute(self, handle):
+        result = NavigateToPose.Result()
+        while True:
+            with self._lock:
+                preempted = self._active is not handle
+                mode = self.mode
+            if preempted:
+                handle.abort()  # Nav2 aborts the preempted goal
+                self.outcomes.append("preempted")
+                return result
+            if handle.is_cancel_requested:
+                handle.canceled()
+                self.outcomes.append("canceled")
+                return result
+            if mode == "succeed":
+                handle.succeed()
+                self.outcomes.append("succeeded")
+                return result
+            if mode == "abort":
+                result.error_code = 9000
+                result.error_msg = "scripted abort"
+                handle.abort()
+                self.outcomes.append("aborted")
+                return result
+            fb = NavigateToPose.Feedback()
+            fb.distance_remaining = float(self.distance)
+            handle.publish_feedback(fb)
+            time.sleep(0.02)
+
+    # -- services / topics -----------------------------------------------------------
+    def _on_clear(self, request, response):
+        self.clear_calls += 1
+        if self.clear_delay_s > 0:
+            time.sleep(self.clear_delay_s)
+        return response
+
+    def _on_reinit(self, request, response):
+        self.reinit_calls += 1
+        return response
+
+    def _on_cmd(self, msg) -> None:
+        twist = msg.twist if isinstance(msg, TwistStamped) else msg
+        self.cmd_vel.append((twist.linear.x, twist.angular.z, type(msg).__name__))
+
+    def publish_clock(self, t: float) -> None:
+        msg = Clock()
+        msg.clock = stamp(t)
+        self.clock_pub.publish(msg)
+
+    def publish_tf(self, parent: str, child: str, t: float, x: float, y: float, yaw: float,
+                   static: bool = False) -> None:
+        ts = TransformStamped()
+        ts.header.frame_id = parent
+        ts.header.stamp = stamp(t)
+        ts.child_frame_id = child
+        ts.transform.translation.x = float(x)
+        ts.transform.translation.y = float(y)
+        q = quaternion_of_yaw(yaw)
+        r = ts.transform.rotation
+        r.x, r.y, r.z, r.w = q
+        (self.tf_static_pub if static else self.tf_pub).publish(TFMessage(transforms=[ts]))
+
+    def publish_amcl(self, t: float, x: float, y: float, yaw: float, std_xy: float,
+                     std_yaw: float) -> None:
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id = "map"
+        msg.header.stamp = stamp(t)
+        msg.pose.pose.position.x = float(x)
+        msg.pose.pose.position.y = float(y)
+        o = msg.pose.pose.orientation
+        o.x, o.y, o.z, o.w = quaternion_of_yaw(yaw)
+        cov = [0.0] * 36
+        cov[0] = cov[7] = std_xy ** 2
+        cov[35] = std_yaw ** 2
+        msg.pose.covariance = cov
+        self.amcl_pub.publish(msg)
+
+    def publish_kidnap(self, lifted: bool, t: float = 0.0) -> None:
+        msg = KidnapStatus()
+        msg.header.stamp = stamp(t)
+        msg.is_kidnapped = bool(lifted)
+        self.kidnap_pub.publish(msg)
+
+    def publish_scan(self, ranges, frame: str = "rplidar_link", t: float = 0.0,
+                     range_min: float = 0.15, range_max: float = 12.0) -> None:
+        import math
+
+        msg = LaserScan()
+        msg.header.frame_id = frame
+        msg.header.stamp = stamp(t)
+        msg.angle_min = -math.pi
+        msg.angle_increment = 2 * math.pi / len(ranges)
+        msg.angle_max = msg.angle_min + msg.angle_increment * (len(ranges) - 1)
+        msg.range_min = range_min
+        msg.range_max = range_max
+        msg.ranges = [float(r) for r in ranges]
+        self.scan_pub.publish(msg)
+
+    @property
+    def active_goal(self) -> Optional[object]:
+        with self._lock:
+            return self._active
