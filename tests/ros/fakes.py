@@ -49,6 +49,7 @@ class FakeNav2:
         group = ReentrantCallbackGroup()
         self._lock = threading.Lock()
         self.mode = "run"
+        self.stopping = False  # set by stop(): running goals end, so the executor can shut down
         self.distance = 3.0
         self.goals: List = []            # goal requests received (NavigateToPose.Goal)
         self.outcomes: List[str] = []    # server-side end of each goal: succeeded|aborted|canceled|preempted
@@ -106,6 +107,9 @@ class FakeNav2:
             with self._lock:
                 preempted = self._active is not handle
                 mode = self.mode
+            if self.stopping:
+                handle.abort()
+                return result
             if preempted:
                 handle.abort()  # Nav2 aborts the preempted goal
                 self.outcomes.append("preempted")
@@ -197,6 +201,11 @@ class FakeNav2:
         msg.range_max = range_max
         msg.ranges = [float(r) for r in ranges]
         self.scan_pub.publish(msg)
+
+    def stop(self) -> None:
+        """End running goals (before the executor and node are shut down)."""
+        self.stopping = True
+        time.sleep(0.06)
 
     @property
     def active_goal(self) -> Optional[object]:

@@ -44,6 +44,7 @@ class Stack:
     def close(self):
         self.robot.close()
         time.sleep(0.05)  # let a last cancel / zero command leave before the executors stop
+        self.fake.stop()
         self.ctx.close()
         self.fake_ctx.close()
 

@@ -1,0 +1,155 @@
+"""``cone-mission robot``: run the mission tree on a ROS 2 robot (Nav2 + AMCL + TurtleBot4).
+
+rclpy is imported only inside :func:`run`, so ``cone-mission --help`` works without ROS.
+Exit status: 0 goal reached, 1 mission failed / interrupted, 2 bad input or ROS missing.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, Optional
+
+NODE_NAME = "cone_mission"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "robot", help="run the mission on ROS 2 (Nav2, AMCL, TF, TurtleBot4)",
+        description="Run the mission tree as the ROS 2 node 'cone_mission' over Nav2 "
+                    "(navigate_to_pose), AMCL, TF and the Create3 topics.")
+    parser.add_argument("--params", metavar="FILE",
+                        help="ROS 2 parameter file (ros__parameters of node cone_mission), e.g. "
+                             "ros/params/mission.yaml: adapter topics, frames, timeouts, "
+                             "mission_config")
+    parser.add_argument("--config", metavar="FILE",
+                        help="mission YAML or the seed's path_config.txt (default: the params "
+                             "file's mission_config)")
+    parser.add_argument("--use-sim-time", action="store_true",
+                        help="follow /clock (simulation), as the ROS parameter use_sim_time")
+    parser.add_argument("--localhost", action="store_true",
+                        help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
+    parser.add_argument("--domain-id", type=int, metavar="N",
+                        help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
+    parser.add_argument("--out", metavar="DIR", help="write events.jsonl and ticks.jsonl here")
+    parser.add_argument("--time-limit", type=float, metavar="S",
+                        help="end the mission after S seconds of ROS time (reason time_limit)")
+    parser.add_argument("--wall-timeout", type=float, metavar="S",
+                        help="give up after S seconds of wall time (tests)")
+    parser.add_argument("--no-initial-pose", action="store_true",
+                        help="do not publish the config's start pose on initialpose")
+    parser.add_argument("--no-undock", action="store_true", help="do not undock at start")
+    parser.add_argument("--show-tree", action="store_true",
+                        help="print the tree whenever the active branch changes")
+    parser.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
+    parser.set_defaults(func=run)
+
+
+def node_parameters(path: Optional[str], node_name: str = NODE_NAME) -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node_name`` in a ROS 2 parameter file (flat dotted keys)."""
+    if not path:
+        return {}
+    import yaml
+
+    from mission.errors import InputError
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror or err}", path) from None
+    except yaml.YAMLError:
+        raise InputError("invalid YAML", path) from None
+    if not isinstance(data, dict):
+        raise InputError("expected a mapping", path)
+    for key in (node_name, f"/{node_name}", "/**", "**"):
+        block = data.get(key)
+        if isinstance(block, dict) and isinstance(block.get("ros__parameters"), dict):
+            return _flatten(block["ros__parameters"])
+    raise InputError(f"no '{node_name}: ros__parameters:' block", path, field=node_name)
+
+
+def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import os
+
+    from mission.config import load_config
+    from mission.errors import InputError
+
+    params = node_parameters(args.params)
+    config_path = args.config or params.get("mission_config")
+    if not config_path:
+        raise InputError("no mission config: give --config FILE or mission_config in --params",
+                         args.params, field="mission_config")
+    if args.params and not args.config and not Path(config_path).is_absolute():
+        config_path = str(Path(args.params).parent / config_path)
+    config = load_config(config_path)
+
+    if args.localhost or os.environ.get("CI"):
+        from mission.ros.env import add_interface_prefix, apply_localhost
+
+        apply_localhost(args.domain_id)
+        add_interface_prefix()
+    try:
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.parameter import Parameter
+    except ImportError as err:
+        print(f"cone-mission robot: error: rclpy not importable ({err}): source your ROS 2 "
+              "installation (see the README, 'On the robot')", file=sys.stderr)
+        return 2
+
+    from mission.ros.adapter import RosRobot, RosSetupError
+    from mission.ros.runner import RosMission, spin_until_done
+
+    ros_args = ["--ros-args"]
+    if args.params:
+        ros_args += ["--params-file", str(args.params)]
+    rclpy.init(args=ros_args)
+    overrides = [Parameter("use_sim_time", value=True)] if args.use_sim_time else []
+    node = rclpy.create_node(NODE_NAME, parameter_overrides=overrides,
+                             allow_undeclared_parameters=True,
+                             automatically_declare_parameters_from_overrides=True)
+    mission = None
+    executor = MultiThreadedExecutor(num_threads=4)
+    try:
+        try:
+            robot = RosRobot(node=node)
+        except RosSetupError as err:
+            print(f"cone-mission robot: error: {err}", file=sys.stderr)
+            return 2
+        mission = RosMission(robot, config, out_dir=Path(args.out) if args.out else None,
+                             time_limit_s=args.time_limit, set_initial_pose=not args.no_initial_pose,
+                             undock=not args.no_undock, show_tree=args.show_tree,
+                             printer=lambda s: print(s, file=sys.stderr if args.json else sys.stdout))
+        executor.add_node(node)
+        outcome = spin_until_done(mission, executor, args.wall_timeout)
+        if not outcome.done:
+            outcome = type(outcome)(True, False, "interrupted")
+        summary = {"success": outcome.success, "reason": outcome.reason,
+                   "ticks": mission.runner.ticks, "ros_time_s": round(robot.now(), 3)}
+        if args.json:
+            print(json.dumps(summary))
+        else:
+            print(f"cone-mission robot: {'success' if outcome.success else 'failed'} "
+                  f"({outcome.reason}) after {mission.runner.ticks} ticks", file=sys.stderr)
+        return 0 if outcome.success else 1
+    except KeyboardInterrupt:
+        print("cone-mission robot: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if mission is not None:
+            mission.close()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
