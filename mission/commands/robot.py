@@ -127,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
         except RosSetupError as err:
             print(f"cone-mission robot: error: {err}", file=sys.stderr)
             return 2
+        if node.get_parameter_or("perception.enabled", Parameter("x", value=True)).value:
+            from mission.ros.perception import RosPerception
+
+            RosPerception(robot)
         mission = RosMission(robot, config, out_dir=Path(args.out) if args.out else None,
                              time_limit_s=args.time_limit, set_initial_pose=not args.no_initial_pose,
                              undock=not args.no_undock, show_tree=args.show_tree,

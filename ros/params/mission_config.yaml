@@ -1,0 +1,24 @@
+# cone-mission: the mission tree's tunables (mission/config.py; the seed's values as defaults).
+# Poses in the map frame: [x m, y m, yaw deg] or the seed's 'x, y, TurtleBot4Directions.NAME'.
+# Referenced by ros/params/mission.yaml (mission_config); `cone-mission robot --config FILE`
+# overrides it. Units: m, s, rad/s; angles in keys named *_deg.
+start: [-19.5, 0.0, 0.0]
+goal: 11.8, -9.81, TurtleBot4Directions.NORTH
+tick_rate_hz: 10.0
+waypoints: {min_observations: 2, queue_size: 10, observation_max_age_s: 15.0, outlier_distance_m: 2.0,
+  goal_beyond_gate_m: 0.35, resend_distance_m: 0.25, no_progress_timeout_s: 15.0,
+  progress_min_m: 0.1, finished_radius_m: 0.8}
+view_around:
+  enabled: true
+  angles_deg: [-15.0, 30.0, -15.0]
+  pause_s: 0.5
+  turn_rate_rad_s: 0.6
+  angular_accel_rad_s2: 3.2
+  heading_tolerance_deg: 2.0
+  time_limit_s: 15.0
+relocalize: {circle_radius_m: 0.2, circle_speed_m_s: 0.2, pause_fraction: 0.3333333333333333,
+  turn_rate_rad_s: 0.6, room_margin_m: 0.1, robot_radius_m: 0.175, max_attempts: 3,
+  request_timeout_s: 5.0, settle_s: 1.0}
+costmap: {clear_timeout_s: 2.0}
+final_goal: {max_attempts: 3}
+sides: {red: left, orange: left, yellow: right, blue: right, green: none}

@@ -1,0 +1,109 @@
+"""Perception on ROS (mission/ros/perception.py): the own approximate-time pairing, image
+decoding, and rendered OAK-D frames -> gate observations in the map frame through TF."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.ros.support import require_ros
+
+require_ros()
+
+import rclpy  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from mission.ros.adapter import RosRobot  # noqa: E402
+from mission.ros.perception import (ApproxTimePairer, RosPerception, array_to_image,  # noqa: E402
+                                    image_to_array)
+from perception.camera import CameraModel  # noqa: E402
+from perception.synthetic import SceneCone, render_scene  # noqa: E402
+from tests.ros.fakes import FakeNav2, stamp  # noqa: E402
+from tests.ros.support import SpunContext, wait_until  # noqa: E402
+
+
+def test_pairer_pairs_nearest_within_slop_and_drops_older():
+    pairs = []
+    p = ApproxTimePairer(0.5, 10, lambda a, b: pairs.append((a, b)))
+    p.add(0, "rgb1", 1.0)
+    p.add(0, "rgb2", 2.0)
+    p.add(1, "depth_far", 3.0)      # 1.0 s from rgb2: beyond the slop, no pair
+    assert pairs == []
+    p.add(1, "depth2", 2.2)         # nearest rgb within 0.5 s: rgb2; rgb1 (older) dropped
+    assert pairs == [("rgb2", "depth2")]
+    p.add(0, "rgb3", 3.1)           # pairs with the waiting depth_far (0.1 s)
+    assert pairs[-1] == ("rgb3", "depth_far")
+    p.add(1, "depth_late", 1.05)    # rgb1 was dropped: nothing to pair with
+    assert len(pairs) == 2
+
+
+def test_pairer_queue_is_bounded():
+    p = ApproxTimePairer(0.01, 3, lambda a, b: None)
+    for i in range(10):
+        p.add(0, i, float(i))
+    assert len(p._queues[0]) == 3
+
+
+def test_image_round_trip_and_bad_encoding():
+    bgr = np.random.default_rng(1).integers(0, 255, (4, 5, 3), dtype=np.uint8)
+    assert np.array_equal(image_to_array(array_to_image(bgr, "bgr8")), bgr)
+    rgb_msg = array_to_image(bgr[:, :, ::-1].copy(), "rgb8")
+    assert np.array_equal(image_to_array(rgb_msg), bgr)
+    depth = np.arange(12, dtype=np.uint16).reshape(3, 4) * 100
+    assert np.array_equal(image_to_array(array_to_image(depth, "16UC1")), depth)
+    bad = array_to_image(depth, "yuv422")
+    with pytest.raises(ValueError):
+        image_to_array(bad)
+
+
+def test_rendered_gate_becomes_a_map_observation(tmp_path):
+    fake_ctx = SpunContext()
+    fake = FakeNav2(fake_ctx.context)
+    rgb_pub = fake.node.create_publisher(Image, "/oakd/rgb/preview/image_raw", 10)
+    depth_pub = fake.node.create_publisher(Image, "/oakd/stereo/image_raw", 10)
+    markers = []
+    fake.node.create_subscription(MarkerArray, "cone_mission/gates", lambda m: markers.append(m), 10)
+    fake_ctx.add(fake.node)
+    fake_ctx.start()
+    ctx = SpunContext()
+    node = rclpy.create_node("cone_mission", context=ctx.context)
+    robot = RosRobot(node=node)
+    perception = RosPerception(robot, parameters={"perception.publish_annotated": False})
+    ctx.add(node)
+    ctx.start()
+    try:
+        # camera frame 1 m ahead of the map origin, yawed 90 deg (looking along map +y)
+        fake.publish_tf("map", "oakd_rgb_camera_frame", 0.0, 1.0, 0.0, math.pi / 2, static=True)
+        assert wait_until(lambda: robot.lookup_transform("map", "oakd_rgb_camera_frame") is not None)
+        cam = CameraModel()
+        rgb, depth, boxes = render_scene([SceneCone(2.5, 0.5, "red"), SceneCone(2.5, -0.5, "yellow")], cam)
+        got = []
+
+        def publish_and_check():
+            t = 10.0
+            h = Image().header
+            h.stamp = stamp(t)
+            h.frame_id = "oakd_rgb_camera_frame"
+            rgb_pub.publish(array_to_image(rgb, "bgr8", h))
+            depth_pub.publish(array_to_image(depth, "16UC1", h))
+            got.extend(robot.take_gate_observations())
+            return bool(got)
+
+        assert wait_until(publish_and_check, 15.0, period=0.2)
+        obs = got[0]
+        # camera-frame gate at x = 2.5 - 0.1 (seed depth offset) straight ahead -> map (1, ~2.4)
+        assert obs.target.x == pytest.approx(1.0, abs=0.1)
+        assert obs.target.y == pytest.approx(2.4, abs=0.2)
+        assert obs.direction == pytest.approx(math.pi / 2, abs=0.2)
+        assert obs.left.colour == "red" and obs.right.colour == "yellow"
+        assert not obs.reversed and obs.stamp == pytest.approx(10.0)
+        assert obs.left.x < obs.right.x  # looking along +y, the left (red) cone is at smaller x
+        assert wait_until(lambda: bool(markers))
+        assert perception.manager.frames_processed >= 1
+    finally:
+        robot.close()
+        fake.stop()
+        ctx.close()
+        fake_ctx.close()
