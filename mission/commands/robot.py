@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", metavar="FILE",
                         help="mission YAML or the seed's path_config.txt (default: the params "
                              "file's mission_config)")
+    parser.add_argument("--namespace", default="", metavar="NS",
+                        help="ROS namespace of the node (a namespaced TurtleBot4, e.g. /robot1)")
     parser.add_argument("--use-sim-time", action="store_true",
                         help="follow /clock (simulation), as the ROS parameter use_sim_time")
     parser.add_argument("--localhost", action="store_true",
@@ -61,7 +63,7 @@ def node_parameters(path: Optional[str], node_name: str = NODE_NAME) -> dict[str
         raise InputError("invalid YAML", path) from None
     if not isinstance(data, dict):
         raise InputError("expected a mapping", path)
-    for key in (node_name, f"/{node_name}", "/**", "**"):
+    for key in (node_name, f"/{node_name}", f"/**/{node_name}", "/**", "**"):
         block = data.get(key)
         if isinstance(block, dict) and isinstance(block.get("ros__parameters"), dict):
             return _flatten(block["ros__parameters"])
@@ -116,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
         ros_args += ["--params-file", str(args.params)]
     rclpy.init(args=ros_args)
     overrides = [Parameter("use_sim_time", value=True)] if args.use_sim_time else []
-    node = rclpy.create_node(NODE_NAME, parameter_overrides=overrides,
+    node = rclpy.create_node(NODE_NAME, namespace=args.namespace or None,
+                             parameter_overrides=overrides,
                              allow_undeclared_parameters=True,
                              automatically_declare_parameters_from_overrides=True)
     mission = None

@@ -168,7 +168,7 @@ DEFAULT_PARAMETERS: Dict[str, Any] = {
     "flank_max_m": 3.0,
     "service_timeout_s": 5.0,         # ROS-clock s to wait for a server and its answer
     "goal_accept_timeout_s": 5.0,     # ROS-clock s for Nav2 to accept a goal
-    "pose_max_age_s": 1.0,            # an amcl_pose older than this is not used as the pose
+    "pose_max_age_s": 1.0,            # s: without TF, an older amcl_pose counts as not localized
     "pump_rate_hz": 20.0,
 }
 
@@ -646,13 +646,13 @@ class RosRobot:
             stamp = tf.stamp
         elif amcl is not None:
             stamp = amcl.header.stamp.sec + amcl.header.stamp.nanosec * 1e-9
-            if self.now() - stamp > float(self._p["pose_max_age_s"]) and stamp > 0:
-                pass  # still the best we have; the health says how far to trust it
             p, o = amcl.pose.pose.position, amcl.pose.pose.orientation
             pose = Pose2D(p.x, p.y, yaw_of_quaternion((o.x, o.y, o.z, o.w)))
         else:
             return None
         health, localized = self.health_fn(pose, cov, scan, grid)
+        if tf is None and self.now() - stamp > float(self._p["pose_max_age_s"]):
+            localized = False  # a stale amcl_pose without TF: not to be trusted
         return PoseEstimate(pose, float(health), bool(localized), float(stamp))
 
     def _on_kidnap(self, msg) -> None:

@@ -148,8 +148,9 @@ class RosPerception:
     """
 
     def __init__(self, robot, manager=None, parameters: Optional[Dict[str, Any]] = None):
-        from perception.manager import PerceptionManager
         from perception.detectors import make_detector
+        from perception.manager import PerceptionManager
+        from perception.waypoint import DEFAULT_PARAMS, WaypointParams
 
         self.robot = robot
         node = self.node = robot.node
@@ -159,10 +160,21 @@ class RosPerception:
                 node.declare_parameter(name, default)
             p[name] = node.get_parameter(name).value
         p.update(parameters or {})
+        wp = {}
+        for f in dataclasses.fields(WaypointParams):
+            default = getattr(DEFAULT_PARAMS, f.name)
+            if not isinstance(default, (bool, int, float)):
+                continue
+            name = f"perception.waypoint.{f.name}"
+            if not node.has_parameter(name):
+                node.declare_parameter(name, default)
+            value = node.get_parameter(name).value
+            wp[f.name] = type(default)(value) if not isinstance(default, bool) else bool(value)
         self.p = p
         self.camera = CameraModel(mount_x=0.0, mount_y=0.0)  # poses come from TF of the camera frame
         self.manager = manager or PerceptionManager(
             detector=make_detector(p["perception.detector"]), camera=self.camera,
+            params=dataclasses.replace(DEFAULT_PARAMS, **wp),
             colour=p["perception.colour_mode"], processing_time_s="measured")
         self.manager.camera = dataclasses.replace(self.manager.camera, mount_x=0.0, mount_y=0.0)
         self.group = MutuallyExclusiveCallbackGroup()

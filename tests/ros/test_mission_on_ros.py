@@ -106,3 +106,49 @@ def test_tree_state_topic_and_dot_service(world):
     fut = cli.call_async(Trigger.Request())
     assert wait_until(fut.done)
     assert fut.result().success and fut.result().message.lstrip().startswith("digraph")
+
+
+def test_cli_robot_command_completes_against_fake_nav2(tmp_path):
+    """`cone-mission robot --params ros/params/mission.yaml` in its own process (own DDS
+    participant) reaches the final goal served by the fake Nav2 of this process."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    cfg = tmp_path / "mission.yaml"
+    cfg.write_text(CONFIG)
+    fake_ctx = SpunContext()
+    fake = FakeNav2(fake_ctx.context)
+    fake_ctx.add(fake.node)
+    fake_ctx.start()
+    stop = threading.Event()
+
+    def world():
+        fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.0, static=True)
+        while not stop.wait(0.05):
+            fake.publish_amcl(0.0, 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
+            if fake.goals and fake.active_goal is not None:
+                fake.mode = "succeed"
+
+    th = threading.Thread(target=world, daemon=True)
+    th.start()
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "mission.cli", "robot", "--params", str(root / "ros/params/mission.yaml"),
+             "--config", str(cfg), "--localhost", "--domain-id", os.environ["ROS_DOMAIN_ID"],
+             "--no-undock", "--wall-timeout", "40", "--json", "--out", str(tmp_path / "run")],
+            cwd=root, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        summary = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert summary["success"] and summary["reason"] == "goal_reached"
+        assert fake.goals[0].pose.pose.position.x == pytest.approx(5.0)
+        assert len(fake.initialposes) >= 1  # the config's start on initialpose
+        assert (tmp_path / "run" / "events.jsonl").read_text().count("mission_end") == 1
+    finally:
+        stop.set()
+        th.join(timeout=2)
+        fake.stop()
+        fake_ctx.close()
