@@ -58,7 +58,7 @@ from std_srvs.srv import Empty
 
 from mission.robot import (CallStatus, GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
-from mission.ros.constraints import ConstraintParams, GridView, constraint_points
+from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
 from mission.ros.tf_buffer import SimpleTfBuffer, Transform, quaternion_of_yaw, yaw_of_quaternion
 from perception.observation import GateObservation
 from planning.geometry import Pose2D
@@ -166,6 +166,7 @@ DEFAULT_PARAMETERS: Dict[str, Any] = {
     "constraint_z": 0.19,             # m: in the lidar's voxel row, so scan raytracing clears stale points
     "constraint_spacing": 0.05,       # m
     "flank_max_m": 3.0,
+    "door_margin_m": 0.4,             # m: a passed gate closes this far beyond its line (hysteresis)
     "service_timeout_s": 5.0,         # ROS-clock s to wait for a server and its answer
     "goal_accept_timeout_s": 5.0,     # ROS-clock s for Nav2 to accept a goal
     "pose_max_age_s": 1.0,            # s: without TF, an older amcl_pose counts as not localized
@@ -279,7 +280,9 @@ class RosRobot:
         # -- constraints -------------------------------------------------------------------
         self._constraints = PlanningConstraints()
         self._cparams = ConstraintParams(spacing_m=float(self._p["constraint_spacing"]),
-                                         flank_max_m=float(self._p["flank_max_m"]))
+                                         flank_max_m=float(self._p["flank_max_m"]),
+                                         door_margin_m=float(self._p["door_margin_m"]))
+        self._doors = DoorState(self._cparams.door_margin_m)
         self._cloud_pub = n.create_publisher(PointCloud2, self._p["constraints_topic"], 10)
         rate = float(self._p["constraints_rate_hz"])
         if rate > 0:
@@ -733,7 +736,7 @@ class RosRobot:
         with self._lock:
             c, grid = self._constraints, self._grid
         robot = (est.pose.x, est.pose.y) if est is not None else None
-        return constraint_points(c, robot, grid, self._cparams)
+        return constraint_points(c, robot, grid, self._cparams, self._doors)
 
     def publish_constraints(self) -> None:
         """Publish the constraints as a PointCloud2 (map frame, z = constraint_z)."""

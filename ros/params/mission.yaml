@@ -25,6 +25,7 @@
     constraint_z: 0.19  # m: in the lidar's voxel row, so scan raytracing clears stale points
     constraint_spacing: 0.05  # m
     flank_max_m: 3.0
+    door_margin_m: 0.4  # m: a passed gate closes this far beyond its line (hysteresis)
     service_timeout_s: 5.0  # ROS-clock s to wait for a server and its answer
     goal_accept_timeout_s: 5.0  # ROS-clock s for Nav2 to accept a goal
     pose_max_age_s: 1.0  # an amcl_pose older than this is not used as the pose
