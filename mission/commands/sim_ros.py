@@ -1,0 +1,112 @@
+"""``cone-mission sim-ros``: serve the simulator over ROS 2 (a stand-in for Nav2 + AMCL + the
+TurtleBot4) for ``cone-mission robot --use-sim-time``.
+
+rclpy is imported only inside :func:`run`, so ``cone-mission --help`` works without ROS.
+Exit status: 0 goal reached without contact or rule violation, 1 otherwise, 2 bad input or
+ROS missing.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "sim-ros", help="serve the simulator over ROS 2 (Nav2/AMCL/TurtleBot4 stand-in) on /clock",
+        description="Run the simulator as the ROS 2 node 'sim_ros': /clock, navigate_to_pose, the "
+                    "costmap/AMCL services, /tf, amcl_pose, map, scan, kidnap_status, cmd_vel and "
+                    "rendered OAK-D images; then run `cone-mission robot --use-sim-time` against it.")
+    parser.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                        help="scenario YAML (default: the bundled default mission)")
+    parser.add_argument("--seed", type=int, help="override the scenario's seed")
+    parser.add_argument("--out", metavar="DIR", help="write the run folder here (as `cone-mission sim`)")
+    parser.add_argument("--rtf", type=float, default=1.0, metavar="F",
+                        help="real-time factor: sim seconds per wall second (default 1)")
+    parser.add_argument("--camera", choices=("rendered", "none"), default="rendered",
+                        help="publish rendered RGB + depth images (default) or no camera")
+    parser.add_argument("--localization", default="truth",
+                        help="the simulator's localization mode (mission.sim.backend.LOCALIZERS)")
+    parser.add_argument("--localhost", action="store_true",
+                        help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
+    parser.add_argument("--domain-id", type=int, metavar="N",
+                        help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
+    parser.add_argument("--wait-for-clock", type=float, default=60.0, metavar="S",
+                        help="wall seconds to stay paused at t = 0 until a /clock subscriber appears")
+    parser.add_argument("--wall-timeout", type=float, metavar="S", help="give up after S wall seconds")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+    import os
+    import threading
+
+    from mission.scenario import default_scenario, load_scenario
+
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    if args.seed is not None:
+        scenario = dataclasses.replace(scenario, seed=int(args.seed))
+    if args.rtf <= 0:
+        from mission.errors import InputError
+
+        raise InputError(f"must be positive, got {args.rtf}", field="--rtf")
+    if args.localhost or os.environ.get("CI"):
+        from mission.ros.env import add_interface_prefix, apply_localhost
+
+        apply_localhost(args.domain_id)
+        add_interface_prefix()
+    try:
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+    except ImportError as err:
+        print(f"cone-mission sim-ros: error: rclpy not importable ({err})", file=sys.stderr)
+        return 2
+    try:
+        from mission.ros.sim_node import SimRosServer
+    except ImportError as err:
+        print(f"cone-mission sim-ros: error: {err} (nav2_msgs/tf2_msgs: see scripts/ros_build_interfaces.sh)",
+              file=sys.stderr)
+        return 2
+    from mission.sim.backend import SimBackend
+    from mission.sim.params import SimParams
+    from mission.sim.run import load_grid
+
+    grid = load_grid(scenario)
+    params = SimParams()
+    if hasattr(params, "localization"):
+        params = dataclasses.replace(params, localization=args.localization)
+    if args.camera == "rendered":
+        params = dataclasses.replace(params, camera_enabled=False)  # the mission's perception sees images
+    backend = SimBackend(scenario, grid, params, scenario.seed)
+
+    rclpy.init(args=["--ros-args"])
+    node = rclpy.create_node("sim_ros")
+    executor = MultiThreadedExecutor(num_threads=6)
+    executor.add_node(node)
+    server = SimRosServer(backend, scenario, grid, node, out_dir=args.out, rtf=args.rtf,
+                          camera=args.camera, wait_for_clock_s=args.wait_for_clock,
+                          wall_limit_s=args.wall_timeout, render_rng_seed=scenario.seed)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    try:
+        summary = server.run()
+    except KeyboardInterrupt:
+        server.stop_event.set()
+        server.reason = "interrupted"
+        summary = server.summary()
+    finally:
+        server.stop_event.set()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"cone-mission sim-ros: {summary['reason']}, success {summary['success']}, "
+              f"sim {summary['sim_time_s']} s, collisions {summary['collisions']}, "
+              f"violations {summary['cone_violations']}, gates {summary['gates_passed']}", file=sys.stderr)
+    return 0 if summary["success"] else 1

@@ -1,0 +1,531 @@
+"""The simulator served over ROS 2: a lightweight stand-in for Nav2 + AMCL + the TurtleBot4.
+
+Owns :class:`SimRosServer`: one rclpy node over a :class:`mission.sim.backend.SimBackend` that
+offers what the adapter (:class:`mission.ros.adapter.RosRobot`) uses, paced on ``/clock``:
+
+- ``/clock`` (rosgraph_msgs/Clock): the sim time, advanced in steps of ``SimParams.dt`` at a
+  real-time factor ``rtf`` (1 = real time; the sim waits, paused at t = 0, until a node
+  subscribes to ``/clock``, i.e. a ``use_sim_time`` mission is up);
+- ``navigate_to_pose`` (nav2_msgs NavigateToPose) with Nav2's semantics: a newly accepted goal
+  preempts (aborts) the running one; cancel; feedback ``distance_remaining``; the result from
+  the simulated navigation server's goal status;
+- ``local_costmap/clear_entirely_local_costmap`` and ``reinitialize_global_localization``
+  (answered when the simulated call succeeds; a failed call is never answered, so the client
+  times out), ``initialpose`` (relocalize around the pose), ``cmd_vel`` (Twist);
+- ``/tf`` (map -> odom from the estimate, odom -> base_link from the odometry), ``/tf_static``
+  (base_link -> laser, base_link -> the camera's x-forward frame), ``amcl_pose`` (transient
+  local; covariance std = (1 - health) x 0.5 m / rad, so the adapter's default covariance
+  health reads the sim's health back), ``map`` (transient local), ``scan``,
+  ``kidnap_status`` (best effort), ``dock_status`` (never docked);
+- the camera: rendered RGB preview + aligned depth on ``/oakd/rgb/preview/image_raw`` and
+  ``/oakd/stereo/image_raw`` (+ camera_info), stamped at capture and published after the sim
+  camera's latency, rendered by ``mission.sim.render.render_rgbd`` where present, else by
+  ``perception.synthetic.render_scene`` (cones only); the mission's own perception turns them
+  into gate observations (the sim's internal geometric camera is off);
+- ``/cone_mission/constraints``: the mission's constraint cloud becomes the simulated
+  navigation server's obstacles (each point a small cone of no rule), as Nav2's obstacle
+  layer marks it.
+
+It writes the same run folder as ``cone-mission sim`` (mission.runfolder.RunRecorder, judged
+by mission.judge): the true trajectory, obstacles, events, summary; the tree's ticks come
+from the mission process (``cone-mission robot --out``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.task import Future
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped, Twist
+from nav_msgs.msg import OccupancyGrid as RosOccupancyGrid
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
+from std_srvs.srv import Empty
+
+from mission.robot import CallStatus, GoalStatus, PlanningConstraints
+from mission.ros.perception import array_to_image
+from mission.ros.tf_buffer import quaternion_of_yaw, yaw_of_quaternion
+from planning.geometry import Pose2D
+from planning.rules import Cone
+
+from nav2_msgs.action import NavigateToPose
+from nav2_msgs.srv import ClearEntireCostmap
+from tf2_msgs.msg import TFMessage
+
+try:
+    from irobot_create_msgs.msg import DockStatus, KidnapStatus
+except ImportError:  # the adapter's fallback: std_msgs/Bool on kidnap_status
+    DockStatus = None
+    KidnapStatus = None
+from std_msgs.msg import Bool
+
+log = logging.getLogger("cone_mission.sim_ros")
+
+CAMERA_FRAME = "oakd_rgb_camera_frame"
+LASER_FRAME = "laser"
+
+
+def to_time_msg(t: float) -> TimeMsg:
+    msg = TimeMsg()
+    msg.sec = int(math.floor(t))
+    msg.nanosec = min(999_999_999, int(round((t - math.floor(t)) * 1e9)))
+    return msg
+
+
+def _compose(a: Pose2D, b: Pose2D) -> Pose2D:
+    p = a.transform_point(b.x, b.y)
+    return Pose2D(p.x, p.y, a.yaw + b.yaw)
+
+
+def _inverse(a: Pose2D) -> Pose2D:
+    c, s = math.cos(a.yaw), math.sin(a.yaw)
+    return Pose2D(-(c * a.x + s * a.y), -(-s * a.x + c * a.y), -a.yaw)
+
+
+class SimRosServer:
+    """The simulator as ROS 2 nodes. Call :meth:`run` (blocking) or :meth:`start` (a thread).
+
+    rtf: real-time factor of the sim loop (sim seconds per wall second).
+    camera: "rendered" (images) or "none".
+    wait_for_clock_s: how long to stay paused at t = 0 for a /clock subscriber (wall s).
+    stop_on_goal: end once a NavigateToPose goal at the scenario's goal succeeded.
+    """
+
+    def __init__(self, backend, scenario, grid, node, out_dir: Optional[Path] = None,
+                 rtf: float = 1.0, camera: str = "rendered", wait_for_clock_s: float = 60.0,
+                 stop_on_goal: bool = True, wall_limit_s: Optional[float] = None,
+                 render_rng_seed: int = 0):
+        self.backend, self.scenario, self.grid, self.node = backend, scenario, grid, node
+        self.rtf = float(rtf)
+        self.camera_mode = camera
+        self.wait_for_clock_s = wait_for_clock_s
+        self.stop_on_goal = stop_on_goal
+        self.wall_limit_s = wall_limit_s
+        self.lock = threading.RLock()
+        self.stop_event = threading.Event()
+        self.reason = ""
+        self.events: List[dict] = []
+        self.trajectory: List[Tuple[float, float, float, float]] = []
+        self.obstacle_rows: List[Tuple[float, int, float, float, float]] = []
+        self.recorder = None
+        if out_dir is not None:
+            from mission.runfolder import RunRecorder
+
+            self.recorder = RunRecorder(Path(out_dir), scenario, grid)
+        self._rng = np.random.default_rng(render_rng_seed)
+        group = ReentrantCallbackGroup()
+        n = node
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        static = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.clock_pub = n.create_publisher(Clock, "/clock", 10)
+        self.tf_pub = n.create_publisher(TFMessage, "/tf", 100)
+        self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", static)
+        self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", latched)
+        self.map_pub = n.create_publisher(RosOccupancyGrid, "map", latched)
+        self.scan_pub = n.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
+        self.kidnap_pub = n.create_publisher(KidnapStatus or Bool, "kidnap_status", qos_profile_sensor_data)
+        self.dock_pub = n.create_publisher(DockStatus, "dock_status", qos_profile_sensor_data) \
+            if DockStatus is not None else None
+        self.rgb_pub = n.create_publisher(Image, "/oakd/rgb/preview/image_raw", qos_profile_sensor_data)
+        self.depth_pub = n.create_publisher(Image, "/oakd/stereo/image_raw", qos_profile_sensor_data)
+        self.info_pub = n.create_publisher(CameraInfo, "/oakd/rgb/preview/camera_info", qos_profile_sensor_data)
+        n.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10, callback_group=group)
+        n.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, 10,
+                              callback_group=group)
+        n.create_subscription(PointCloud2, "/cone_mission/constraints", self._on_constraints, 10,
+                              callback_group=group)
+        n.create_service(ClearEntireCostmap, "local_costmap/clear_entirely_local_costmap",
+                         self._on_clear, callback_group=group)
+        n.create_service(Empty, "reinitialize_global_localization", self._on_reinit, callback_group=group)
+        self._active_handle = None
+        self._sim_goal: Dict[Any, int] = {}
+        self.goal_results: List[Tuple[float, str, Pose2D]] = []
+        self._server = ActionServer(n, NavigateToPose, "navigate_to_pose",
+                                    execute_callback=self._execute, goal_callback=lambda r: GoalResponse.ACCEPT,
+                                    handle_accepted_callback=self._on_accepted,
+                                    cancel_callback=lambda h: CancelResponse.ACCEPT, callback_group=group)
+        self._pending_calls: List[Tuple[Any, Future]] = []
+        self._camera_queue: List[Tuple[float, Image, Image, CameraInfo]] = []
+        self._constraint_key: Optional[bytes] = None
+        p = backend.params
+        self.dt = p.dt
+        self._next = {"tf": 0.0, "amcl": 0.0, "kidnap": 0.0, "camera": 0.0, "scan": 0.0}
+        self._last_scan_stamp = -1.0
+        self._renderer = self._pick_renderer() if camera == "rendered" else None
+        self._publish_static()
+        self._thread: Optional[threading.Thread] = None
+
+    # ------------------------------------------------------------------ ROS inputs
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        with self.lock:
+            self.backend.drive(float(msg.linear.x), float(msg.angular.z))
+
+    def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        cov = list(msg.pose.covariance)
+        std_xy = math.sqrt(max(cov[0], cov[7], 1e-6)) if len(cov) == 36 else 0.25
+        std_yaw = math.sqrt(max(cov[35], 1e-6)) if len(cov) == 36 else 0.25
+        with self.lock:
+            self.backend.request_relocalization(Pose2D(p.x, p.y, yaw_of_quaternion((o.x, o.y, o.z, o.w))),
+                                                std_xy, std_yaw)
+
+    def _on_constraints(self, msg: PointCloud2) -> None:
+        """The mission's constraint cloud -> the simulated Nav2's obstacles (as Nav2 marks it)."""
+        if msg.point_step < 8 or msg.width * msg.height == 0:
+            pts = np.zeros((0, 2))
+        else:
+            raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
+            pts = np.ascontiguousarray(raw[:, :8]).view("<f4").reshape(-1, 2).astype(float)
+        key = np.round(pts, 3).tobytes()
+        if key == self._constraint_key:
+            return
+        self._constraint_key = key
+        cones = tuple(Cone(float(x), float(y), "green") for x, y in pts)
+        with self.lock:
+            self.backend.set_planning_constraints(PlanningConstraints(cones=cones))
+
+    async def _on_clear(self, request, response):
+        with self.lock:
+            call = self.backend.clear_local_costmap()
+        if await self._wait_call(call):
+            return response
+        return await Future()  # a failed call is never answered: the client times out
+
+    async def _on_reinit(self, request, response):
+        with self.lock:
+            call = self.backend.request_relocalization(None)
+        if await self._wait_call(call):
+            return response
+        return await Future()
+
+    def _wait_call(self, call) -> Future:
+        fut = Future()
+        with self.lock:
+            self._pending_calls.append((call, fut))
+        return fut
+
+    # ------------------------------------------------------------------ navigation
+    def _on_accepted(self, handle) -> None:
+        g = handle.request.pose.pose
+        goal = Pose2D(g.position.x, g.position.y,
+                      yaw_of_quaternion((g.orientation.x, g.orientation.y, g.orientation.z, g.orientation.w)))
+        with self.lock:
+            self._sim_goal[id(handle)] = self.backend.navigate_to(goal)  # preempts the sim's old goal
+            self._active_handle = handle
+        handle.execute()
+
+    def _execute(self, handle):
+        result = NavigateToPose.Result()
+        gid = self._sim_goal.get(id(handle))
+        g = handle.request.pose.pose.position
+        goal_xy = Pose2D(g.x, g.y)
+        while True:
+            with self.lock:
+                preempted = self._active_handle is not handle
+                state = self.backend.goal_state(gid) if gid is not None else None
+            if self.stop_event.is_set() or preempted:
+                handle.abort()  # Nav2 aborts a preempted goal
+                return result
+            if handle.is_cancel_requested:
+                with self.lock:
+                    self.backend.cancel_goal(gid)
+                handle.canceled()
+                return result
+            if state is not None and state.status.done:
+                with self.lock:
+                    self.goal_results.append((self.backend.time, state.status.value, goal_xy))
+                if state.status is GoalStatus.SUCCEEDED:
+                    handle.succeed()
+                    if self.stop_on_goal and goal_xy.distance_to(self.scenario.goal) < 0.1:
+                        self.reason = self.reason or "goal_reached"
+                else:
+                    result.error_code = 9000
+                    result.error_msg = f"simulated navigation: {state.status.value}"
+                    handle.abort()
+                return result
+            if state is not None and state.distance_remaining is not None:
+                fb = NavigateToPose.Feedback()
+                fb.distance_remaining = float(state.distance_remaining)
+                handle.publish_feedback(fb)
+            time.sleep(0.02)
+
+    # ------------------------------------------------------------------ outputs
+    def _tf(self, parent: str, child: str, t: float, pose: Pose2D, z: float = 0.0) -> TransformStamped:
+        ts = TransformStamped()
+        ts.header.frame_id = parent
+        ts.header.stamp = to_time_msg(t)
+        ts.child_frame_id = child
+        ts.transform.translation.x, ts.transform.translation.y, ts.transform.translation.z = \
+            float(pose.x), float(pose.y), float(z)
+        r = ts.transform.rotation
+        r.x, r.y, r.z, r.w = quaternion_of_yaw(pose.yaw)
+        return ts
+
+    def _camera_model(self):
+        cam = getattr(self.backend.camera, "model", None)
+        if cam is None:
+            from perception.camera import CameraModel
+
+            cam = CameraModel()
+        return cam
+
+    def _publish_static(self) -> None:
+        cam = self._camera_model()
+        scan_mount = getattr(self.backend.params.lidar, "mount_x", 0.0)
+        self.tf_static_pub.publish(TFMessage(transforms=[
+            self._tf("base_link", LASER_FRAME, 0.0, Pose2D(scan_mount, 0.0, 0.0), 0.19),
+            self._tf("base_link", CAMERA_FRAME, 0.0, Pose2D(cam.mount_x, cam.mount_y, 0.0), cam.mount_z),
+        ]))
+        g = self.grid
+        msg = RosOccupancyGrid()
+        msg.header.frame_id = "map"
+        msg.info.resolution = float(g.resolution)
+        msg.info.width, msg.info.height = int(g.width), int(g.height)
+        msg.info.origin.position.x, msg.info.origin.position.y = float(g.origin[0]), float(g.origin[1])
+        msg.info.origin.orientation.w = 1.0
+        data = np.where(g.occupied, 100, np.where(g.free, 0, -1)).astype(np.int8)
+        msg.data = data.reshape(-1).tolist()
+        self.map_pub.publish(msg)
+
+    def _publish(self, t: float) -> None:
+        b = self.backend
+        clock = Clock()
+        clock.clock = to_time_msg(t)
+        self.clock_pub.publish(clock)
+        est = b.pose_estimate()
+        if t >= self._next["tf"] - 1e-9:
+            self._next["tf"] = t + 0.05
+            odom = b.odom_pose()
+            tfs = [self._tf("odom", "base_link", t, odom)]
+            if est is not None:
+                tfs.append(self._tf("map", "odom", t, _compose(est.pose, _inverse(odom))))
+            self.tf_pub.publish(TFMessage(transforms=tfs))
+        if est is not None and t >= self._next["amcl"] - 1e-9:
+            self._next["amcl"] = t + 0.5
+            msg = PoseWithCovarianceStamped()
+            msg.header.frame_id = "map"
+            msg.header.stamp = to_time_msg(est.stamp if est.stamp > 0 else t)
+            msg.pose.pose.position.x, msg.pose.pose.position.y = float(est.pose.x), float(est.pose.y)
+            o = msg.pose.pose.orientation
+            o.x, o.y, o.z, o.w = quaternion_of_yaw(est.pose.yaw)
+            std = max(0.02, (1.0 - float(est.health)) * 0.5)
+            cov = [0.0] * 36
+            cov[0] = cov[7] = cov[35] = std * std
+            msg.pose.covariance = cov
+            self.amcl_pub.publish(msg)
+        if t >= self._next["kidnap"] - 1e-9:
+            self._next["kidnap"] = t + 0.1
+            if KidnapStatus is not None:
+                k = KidnapStatus()
+                k.header.stamp = to_time_msg(t)
+                k.is_kidnapped = bool(b.kidnapped())
+            else:
+                k = Bool(data=bool(b.kidnapped()))
+            self.kidnap_pub.publish(k)
+            if self.dock_pub is not None:
+                d = DockStatus()
+                d.header.stamp = to_time_msg(t)
+                d.is_docked = False
+                self.dock_pub.publish(d)
+        scan = getattr(b, "last_scan", None)
+        if scan is not None and scan.stamp != self._last_scan_stamp:
+            self._last_scan_stamp = scan.stamp
+            msg = LaserScan()
+            msg.header.frame_id = LASER_FRAME
+            msg.header.stamp = to_time_msg(scan.stamp)
+            msg.angle_min = float(scan.angle_min)
+            msg.angle_increment = float(scan.angle_increment)
+            msg.angle_max = float(scan.angle_min + scan.angle_increment * (len(scan.ranges) - 1))
+            msg.range_min, msg.range_max = float(scan.range_min), float(scan.range_max)
+            msg.ranges = [float(r) for r in np.asarray(scan.ranges, dtype=float)]
+            self.scan_pub.publish(msg)
+        if self._renderer is not None:
+            rate = float(getattr(b.params.camera, "rate_hz", 10.0))
+            if t >= self._next["camera"] - 1e-9:
+                self._next["camera"] = t + 1.0 / rate
+                self._capture(t)
+            latency = float(getattr(b.params.camera, "latency_s", 0.0))
+            due = [c for c in self._camera_queue if c[0] + latency <= t + 1e-9]
+            self._camera_queue = [c for c in self._camera_queue if c[0] + latency > t + 1e-9]
+            for _, rgb, depth, info in due:
+                self.info_pub.publish(info)
+                self.depth_pub.publish(depth)
+                self.rgb_pub.publish(rgb)
+
+    # ------------------------------------------------------------------ camera
+    def _pick_renderer(self):
+        try:
+            from mission.sim.render import render_rgbd  # the sim world's OAK-D renderer
+        except ImportError:
+            render_rgbd = None
+        if render_rgbd is not None:
+            try:
+                from mission.sim.render import obstacle_shapes
+            except ImportError:
+                obstacle_shapes = None
+
+            def render(true_pose: Pose2D, t: float):
+                obstacles = obstacle_shapes(self.scenario.obstacles, t) if obstacle_shapes else []
+                return render_rgbd(self.grid, self.scenario.cones, obstacles, true_pose,
+                                   self._camera_model(), self._rng)
+            return render
+
+        from perception.synthetic import SceneCone, render_scene
+
+        def render_cones_only(true_pose: Pose2D, t: float):
+            cam = self._camera_model()
+            base = true_pose
+            cones = []
+            for c in self.scenario.cones:
+                q = base.inverse_transform_point(c.x, c.y)
+                x, y = q.x - cam.mount_x, q.y - cam.mount_y
+                if 0.3 < x < 8.0 and abs(math.atan2(y, x)) < math.radians(40):
+                    cones.append(SceneCone(x, y, c.colour))
+            rgb, depth, _ = render_scene(cones, cam, rng=self._rng)
+            return rgb, depth
+        return render_cones_only
+
+    def _capture(self, t: float) -> None:
+        true_pose = self.backend.true_pose
+        try:
+            rgb, depth = self._renderer(true_pose, t)
+        except Exception as err:  # noqa: BLE001 - a bad frame is skipped, not fatal
+            log.warning("render failed: %s", err)
+            return
+        stamp = to_time_msg(t)
+        rgb_msg = array_to_image(rgb, "bgr8")
+        rgb_msg.header.stamp, rgb_msg.header.frame_id = stamp, CAMERA_FRAME
+        depth_msg = array_to_image(np.ascontiguousarray(depth.astype(np.uint16)), "16UC1")
+        depth_msg.header.stamp, depth_msg.header.frame_id = stamp, CAMERA_FRAME
+        cam = self._camera_model()
+        info = CameraInfo()
+        info.header.stamp, info.header.frame_id = stamp, CAMERA_FRAME
+        info.width, info.height = int(cam.width), int(cam.height)
+        info.k = [float(cam.fx), 0.0, float(cam.cx), 0.0, float(cam.fy), float(cam.cy), 0.0, 0.0, 1.0]
+        self._camera_queue.append((t, rgb_msg, depth_msg, info))
+
+    # ------------------------------------------------------------------ the loop
+    def _record(self) -> None:
+        b = self.backend
+        t, p = b.time, b.true_pose
+        self.trajectory.append((t, p.x, p.y, p.yaw))
+        states = b.obstacle_states()
+        for oid, ox, oy, r in states:
+            self.obstacle_rows.append((t, oid, ox, oy, r))
+        if self.recorder is not None:
+            est = b.pose_estimate()
+            self.recorder.record_step(t, p, None if est is None else est.pose, states)
+
+    def _emit(self, event: dict) -> None:
+        self.events.append(event)
+        if self.recorder is not None:
+            self.recorder.record_event(event)
+
+    def run(self) -> dict:
+        """Step the world until the goal is reached, the time limit, a collision or :meth:`stop`."""
+        b = self.backend
+        wall0 = time.monotonic()
+        with self.lock:
+            self._publish(b.time)
+        # paused at t = 0 until a use_sim_time node listens on /clock
+        while (self.clock_pub.get_subscription_count() == 0 and not self.stop_event.is_set()
+               and time.monotonic() - wall0 < self.wait_for_clock_s):
+            with self.lock:
+                self._publish(b.time)
+            time.sleep(0.05)
+        time.sleep(0.5)
+        with self.lock:
+            self._record()
+        start_wall = time.monotonic()
+        collisions = 0
+        while not self.stop_event.is_set():
+            with self.lock:
+                b.step()
+                t = b.time
+                self._record()
+                for event in b.drain_events():
+                    if event.get("type") == "collision":
+                        collisions += 1
+                    self._emit(event)
+                for call, fut in list(self._pending_calls):
+                    if call.done:
+                        self._pending_calls.remove((call, fut))
+                        if call.status is CallStatus.SUCCEEDED:
+                            fut.set_result(True)
+                self._publish(t)
+            if self.reason == "goal_reached":
+                time.sleep(0.3)  # let the result reach the mission
+                break
+            if collisions:
+                self.reason = "collision_stop"
+                break
+            if t >= self.scenario.time_limit:
+                self.reason = "time_limit"
+                break
+            if self.wall_limit_s is not None and time.monotonic() - wall0 > self.wall_limit_s:
+                self.reason = "wall_limit"
+                break
+            ahead = start_wall + t / self.rtf - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
+        self.reason = self.reason or "stopped"
+        self.wall_time_s = time.monotonic() - start_wall
+        return self.summary()
+
+    def start(self) -> "SimRosServer":
+        self._thread = threading.Thread(target=self.run, daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+
+    def summary(self) -> dict:
+        """SPEC section 3 summary, judged on the true trajectory; written to the run folder."""
+        from mission.judge import judge_run
+
+        b = self.backend
+        traj = np.asarray(self.trajectory, dtype=float).reshape(-1, 4)
+        obstacles = np.asarray(self.obstacle_rows, dtype=float).reshape(-1, 5)
+        verdict = judge_run(traj, self.scenario, self.grid, obstacles)
+        steps = np.hypot(np.diff(traj[:, 1]), np.diff(traj[:, 2])) if len(traj) > 1 else np.zeros(0)
+        kidnaps = sum(1 for e in self.events if e.get("type") == "kidnap")
+        goal_reached = self.reason == "goal_reached"
+        summary = {
+            "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
+            "reason": self.reason,
+            "sim_time_s": round(b.time, 3),
+            "wall_time_s": round(getattr(self, "wall_time_s", 0.0), 3),
+            "path_length_m": round(float(steps[steps < 0.5].sum()), 3),
+            "collisions": int(verdict.collisions),
+            "cone_violations": int(verdict.cone_violations),
+            "gates_passed": int(verdict.gates_passed),
+            "kidnaps": kidnaps,
+            "ticks": 0,  # the tree ticks in the mission process (its --out folder)
+            "seed": int(getattr(b, "seed", 0)),
+            "realtime_factor": self.rtf,
+            "final_distance_to_goal_m": round(b.true_pose.distance_to(self.scenario.goal), 3),
+            "backend": "sim-ros",
+        }
+        if self.recorder is not None:
+            for event in verdict.events:
+                self.recorder.record_event(event)
+            self.recorder.finish(summary)
+        return summary
