@@ -310,7 +310,7 @@ class SimRosServer:
         est = b.pose_estimate()
         if t >= self._next["tf"] - 1e-9:
             self._next["tf"] = t + 0.05
-            odom = b.odom_pose()
+            odom = b.odom_pose() if callable(b.odom_pose) else b.odom_pose
             tfs = [self._tf("odom", "base_link", t, odom)]
             if est is not None:
                 tfs.append(self._tf("map", "odom", t, _compose(est.pose, _inverse(odom))))
