@@ -113,6 +113,7 @@ class SimRosServer:
         self.camera_mode = camera
         self.wait_for_clock_s = wait_for_clock_s
         self.stop_on_goal = stop_on_goal
+        self.linger_s = 2.0  # sim s of /clock after the goal is reached
         self.wall_limit_s = wall_limit_s
         self.lock = threading.RLock()
         self.stop_event = threading.Event()
@@ -453,6 +454,7 @@ class SimRosServer:
             self._record()
         start_wall = time.monotonic()
         collisions = 0
+        goal_t: Optional[float] = None
         while not self.stop_event.is_set():
             with self.lock:
                 b.step()
@@ -469,8 +471,12 @@ class SimRosServer:
                             fut.set_result(True)
                 self._publish(t)
             if self.reason == "goal_reached":
-                time.sleep(0.3)  # let the result reach the mission
-                break
+                # keep /clock running a little: the mission's tree ticks on sim time and must
+                # see the result to end
+                if goal_t is None:
+                    goal_t = t
+                elif t - goal_t >= self.linger_s:
+                    break
             if collisions:
                 self.reason = "collision_stop"
                 break

@@ -33,8 +33,10 @@ TEST_TIME_LIMIT_S = float(os.environ.get("CONE_MISSION_ROS_TEST_LIMIT_S", 60))
 
 
 @pytest.fixture(autouse=True)
-def _watchdog():
-    """Hard bound on every ROS test: past the limit, dump all stacks and exit the process."""
-    faulthandler.dump_traceback_later(TEST_TIME_LIMIT_S, exit=True)
+def _watchdog(request):
+    """Hard bound on every ROS test: past the limit (the module's TEST_TIME_LIMIT_S, else the
+    default), dump all stacks and exit the process."""
+    limit = float(getattr(request.module, "TEST_TIME_LIMIT_S", TEST_TIME_LIMIT_S))
+    faulthandler.dump_traceback_later(limit, exit=True)
     yield
     faulthandler.cancel_dump_traceback_later()
