@@ -1,0 +1,72 @@
+"""End to end over real DDS on loopback: `cone-mission robot --use-sim-time` against
+`cone-mission sim-ros` completes the default mission: success, no contact, no rule violation
+(judged by the simulator's run folder on the true trajectory). Two processes, paced on /clock at
+a real-time factor of 4 (about a minute of wall time)."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.ros.support import require_ros
+
+require_ros()
+
+try:
+    from mission.scenario import default_scenario
+    from mission.sim.backend import SimBackend  # noqa: F401
+    import mission.runfolder  # noqa: F401
+    import mission.judge  # noqa: F401
+except ImportError as err:  # pragma: no cover - until the simulator is on this branch
+    pytest.skip(f"simulator not available here ({err})", allow_module_level=True)
+
+TEST_TIME_LIMIT_S = 280.0
+RTF = float(os.environ.get("CONE_MISSION_SIM_ROS_RTF", 4.0))
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_default_mission_over_ros(tmp_path):
+    scenario = default_scenario()
+    cfg = tmp_path / "mission.yaml"
+    s, g = scenario.start, scenario.goal
+    cfg.write_text(f"start: [{s.x}, {s.y}, {math.degrees(s.yaw)}]\n"
+                   f"goal: [{g.x}, {g.y}, {math.degrees(g.yaw)}]\n")
+    domain = os.environ["ROS_DOMAIN_ID"]
+    common = ["--localhost", "--domain-id", domain, "--json"]
+    sim_log = (tmp_path / "sim.err").open("w")
+    sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim-ros", "--rtf", str(RTF),
+                            "--out", str(tmp_path / "sim"), "--wall-timeout", "220"] + common,
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=sim_log, text=True)
+    try:
+        robot = subprocess.run([sys.executable, "-m", "mission.cli", "robot", "--use-sim-time",
+                                "--params", str(ROOT / "ros/params/mission.yaml"), "--config", str(cfg),
+                                "--no-undock", "--wall-timeout", "230", "--out", str(tmp_path / "robot")]
+                               + common, cwd=ROOT, capture_output=True, text=True, timeout=250)
+        sim_out, _ = sim.communicate(timeout=30)
+    finally:
+        if sim.poll() is None:
+            sim.kill()
+            sim.wait(timeout=10)
+        sim_log.close()
+    assert robot.returncode == 0, robot.stderr[-3000:]
+    mission = json.loads(robot.stdout.strip().splitlines()[-1])
+    assert mission["success"] and mission["reason"] == "goal_reached"
+    summary = json.loads(sim_out.strip().splitlines()[-1])
+    assert summary["reason"] == "goal_reached", (tmp_path / "sim.err").read_text()[-3000:]
+    assert summary["collisions"] == 0 and summary["cone_violations"] == 0
+    assert summary["success"]
+    assert summary["kidnaps"] == scenario_kidnaps(scenario)
+    for name in ("summary.json", "trajectory.csv", "events.jsonl", "scenario.yaml"):
+        assert (tmp_path / "sim" / name).is_file(), name
+    assert json.loads((tmp_path / "sim" / "summary.json").read_text())["success"]
+    events = (tmp_path / "robot" / "events.jsonl").read_text()
+    assert "relocalized" in events and "final_goal_reached" in events
+
+
+def scenario_kidnaps(scenario) -> int:
+    return sum(1 for k in scenario.kidnaps if k.at < 600)
