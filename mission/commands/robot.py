@@ -1,6 +1,7 @@
 """``cone-mission robot``: run the mission tree on a ROS 2 robot (Nav2 + AMCL + TurtleBot4).
 
-rclpy is imported only inside :func:`run`, so ``cone-mission --help`` works without ROS.
+ROS is imported only inside :func:`run` (through :mod:`mission.ros.cli`), so
+``cone-mission --help`` works without ROS.
 Exit status: 0 goal reached, 1 mission failed / interrupted, 2 bad input or ROS missing.
 """
 from __future__ import annotations
@@ -81,7 +82,6 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
     import os
 
     from mission.config import load_config
@@ -102,61 +102,9 @@ def run(args: argparse.Namespace) -> int:
         apply_localhost(args.domain_id)
         add_interface_prefix()
     try:
-        import rclpy
-        from rclpy.executors import MultiThreadedExecutor
-        from rclpy.parameter import Parameter
+        from mission.ros.cli import run_robot
     except ImportError as err:
-        print(f"cone-mission robot: error: rclpy not importable ({err}): source your ROS 2 "
+        print(f"cone-mission robot: error: ROS 2 not importable ({err}): source your ROS 2 "
               "installation (see the README, 'On the robot')", file=sys.stderr)
         return 2
-
-    from mission.ros.adapter import RosRobot, RosSetupError
-    from mission.ros.runner import RosMission, spin_until_done
-
-    ros_args = ["--ros-args"]
-    if args.params:
-        ros_args += ["--params-file", str(args.params)]
-    rclpy.init(args=ros_args)
-    overrides = [Parameter("use_sim_time", value=True)] if args.use_sim_time else []
-    node = rclpy.create_node(NODE_NAME, namespace=args.namespace or None,
-                             parameter_overrides=overrides,
-                             allow_undeclared_parameters=True,
-                             automatically_declare_parameters_from_overrides=True)
-    mission = None
-    executor = MultiThreadedExecutor(num_threads=4)
-    try:
-        try:
-            robot = RosRobot(node=node)
-        except RosSetupError as err:
-            print(f"cone-mission robot: error: {err}", file=sys.stderr)
-            return 2
-        if node.get_parameter_or("perception.enabled", Parameter("x", value=True)).value:
-            from mission.ros.perception import RosPerception
-
-            RosPerception(robot)
-        mission = RosMission(robot, config, out_dir=Path(args.out) if args.out else None,
-                             time_limit_s=args.time_limit, set_initial_pose=not args.no_initial_pose,
-                             undock=not args.no_undock, show_tree=args.show_tree,
-                             printer=lambda s: print(s, file=sys.stderr if args.json else sys.stdout))
-        executor.add_node(node)
-        outcome = spin_until_done(mission, executor, args.wall_timeout)
-        if not outcome.done:
-            outcome = type(outcome)(True, False, "interrupted")
-        summary = {"success": outcome.success, "reason": outcome.reason,
-                   "ticks": mission.runner.ticks, "ros_time_s": round(robot.now(), 3)}
-        if args.json:
-            print(json.dumps(summary))
-        else:
-            print(f"cone-mission robot: {'success' if outcome.success else 'failed'} "
-                  f"({outcome.reason}) after {mission.runner.ticks} ticks", file=sys.stderr)
-        return 0 if outcome.success else 1
-    except KeyboardInterrupt:
-        print("cone-mission robot: interrupted", file=sys.stderr)
-        return 130
-    finally:
-        if mission is not None:
-            mission.close()
-        executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_robot(args, config)

@@ -1,7 +1,8 @@
 """``cone-mission sim-ros``: serve the simulator over ROS 2 (a stand-in for Nav2 + AMCL + the
 TurtleBot4) for ``cone-mission robot --use-sim-time``.
 
-rclpy is imported only inside :func:`run`, so ``cone-mission --help`` works without ROS.
+ROS is imported only inside :func:`run` (through :mod:`mission.ros.cli`), so
+``cone-mission --help`` works without ROS.
 Exit status: 0 goal reached without contact or rule violation, 1 otherwise, 2 bad input or
 ROS missing.
 """
@@ -42,7 +43,6 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
     import json
     import os
-    import threading
 
     from mission.scenario import default_scenario, load_scenario
 
@@ -59,50 +59,13 @@ def run(args: argparse.Namespace) -> int:
         apply_localhost(args.domain_id)
         add_interface_prefix()
     try:
-        import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from mission.ros.cli import run_sim_ros
+        import mission.ros.sim_node  # noqa: F401  (nav2_msgs, tf2_msgs)
     except ImportError as err:
-        print(f"cone-mission sim-ros: error: rclpy not importable ({err})", file=sys.stderr)
+        print(f"cone-mission sim-ros: error: ROS 2 not importable ({err}): install the ROS 2 "
+              "wheels and build the test interfaces (README: development without a robot)", file=sys.stderr)
         return 2
-    try:
-        from mission.ros.sim_node import SimRosServer
-    except ImportError as err:
-        print(f"cone-mission sim-ros: error: {err} (nav2_msgs/tf2_msgs: see scripts/ros_build_interfaces.sh)",
-              file=sys.stderr)
-        return 2
-    from mission.sim.backend import SimBackend
-    from mission.sim.params import SimParams
-    from mission.sim.run import load_grid
-
-    grid = load_grid(scenario)
-    params = SimParams()
-    if hasattr(params, "localization"):
-        params = dataclasses.replace(params, localization=args.localization)
-    if args.camera == "rendered":
-        params = dataclasses.replace(params, camera_enabled=False)  # the mission's perception sees images
-    backend = SimBackend(scenario, grid, params, scenario.seed)
-
-    rclpy.init(args=["--ros-args"])
-    node = rclpy.create_node("sim_ros")
-    executor = MultiThreadedExecutor(num_threads=6)
-    executor.add_node(node)
-    server = SimRosServer(backend, scenario, grid, node, out_dir=args.out, rtf=args.rtf,
-                          camera=args.camera, wait_for_clock_s=args.wait_for_clock,
-                          wall_limit_s=args.wall_timeout, render_rng_seed=scenario.seed)
-    spin = threading.Thread(target=executor.spin, daemon=True)
-    spin.start()
-    try:
-        summary = server.run()
-    except KeyboardInterrupt:
-        server.stop_event.set()
-        server.reason = "interrupted"
-        summary = server.summary()
-    finally:
-        server.stop_event.set()
-        executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    summary = run_sim_ros(args, scenario)
     if args.json:
         print(json.dumps(summary))
     else:

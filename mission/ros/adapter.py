@@ -35,8 +35,8 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, List, Optional, Protocol, Tuple
 
 import numpy as np
 
@@ -56,7 +56,7 @@ from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import Bool
 from std_srvs.srv import Empty
 
-from mission.robot import (CallStatus, GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
+from mission.robot import (GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
 from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
 from mission.ros.tf_buffer import SimpleTfBuffer, Transform, quaternion_of_yaw, yaw_of_quaternion

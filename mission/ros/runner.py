@@ -16,9 +16,8 @@ import json
 import logging
 import threading
 from pathlib import Path
-from typing import Any, Callable, List, Optional, TextIO
+from typing import Callable, List, Optional, TextIO
 
-import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from std_msgs.msg import String

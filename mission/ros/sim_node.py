@@ -32,7 +32,6 @@ from the mission process (``cone-mission robot --out``).
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import threading
@@ -42,7 +41,6 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data

@@ -3,7 +3,6 @@ Create3 nodes: the final goal is sent, a kidnap message preempts navigation and 
 reinitialize call and the relocalize manoeuvre, then the mission ends at the goal."""
 from __future__ import annotations
 
-import math
 import threading
 
 import pytest

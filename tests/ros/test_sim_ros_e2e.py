@@ -54,8 +54,8 @@ def test_default_mission_over_ros(tmp_path):
             sim.wait(timeout=10)
         sim_log.close()
     assert robot.returncode == 0, robot.stderr[-3000:]
-    mission = json.loads(robot.stdout.strip().splitlines()[-1])
-    assert mission["success"] and mission["reason"] == "goal_reached"
+    outcome = json.loads(robot.stdout.strip().splitlines()[-1])
+    assert outcome["success"] and outcome["reason"] == "goal_reached"
     summary = json.loads(sim_out.strip().splitlines()[-1])
     assert summary["reason"] == "goal_reached", (tmp_path / "sim.err").read_text()[-3000:]
     assert summary["collisions"] == 0 and summary["cone_violations"] == 0
