@@ -9,7 +9,10 @@
   - unicast user and metatraffic locators and the initial peer are 127.0.0.1: no multicast;
   - maxInitialPeersRange 32: with unicast-only discovery Fast DDS probes only
     maxInitialPeersRange participant ids per peer (default 4), so discovery would silently
-    fail once several ROS processes share the domain.
+    fail once several ROS processes share the domain;
+  - participants announce 10 times at 100 ms, then every second (lease 10 s), so that short
+    test processes find each other in well under a second even when the first announcements
+    are missed.
   Not for robots: there the robot's own DDS set-up is used.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -37,6 +40,20 @@
         </locator>
       </defaultUnicastLocatorList>
       <builtin>
+        <discovery_config>
+          <leaseDuration>
+            <sec>10</sec>
+          </leaseDuration>
+          <leaseAnnouncement>
+            <sec>1</sec>
+          </leaseAnnouncement>
+          <initialAnnouncements>
+            <count>10</count>
+            <period>
+              <nanosec>100000000</nanosec>
+            </period>
+          </initialAnnouncements>
+        </discovery_config>
         <avoid_builtin_multicast>true</avoid_builtin_multicast>
         <metatrafficUnicastLocatorList>
           <locator>

@@ -76,12 +76,20 @@ class SpunContext:
             pass
 
     def close(self) -> None:
+        """Stop the executor, destroy the nodes and shut the context down (always: a context
+        left alive would stay discoverable as a ghost of its nodes for the next test)."""
         import rclpy
 
-        self.executor.shutdown(timeout_sec=2.0)
-        for node in self.nodes:
-            node.destroy_node()
-        if self.context.ok():
-            rclpy.shutdown(context=self.context)
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
+        try:
+            self.executor.shutdown(timeout_sec=5.0)
+        finally:
+            try:
+                for node in self.nodes:
+                    node.destroy_node()
+            finally:
+                if self.context.ok():
+                    rclpy.shutdown(context=self.context)
+                if self._thread is not None:
+                    self._thread.join(timeout=5.0)
+                self.closed_cleanly = not self.context.ok() and (
+                    self._thread is None or not self._thread.is_alive())

@@ -36,10 +36,14 @@ class Stack:
         self.ctx.add(node)
         self.ctx.start()
 
-    def connected(self, timeout=10.0) -> bool:
+    def connected(self, timeout=20.0) -> bool:
         r = self.robot
-        return wait_until(lambda: r._nav.server_is_ready() and r._cmd_pub.get_subscription_count() > 0,
-                          timeout)
+        ok = wait_until(lambda: r._nav.server_is_ready() and r._cmd_pub.get_subscription_count() > 0,
+                        timeout)
+        if not ok:  # say what was missing
+            print("DISCOVERY", r._nav.server_is_ready(), r._cmd_pub.get_subscription_count(),
+                  r.node.get_node_names(), self.fake.node.get_node_names())
+        return ok
 
     def close(self):
         self.robot.close()
@@ -47,6 +51,8 @@ class Stack:
         self.fake.stop()
         self.ctx.close()
         self.fake_ctx.close()
+        if not (self.ctx.closed_cleanly and self.fake_ctx.closed_cleanly):
+            print("UNCLEAN CLOSE", self.ctx.closed_cleanly, self.fake_ctx.closed_cleanly)
 
 
 @pytest.fixture

@@ -65,3 +65,18 @@ def test_grid_from_occupancy_data():
 
 def test_no_constraints_no_points():
     assert constraint_points(PlanningConstraints(), (0.0, 0.0)).shape == (0, 2)
+
+
+def test_loopback_profile_file_matches_the_embedded_copy():
+    from pathlib import Path
+    import xml.dom.minidom
+
+    from mission.ros.env import PROFILE_XML, localhost_environ
+
+    path = Path(__file__).resolve().parents[2] / "ros" / "fastdds_localhost.xml"
+    assert path.read_text() == PROFILE_XML
+    xml.dom.minidom.parseString(PROFILE_XML)  # well-formed
+    assert "<address>127.0.0.1</address>" in PROFILE_XML and "Multicast" not in PROFILE_XML
+    env = localhost_environ(5, base={})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"] == "5"
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(path)

@@ -76,7 +76,7 @@ def test_kidnap_preempts_navigation_then_reinitialize_then_goal(world):
     assert wait_until(lambda: (fake.publish_kidnap(True), fake.cancel_requests > cancels_before)[1],
                       period=0.05)
     assert wait_until(lambda: "canceled" in fake.outcomes)
-    assert fake.reinit_calls == 0  # nothing before the robot is set down
+    assert fake.reinit_calls == 0, [(round(e["t"], 2), e["type"]) for e in mission.events]  # nothing before the robot is set down
     # set down: the relocalize branch asks AMCL to reinitialize and manoeuvres
     assert wait_until(lambda: (fake.publish_kidnap(False), fake.reinit_calls >= 1)[1], period=0.05)
     assert wait_until(lambda: any(abs(v) > 0 for v, _, _ in fake.cmd_vel))
