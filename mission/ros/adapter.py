@@ -59,6 +59,7 @@ from std_srvs.srv import Empty
 from mission.robot import (GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
 from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
+from mission.ros.health import ScanMapHealth, ScanView, covariance_only, scan_map_available
 from mission.ros.tf_buffer import SimpleTfBuffer, Transform, quaternion_of_yaw, yaw_of_quaternion
 from perception.observation import GateObservation
 from planning.geometry import Pose2D
@@ -103,22 +104,17 @@ class GateSource(Protocol):
 
 
 #: health_fn(pose, covariance 6x6 or None, scan or None, grid or None) -> (health 0..1, localized)
-HealthFn = Callable[[Pose2D, Optional[np.ndarray], Optional[LaserScan], Optional[GridView]],
+HealthFn = Callable[[Pose2D, Optional[np.ndarray], Optional[ScanView], Optional[GridView]],
                     Tuple[float, bool]]
 
 
 def covariance_health(pose: Pose2D, cov: Optional[np.ndarray], scan: Any = None, grid: Any = None,
                       xy_std_bad: float = 0.5, yaw_std_bad: float = 0.5,
                       threshold: float = 0.5) -> Tuple[float, bool]:
-    """Default localization health from the AMCL covariance: 1 with a tight spread, 0 when the
-    x/y standard deviation reaches ``xy_std_bad`` (m) or the yaw's ``yaw_std_bad`` (rad).
-    Without a covariance (no AMCL message yet) the TF pose is trusted (1.0)."""
-    if cov is None:
-        return 1.0, True
-    sx = math.sqrt(max(float(cov[0, 0]), float(cov[1, 1]), 0.0))
-    syaw = math.sqrt(max(float(cov[5, 5]), 0.0))
-    h = max(0.0, min(1.0, 1.0 - max(sx / xy_std_bad, syaw / yaw_std_bad)))
-    return h, h >= threshold
+    """Localization health from the AMCL covariance alone (where localization/health.py is
+    missing): 1 with a tight spread, 0 when the x/y standard deviation reaches ``xy_std_bad``
+    (m) or the yaw's ``yaw_std_bad`` (rad). Without a covariance the TF pose is trusted (1.0)."""
+    return covariance_only(cov, xy_std_bad, yaw_std_bad, threshold)
 
 
 @dataclass
@@ -171,6 +167,7 @@ DEFAULT_PARAMETERS: Dict[str, Any] = {
     "goal_accept_timeout_s": 5.0,     # ROS-clock s for Nav2 to accept a goal
     "pose_max_age_s": 1.0,            # s: without TF, an older amcl_pose counts as not localized
     "pump_rate_hz": 20.0,
+    "health": "scan_map",             # scan_map (localization/health.py: /scan vs /map) | covariance
 }
 
 
@@ -180,7 +177,9 @@ class RosRobot:
 
     node: an existing node to use (its parameters are declared here), else one is created
           with ``node_name`` in ``context``.
-    health_fn: localization health (see :data:`HealthFn`); default :func:`covariance_health`.
+    health_fn: localization health (see :data:`HealthFn`); default :class:`ScanMapHealth`
+               (the localization package's definition) where available, else
+               :func:`covariance_health`.
     """
 
     def __init__(self, node: Optional[Node] = None, node_name: str = "cone_mission",
@@ -199,7 +198,10 @@ class RosRobot:
             if name not in DEFAULT_PARAMETERS:
                 raise ValueError(f"unknown adapter parameter {name!r}")
             self._p[name] = value
-        self.health_fn = health_fn or covariance_health
+        if health_fn is None:
+            use_scan = self._p["health"] == "scan_map" and scan_map_available()
+            health_fn = ScanMapHealth() if use_scan else covariance_health
+        self.health_fn = health_fn
         self._lock = threading.RLock()
         self.io_group = ReentrantCallbackGroup()
         self.pump_group = MutuallyExclusiveCallbackGroup()
@@ -267,7 +269,7 @@ class RosRobot:
                                         callback_group=self.io_group)
 
         # -- scan / map --------------------------------------------------------------------
-        self._scan: Optional[LaserScan] = None
+        self._scan: Optional[ScanView] = None
         self._scan_summary: Optional[ScanSummary] = None
         n.create_subscription(LaserScan, self._p["scan_topic"], self._on_scan,
                               qos_profile_sensor_data, callback_group=self.io_group)
@@ -682,10 +684,10 @@ class RosRobot:
         valid = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         clearance = float("inf")
+        off = self.lookup_transform(self._p["base_frame"], msg.header.frame_id) \
+            if msg.header.frame_id else None
         if valid.any():
             ang = msg.angle_min + msg.angle_increment * np.arange(r.size)
-            off = self.lookup_transform(self._p["base_frame"], msg.header.frame_id) \
-                if msg.header.frame_id else None
             if off is not None:  # clearance from the robot centre, not the lidar
                 yaw = off.yaw
                 a = ang[valid] + yaw
@@ -694,8 +696,11 @@ class RosRobot:
                 clearance = float(np.min(np.hypot(x, y)))
             else:
                 clearance = float(np.min(r[valid]))
+        sensor = Pose2D(off.translation[0], off.translation[1], off.yaw) if off is not None else Pose2D(0.0, 0.0, 0.0)
+        view = ScanView(r, float(msg.angle_min), float(msg.angle_increment), float(msg.range_min),
+                        float(msg.range_max), sensor, stamp)
         with self._lock:
-            self._scan = msg
+            self._scan = view
             self._scan_summary = ScanSummary(clearance, stamp)
 
     def scan_summary(self) -> Optional[ScanSummary]:

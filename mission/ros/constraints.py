@@ -40,6 +40,7 @@ class GridView:
 
     occupied: bool array (height, width), row 0 at the map's ``origin`` y (y up); cells with
               occupancy >= ``threshold`` (0-100) or, when ``unknown_is_occupied``, -1.
+    free: cells with occupancy 0-25 (map_server's free cells), for the localization health.
     origin: map-frame (x, y) of the lower-left corner of cell (0, 0); resolution m/cell.
     Outside the grid counts as occupied (a wall).
     """
@@ -47,6 +48,7 @@ class GridView:
     occupied: np.ndarray
     origin: Tuple[float, float]
     resolution: float
+    free: Optional[np.ndarray] = None   # cells with occupancy 0..free_threshold (for localization)
 
     @classmethod
     def from_data(cls, data: Sequence[int], width: int, height: int, resolution: float,
@@ -56,7 +58,8 @@ class GridView:
         occ = arr >= threshold
         if unknown_is_occupied:
             occ |= arr < 0
-        return cls(occ, (float(origin[0]), float(origin[1])), float(resolution))
+        free = (arr >= 0) & (arr <= 25)
+        return cls(occ, (float(origin[0]), float(origin[1])), float(resolution), free)
 
     def occupied_world(self, x: float, y: float) -> bool:
         ix = math.floor((x - self.origin[0]) / self.resolution)

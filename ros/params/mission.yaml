@@ -30,6 +30,7 @@
     goal_accept_timeout_s: 5.0  # ROS-clock s for Nav2 to accept a goal
     pose_max_age_s: 1.0  # an amcl_pose older than this is not used as the pose
     pump_rate_hz: 20.0
+    health: "scan_map"  # scan_map (localization/health.py: /scan vs /map) | covariance
     perception:
       enabled: true
       rgb_topic: "/oakd/rgb/preview/image_raw"
