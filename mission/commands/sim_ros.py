@@ -26,8 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="real-time factor: sim seconds per wall second (default 1)")
     parser.add_argument("--camera", choices=("rendered", "none"), default="rendered",
                         help="publish rendered RGB + depth images (default) or no camera")
-    parser.add_argument("--localization", default="truth",
-                        help="the simulator's localization mode (mission.sim.backend.LOCALIZERS)")
+    parser.add_argument("--localization", default=None,
+                        help="the simulator's localization mode (mission.sim.backend.LOCALIZERS; "
+                             "default: the simulator's)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="never run more than 0.1 s of sim time ahead of the mission's last tick "
+                             "(its /cone_mission/tree message): robust on a loaded machine")
     parser.add_argument("--localhost", action="store_true",
                         help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
     parser.add_argument("--domain-id", type=int, metavar="N",

@@ -82,7 +82,7 @@ def run_sim_ros(args: argparse.Namespace, scenario) -> dict:
 
     grid = load_grid(scenario)
     params = SimParams()
-    if hasattr(params, "localization"):
+    if args.localization and hasattr(params, "localization"):
         params = dataclasses.replace(params, localization=args.localization)
     if args.camera == "rendered":
         params = dataclasses.replace(params, camera_enabled=False)  # the mission's perception sees images
@@ -94,7 +94,8 @@ def run_sim_ros(args: argparse.Namespace, scenario) -> dict:
     executor.add_node(node)
     server = SimRosServer(backend, scenario, grid, node, out_dir=args.out, rtf=args.rtf,
                           camera=args.camera, wait_for_clock_s=args.wait_for_clock,
-                          wall_limit_s=args.wall_timeout, render_rng_seed=scenario.seed)
+                          wall_limit_s=args.wall_timeout, render_rng_seed=scenario.seed,
+                          lockstep=args.lockstep)
     spin = threading.Thread(target=executor.spin, daemon=True)
     spin.start()
     try:
@@ -105,6 +106,9 @@ def run_sim_ros(args: argparse.Namespace, scenario) -> dict:
         summary = server.summary()
     finally:
         server.stop_event.set()
+        import time
+
+        time.sleep(0.1)  # running goal loops end before the node goes
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         if rclpy.ok():

@@ -100,18 +100,25 @@ class SimRosServer:
     camera: "rendered" (images) or "none".
     wait_for_clock_s: how long to stay paused at t = 0 for a /clock subscriber (wall s).
     stop_on_goal: end once a NavigateToPose goal at the scenario's goal succeeded.
+    lockstep: never run more than ``max_lead_s`` of sim time ahead of the mission's last tick
+              (its ``/cone_mission/tree`` message), so a slow or starved mission process sees
+              the world as often as in real time (waits at most ``lockstep_wait_s`` wall s).
     """
 
     def __init__(self, backend, scenario, grid, node, out_dir: Optional[Path] = None,
                  rtf: float = 1.0, camera: str = "rendered", wait_for_clock_s: float = 60.0,
                  stop_on_goal: bool = True, wall_limit_s: Optional[float] = None,
-                 render_rng_seed: int = 0):
+                 render_rng_seed: int = 0, lockstep: bool = False, max_lead_s: float = 0.1,
+                 lockstep_wait_s: float = 5.0):
         self.backend, self.scenario, self.grid, self.node = backend, scenario, grid, node
         self.rtf = float(rtf)
         self.camera_mode = camera
         self.wait_for_clock_s = wait_for_clock_s
         self.stop_on_goal = stop_on_goal
         self.linger_s = 2.0  # sim s of /clock after the goal is reached
+        self.lockstep, self.max_lead_s, self.lockstep_wait_s = lockstep, max_lead_s, lockstep_wait_s
+        self._last_tick_t: Optional[float] = None
+        self.lockstep_waits = 0
         self.wall_limit_s = wall_limit_s
         self.lock = threading.RLock()
         self.stop_event = threading.Event()
@@ -148,6 +155,9 @@ class SimRosServer:
                               callback_group=group)
         n.create_subscription(PointCloud2, "/cone_mission/constraints", self._on_constraints, 10,
                               callback_group=group)
+        from std_msgs.msg import String
+
+        n.create_subscription(String, "/cone_mission/tree", self._on_tick, 10, callback_group=group)
         n.create_service(ClearEntireCostmap, "local_costmap/clear_entirely_local_costmap",
                          self._on_clear, callback_group=group)
         n.create_service(Empty, "reinitialize_global_localization", self._on_reinit, callback_group=group)
@@ -182,6 +192,26 @@ class SimRosServer:
         with self.lock:
             self.backend.request_relocalization(Pose2D(p.x, p.y, yaw_of_quaternion((o.x, o.y, o.z, o.w))),
                                                 std_xy, std_yaw)
+
+    def _on_tick(self, msg) -> None:
+        """The mission ticked (it publishes its tree each tick): remember the sim time."""
+        with self.lock:
+            self._last_tick_t = self.backend.time
+
+    def _wait_for_mission(self, t: float) -> None:
+        """Lock-step: hold the world while the mission's last tick is more than max_lead_s behind."""
+        if not self.lockstep:
+            return
+        end = time.monotonic() + self.lockstep_wait_s
+        waited = False
+        while not self.stop_event.is_set() and time.monotonic() < end:
+            with self.lock:
+                last = self._last_tick_t
+            if last is None or t - last <= self.max_lead_s:
+                break  # (before its first tick the mission runs its start sequence: no waiting)
+            waited = True
+            time.sleep(0.002)
+        self.lockstep_waits += waited
 
     def _on_constraints(self, msg: PointCloud2) -> None:
         """The mission's constraint cloud -> the simulated Nav2's obstacles (as Nav2 marks it)."""
@@ -487,6 +517,7 @@ class SimRosServer:
             ahead = start_wall + t / self.rtf - time.monotonic()
             if ahead > 0:
                 time.sleep(ahead)
+            self._wait_for_mission(t)
         self.reason = self.reason or "stopped"
         self.wall_time_s = time.monotonic() - start_wall
         return self.summary()
@@ -527,6 +558,7 @@ class SimRosServer:
             "realtime_factor": self.rtf,
             "final_distance_to_goal_m": round(b.true_pose.distance_to(self.scenario.goal), 3),
             "backend": "sim-ros",
+            "lockstep_waits": int(self.lockstep_waits),
         }
         if self.recorder is not None:
             for event in verdict.events:

@@ -1,7 +1,7 @@
 """End to end over real DDS on loopback: `cone-mission robot --use-sim-time` against
 `cone-mission sim-ros` completes the default mission: success, no contact, no rule violation
 (judged by the simulator's run folder on the true trajectory). Two processes, paced on /clock at
-a real-time factor of 4 (about a minute of wall time)."""
+a real-time factor of 4 in lock-step with the mission's ticks (about a minute of wall time)."""
 from __future__ import annotations
 
 import json
@@ -39,25 +39,33 @@ def test_default_mission_over_ros(tmp_path):
     domain = os.environ["ROS_DOMAIN_ID"]
     common = ["--localhost", "--domain-id", domain, "--json"]
     sim_log = (tmp_path / "sim.err").open("w")
-    sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim-ros", "--rtf", str(RTF),
+    robot_log = (tmp_path / "robot.err").open("w")
+    sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim-ros", "--rtf", str(RTF), "--lockstep",
                             "--out", str(tmp_path / "sim"), "--wall-timeout", "220"] + common,
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=sim_log, text=True)
+    robot = subprocess.Popen([sys.executable, "-m", "mission.cli", "robot", "--use-sim-time",
+                              "--params", str(ROOT / "ros/params/mission.yaml"), "--config", str(cfg),
+                              "--no-undock", "--wall-timeout", "240", "--out", str(tmp_path / "robot")]
+                             + common, cwd=ROOT, stdout=subprocess.PIPE, stderr=robot_log, text=True)
     try:
-        robot = subprocess.run([sys.executable, "-m", "mission.cli", "robot", "--use-sim-time",
-                                "--params", str(ROOT / "ros/params/mission.yaml"), "--config", str(cfg),
-                                "--no-undock", "--wall-timeout", "230", "--out", str(tmp_path / "robot")]
-                               + common, cwd=ROOT, capture_output=True, text=True, timeout=250)
-        sim_out, _ = sim.communicate(timeout=30)
+        sim_out, _ = sim.communicate(timeout=250)
+        summary = json.loads(sim_out.strip().splitlines()[-1])
+        try:  # the mission ends with the world when the goal was reached
+            robot_out, _ = robot.communicate(timeout=20 if summary["reason"] == "goal_reached" else 2)
+        except subprocess.TimeoutExpired:
+            robot.kill()
+            robot_out, _ = robot.communicate(timeout=10)
     finally:
-        if sim.poll() is None:
-            sim.kill()
-            sim.wait(timeout=10)
+        for proc in (sim, robot):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
         sim_log.close()
-    assert robot.returncode == 0, robot.stderr[-3000:]
-    outcome = json.loads(robot.stdout.strip().splitlines()[-1])
+        robot_log.close()
+    assert summary["reason"] == "goal_reached", (summary, (tmp_path / "sim.err").read_text()[-2000:])
+    assert robot.returncode == 0, (tmp_path / "robot.err").read_text()[-3000:]
+    outcome = json.loads(robot_out.strip().splitlines()[-1])
     assert outcome["success"] and outcome["reason"] == "goal_reached"
-    summary = json.loads(sim_out.strip().splitlines()[-1])
-    assert summary["reason"] == "goal_reached", (tmp_path / "sim.err").read_text()[-3000:]
     assert summary["collisions"] == 0 and summary["cone_violations"] == 0
     assert summary["success"]
     assert summary["kidnaps"] == scenario_kidnaps(scenario)
