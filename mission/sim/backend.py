@@ -13,6 +13,9 @@ Owns the simulated world's clock and the order of one step (``params.dt`` of sim
 4. odometry (noisy), localization (:mod:`mission.sim.localizer`), then the sensors due at the
    new time: lidar at ``lidar.rate_hz``, camera at ``camera.rate_hz`` (gate observations come
    out after the latency), and asynchronous service calls whose delay has passed.
+   The camera is ``SimParams.camera_mode``: "geometric" (projected boxes,
+   :mod:`mission.sim.camera`) or "rendered" (images through the real detector,
+   :mod:`mission.sim.rendered_camera`).
 
 Everything runs on sim time (``time = steps * dt``) and all noise comes from numpy Generators
 spawned from the one ``seed``: same scenario, params and seed => the same trajectory.
@@ -47,9 +50,34 @@ def _truth_factory(backend: "SimBackend") -> Localizer:
     return TruthLocalizer(backend.scenario.start, lambda: backend.true_pose, backend.params.truth_loc)
 
 
-#: localization modes by name (``SimParams.localization``); the localization package may add
-#: its own: ``LOCALIZERS["mcl"] = lambda backend: ...`` (called once, after the sensors exist).
-LOCALIZERS: dict[str, LocalizerFactory] = {"truth": _truth_factory}
+def _mcl_factory(backend: "SimBackend") -> Localizer:
+    """Monte Carlo localization (localization/) on the simulated scan and noisy odometry;
+    the true pose is passed only to log the true error at convergence."""
+    from localization.localizer import MclLocalizer
+    from mission.robot import PoseEstimate
+
+    return MclLocalizer(backend.grid, backend.scenario.start, rng=backend.loc_rng,
+                        make_estimate=PoseEstimate, truth=lambda: backend.true_pose)
+
+
+#: localization modes by name (``SimParams.localization``), each made once after the sensors exist.
+LOCALIZERS: dict[str, LocalizerFactory] = {"truth": _truth_factory, "mcl": _mcl_factory}
+
+CameraFactory = Callable[["SimBackend", Optional[CameraModel], np.random.Generator], object]
+
+
+def _geometric_camera(backend: "SimBackend", model: Optional[CameraModel], rng: np.random.Generator):
+    return GeometricCamera(backend.params.camera, model, rng)
+
+
+def _rendered_camera(backend: "SimBackend", model: Optional[CameraModel], rng: np.random.Generator):
+    from mission.sim.rendered_camera import RenderedCamera   # OpenCV renderer: only when asked for
+    return RenderedCamera(backend.params.camera, backend.grid, model, rng)
+
+
+#: camera modes by name (``SimParams.camera_mode``): factory(backend, camera model, the camera's
+#: own Generator) -> an object with ``frame(world, true_base, est_base, t)``, ``ready(t)``, ``stats``.
+CAMERAS: dict[str, CameraFactory] = {"geometric": _geometric_camera, "rendered": _rendered_camera}
 
 
 class _Call:
@@ -80,7 +108,10 @@ class SimBackend:
         self.base = DiffDrive(params.base)
         self.odometry = Odometry(params.odom, rng_odom, scenario.start)
         self.lidar = Lidar(params.lidar, rng_lidar)
-        self.camera = GeometricCamera(params.camera, camera_model, rng_cam)
+        cam_mode = getattr(params, "camera_mode", "geometric")
+        if cam_mode not in CAMERAS:
+            raise ValueError(f"unknown camera mode {cam_mode!r}; known: {sorted(CAMERAS)}")
+        self.camera = CAMERAS[cam_mode](self, camera_model, rng_cam)
         self.nav = NavigationServer(grid, params.nav, params.base, params.base.radius)
         self._events: list[dict] = []
         self._cmd = (0.0, 0.0)
@@ -294,6 +325,9 @@ class SimBackend:
     def drain_events(self) -> list[dict]:
         self._events.extend(self.nav.events)
         self.nav.events.clear()
+        drain = getattr(self.localizer, "drain_events", None)
+        if drain is not None:
+            self._events.extend(drain())
         out, self._events = self._events, []
         return out
 
