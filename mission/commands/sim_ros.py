@@ -30,8 +30,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="the simulator's localization mode (mission.sim.backend.LOCALIZERS; "
                              "default: the simulator's)")
     parser.add_argument("--lockstep", action="store_true",
-                        help="never run more than 0.1 s of sim time ahead of the mission's last tick "
-                             "(its /cone_mission/tree message): robust on a loaded machine")
+                        help="never run more than --max-lead of sim time ahead of the mission's last "
+                             "tick (its /cone_mission/tree message): robust on a loaded machine")
+    parser.add_argument("--max-lead", type=float, default=0.25, metavar="S",
+                        help="with --lockstep: sim seconds the world may run ahead of the last tick "
+                             "(default 0.25)")
     parser.add_argument("--localhost", action="store_true",
                         help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
     parser.add_argument("--domain-id", type=int, metavar="N",

@@ -697,8 +697,10 @@ class RosRobot:
             else:
                 clearance = float(np.min(r[valid]))
         sensor = Pose2D(off.translation[0], off.translation[1], off.yaw) if off is not None else Pose2D(0.0, 0.0, 0.0)
+        at = self.lookup_transform(self._p["map_frame"], self._p["base_frame"], stamp)
         view = ScanView(r, float(msg.angle_min), float(msg.angle_increment), float(msg.range_min),
-                        float(msg.range_max), sensor, stamp)
+                        float(msg.range_max), sensor, stamp,
+                        None if at is None else Pose2D(at.translation[0], at.translation[1], at.yaw))
         with self._lock:
             self._scan = view
             self._scan_summary = ScanSummary(clearance, stamp)

@@ -95,7 +95,7 @@ def run_sim_ros(args: argparse.Namespace, scenario) -> dict:
     server = SimRosServer(backend, scenario, grid, node, out_dir=args.out, rtf=args.rtf,
                           camera=args.camera, wait_for_clock_s=args.wait_for_clock,
                           wall_limit_s=args.wall_timeout, render_rng_seed=scenario.seed,
-                          lockstep=args.lockstep)
+                          lockstep=args.lockstep, max_lead_s=args.max_lead)
     spin = threading.Thread(target=executor.spin, daemon=True)
     spin.start()
     try:

@@ -4,8 +4,9 @@ map at the AMCL estimate, times the spread of AMCL's covariance, smoothed with h
 Owns :class:`ScanMapHealth`, the default ``health_fn`` of :class:`mission.ros.adapter.RosRobot`
 where the localization package provides ``localization.health``: the adapter hands it the
 estimated pose (map frame), the ``amcl_pose`` covariance (6x6, of which x, y, yaw are used),
-the latest ``/scan`` (with the lidar's pose in base_link from TF) and the ``/map`` grid. Each new
-scan gives one value (``health_value``) for the :class:`localization.health.HealthMonitor`;
+the latest ``/scan`` (with the lidar's pose in base_link, and the estimate at the scan's stamp,
+both from TF: a turning robot's latest pose would misalign an older scan) and the ``/map``
+grid. Each new scan gives one value (``health_value``) for the :class:`localization.health.HealthMonitor`;
 between scans the last verdict stands. Without a scan or a map it falls back to the covariance
 alone (:func:`mission.ros.adapter.covariance_health` semantics). No ROS import.
 """
@@ -32,6 +33,7 @@ class ScanView:
     range_max: float
     sensor_pose: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
     stamp: float = 0.0
+    pose: Optional[Pose2D] = None   # base_link in the map at the scan's stamp (TF), when known
 
 
 def covariance_only(cov: Optional[np.ndarray], xy_std_bad: float = 0.5, yaw_std_bad: float = 0.5,
@@ -93,8 +95,9 @@ class ScanMapHealth:
         if scan.stamp != self._last_stamp:
             self._last_stamp = scan.stamp
             cov3 = None if cov is None else np.asarray(cov, dtype=float)[np.ix_([0, 1, 5], [0, 1, 5])]
+            at = scan.pose if scan.pose is not None else pose  # the estimate at the scan's time
             try:
-                value = health_value(field_, pose, scan, cov=cov3, params=self.params)
+                value = health_value(field_, at, scan, cov=cov3, params=self.params)
             except ValueError:
                 value = None
             self.values += value is not None

@@ -108,7 +108,7 @@ class SimRosServer:
     def __init__(self, backend, scenario, grid, node, out_dir: Optional[Path] = None,
                  rtf: float = 1.0, camera: str = "rendered", wait_for_clock_s: float = 60.0,
                  stop_on_goal: bool = True, wall_limit_s: Optional[float] = None,
-                 render_rng_seed: int = 0, lockstep: bool = False, max_lead_s: float = 0.1,
+                 render_rng_seed: int = 0, lockstep: bool = False, max_lead_s: float = 0.25,
                  lockstep_wait_s: float = 5.0):
         self.backend, self.scenario, self.grid, self.node = backend, scenario, grid, node
         self.rtf = float(rtf)

@@ -67,3 +67,18 @@ def test_without_map_or_scan_falls_back_to_the_covariance():
     health = ScanMapHealth()
     assert health(Pose2D(1, 1, 0), None, None, box_room()) == (1.0, True)
     assert health(Pose2D(1, 1, 0), None, scan_at(Pose2D(1, 1, 0)), None) == (1.0, True)
+
+
+@needs_localization
+def test_health_uses_the_estimate_at_the_scan_stamp():
+    from mission.ros.health import ScanMapHealth
+
+    grid = box_room()
+    then = Pose2D(2.0, 2.5, 0.3)
+    now = Pose2D(2.0, 2.5, 1.3)       # turned since the scan was taken
+    health = ScanMapHealth()
+    for k in range(10):
+        scan = scan_at(then, stamp=0.1 * k)
+        scan.pose = then
+        h, ok = health(now, None, scan, grid)
+    assert ok and h > 0.8

@@ -1,7 +1,9 @@
 """End to end over real DDS on loopback: `cone-mission robot --use-sim-time` against
 `cone-mission sim-ros` completes the default mission: success, no contact, no rule violation
 (judged by the simulator's run folder on the true trajectory). Two processes, paced on /clock at
-a real-time factor of 4 in lock-step with the mission's ticks (about a minute of wall time)."""
+a real-time factor of 4 in lock-step with the mission's ticks (about a minute of wall time), with
+the simulator's truth localization (its MCL would double the CPU load of the two processes on
+CI's two cores; the ROS plumbing under test is the same)."""
 from __future__ import annotations
 
 import json
@@ -41,6 +43,7 @@ def test_default_mission_over_ros(tmp_path):
     sim_log = (tmp_path / "sim.err").open("w")
     robot_log = (tmp_path / "robot.err").open("w")
     sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim-ros", "--rtf", str(RTF), "--lockstep",
+                            "--localization", "truth",
                             "--out", str(tmp_path / "sim"), "--wall-timeout", "220"] + common,
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=sim_log, text=True)
     robot = subprocess.Popen([sys.executable, "-m", "mission.cli", "robot", "--use-sim-time",
