@@ -200,8 +200,8 @@ class SimRosServer:
 
     def _wait_for_mission(self, t: float) -> None:
         """Lock-step: hold the world while the mission's last tick is more than max_lead_s behind."""
-        if not self.lockstep:
-            return
+        if not self.lockstep or self.reason:
+            return  # (after the goal the mission stops ticking: the world only lingers)
         end = time.monotonic() + self.lockstep_wait_s
         waited = False
         while not self.stop_event.is_set() and time.monotonic() < end:
@@ -209,6 +209,8 @@ class SimRosServer:
                 last = self._last_tick_t
             if last is None or t - last <= self.max_lead_s:
                 break  # (before its first tick the mission runs its start sequence: no waiting)
+            if self.node.count_publishers("/cone_mission/tree") == 0:
+                break  # the mission is gone
             waited = True
             time.sleep(0.002)
         self.lockstep_waits += waited
