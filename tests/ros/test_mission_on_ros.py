@@ -50,7 +50,9 @@ def world(tmp_path):
         while not stop.wait(0.05):
             fake.publish_amcl(0.0, 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
             fake.publish_scan([5.0] * 90, frame="base_link")
+            fake.publish_kidnap(fake.lifted)  # the Create3 republishes its kidnap status
 
+    fake.lifted = False
     fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.0, static=True)  # latched
     th = threading.Thread(target=publish_world, daemon=True)
     th.start()
@@ -73,12 +75,13 @@ def test_kidnap_preempts_navigation_then_reinitialize_then_goal(world):
     assert (goal.x, goal.y) == pytest.approx((5.0, 0.0))
     cancels_before = fake.cancel_requests
     # lifted: navigation is canceled within a few ticks
-    assert wait_until(lambda: (fake.publish_kidnap(True), fake.cancel_requests > cancels_before)[1],
-                      period=0.05)
+    fake.lifted = True
+    assert wait_until(lambda: fake.cancel_requests > cancels_before, period=0.05)
     assert wait_until(lambda: "canceled" in fake.outcomes)
     assert fake.reinit_calls == 0, [(round(e["t"], 2), e["type"]) for e in mission.events]  # nothing before the robot is set down
     # set down: the relocalize branch asks AMCL to reinitialize and manoeuvres
-    assert wait_until(lambda: (fake.publish_kidnap(False), fake.reinit_calls >= 1)[1], period=0.05)
+    fake.lifted = False
+    assert wait_until(lambda: fake.reinit_calls >= 1, period=0.05)
     assert wait_until(lambda: any(abs(v) > 0 for v, _, _ in fake.cmd_vel))
     # relocalized: the final goal is sent again; the fake Nav2 reaches it
     n_goals = len(fake.goals)
