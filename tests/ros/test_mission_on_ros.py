@@ -4,6 +4,7 @@ reinitialize call and the relocalize manoeuvre, then the mission ends at the goa
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -48,7 +49,8 @@ def world(tmp_path):
 
     def publish_world():
         while not stop.wait(0.05):
-            fake.publish_amcl(0.0, 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
+            # stamped now: an old amcl_pose without TF is rightly treated as "not localized"
+            fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
             fake.publish_scan([5.0] * 90, frame="base_link")
             fake.publish_kidnap(fake.lifted)  # the Create3 republishes its kidnap status
 
@@ -131,7 +133,8 @@ def test_cli_robot_command_completes_against_fake_nav2(tmp_path):
     def world():
         fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.0, static=True)
         while not stop.wait(0.05):
-            fake.publish_amcl(0.0, 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
+            # stamped now: an old amcl_pose without TF is rightly treated as "not localized"
+            fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
             if fake.goals and fake.active_goal is not None:
                 fake.mode = "succeed"
 
