@@ -26,6 +26,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks._machine import cpu_name  # noqa: E402
+
 from localization.field import DistanceField  # noqa: E402
 from localization.health import scan_match_fraction  # noqa: E402
 from localization.mcl import MclParams, MonteCarloLocalization, angle_diff  # noqa: E402
@@ -82,14 +84,7 @@ def load_map_or_room():
 
 
 def machine() -> str:
-    cpu = platform.processor() or "?"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_name()
     import cv2
     return (f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.machine()}, "
             f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}")

@@ -20,6 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from benchmarks._machine import cpu_name  # noqa: E402
+
 import numpy as np  # noqa: E402
 
 from planning import planner  # noqa: E402
@@ -30,16 +32,6 @@ from planning.rules import Cone, make_gate  # noqa: E402
 
 SEED_START = (-19.5, 0.0)
 SEED_GOAL = (11.8, -9.81)
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def version(dist: str) -> str:

@@ -24,6 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from benchmarks._machine import cpu_name  # noqa: E402
+
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -41,16 +43,6 @@ FALLBACK_CONES = [Cone(11.0, 13.5, "red"), Cone(11.0, 12.5, "yellow"), Cone(18.0
                   Cone(24.5, 13.45, "red"), Cone(24.5, 12.55, "blue"), Cone(28.65, 10.3, "orange"),
                   Cone(27.25, 10.3, "yellow")]
 FALLBACK_OBSTACLES = [("box", (13.0, 12.0, 13.5, 12.5)), ("circle", (20.5, 12.2, 0.25))]
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def machine() -> None:
