@@ -10,9 +10,9 @@ from typing import Any, Callable, Iterable
 
 import py_trees
 
-from mission import blackboard
-from mission.config import MissionConfig
-from mission.robot import Robot
+from behaviours import blackboard
+from behaviours.config import MissionConfig
+from behaviours.robot import Robot
 
 EventSink = Callable[[dict], None]
 

@@ -11,7 +11,7 @@ from typing import Optional
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from mission.robot import CallStatus, ServiceCall
+from behaviours.robot import CallStatus, ServiceCall
 
 
 class ClearLocalCostmap(MissionBehaviour):

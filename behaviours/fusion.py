@@ -22,8 +22,8 @@ from typing import Callable, Optional, Sequence
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from mission.blackboard import FinishedTarget, Target, TrackedGate
-from mission.config import WaypointConfig
+from behaviours.blackboard import FinishedTarget, Target, TrackedGate
+from behaviours.config import WaypointConfig
 from perception.observation import GateObservation
 from planning.geometry import Point2D, Pose2D
 

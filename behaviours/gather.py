@@ -10,9 +10,9 @@ import math
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
+from behaviours.blackboard import TrackedGate
+from behaviours.robot import PlanningConstraints
 from localization.tracks import GateTracker, TrackParams
-from mission.blackboard import TrackedGate
-from mission.robot import PlanningConstraints
 from planning.rules import Cone, Gate, make_gate
 
 

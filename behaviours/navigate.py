@@ -10,8 +10,8 @@ from typing import Optional
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from mission.blackboard import FinishedTarget, Target
-from mission.robot import GoalStatus
+from behaviours.blackboard import FinishedTarget, Target
+from behaviours.robot import GoalStatus
 from planning.geometry import Pose2D
 
 

@@ -20,7 +20,7 @@ from typing import Optional
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from mission.robot import ServiceCall
+from behaviours.robot import ServiceCall
 
 
 class Relocalize(MissionBehaviour):

@@ -131,7 +131,7 @@ def scenario_of(t: Trial) -> Scenario:
 def _stop_predicate(set_down: float, hold: float):
     """Stop once relocalized (live check, for stopping only) and the tree released its latch,
     or MAX_AFTER_S after set-down."""
-    from mission import blackboard
+    from behaviours import blackboard
 
     state = {"ok_since": None, "latched": False}
 

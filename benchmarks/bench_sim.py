@@ -28,7 +28,7 @@ from benchmarks._machine import cpu_name  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from mission.robot import PlanningConstraints  # noqa: E402
+from behaviours.robot import PlanningConstraints  # noqa: E402
 from mission.sim.backend import SimBackend  # noqa: E402
 from mission.sim.params import SimParams  # noqa: E402
 from planning.maps import default_map_path, load_map  # noqa: E402

@@ -1,4 +1,4 @@
 """Localization: Monte Carlo localization, localization health, gate tracks.
 
-A leaf package: it imports nothing from mission/, behaviours/ or trees/.
+A leaf package: it imports only planning/, never perception/, behaviours/, trees/ or mission/.
 """

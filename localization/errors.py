@@ -2,7 +2,7 @@
 
 Raised for bad input handed to the library: a scan whose arrays do not fit its angles, a
 map without free cells, a non-finite pose or a parameter out of range. The message names
-the source (file or object) and the field, like ``mission.errors.InputError``.
+the source (file or object) and the field, like ``planning.errors.InputError``.
 """
 from __future__ import annotations
 

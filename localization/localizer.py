@@ -16,8 +16,8 @@ odometry deltas (so the backend need not expose its odom pose); times are the ba
 * ``drain_events()``: ``localization_lost`` / ``relocalized`` records for events.jsonl.
 
 ``make_estimate`` builds what ``estimate()`` returns from (pose, health, localized, stamp)
-keywords: pass ``mission.robot.PoseEstimate`` on the mission side (this leaf package does
-not import mission/); the default is :class:`LocalizationState`.
+keywords: pass ``behaviours.robot.PoseEstimate`` on the mission side (this leaf package does
+not import behaviours/); the default is :class:`LocalizationState`.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from planning.geometry import Pose2D
 
 @dataclass(frozen=True)
 class LocalizationState:
-    """Default ``estimate()`` result: same fields as mission.robot.PoseEstimate."""
+    """Default ``estimate()`` result: same fields as behaviours.robot.PoseEstimate."""
 
     pose: Pose2D
     health: float = 1.0

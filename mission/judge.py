@@ -35,7 +35,7 @@ from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from mission.errors import InputError
+from planning.errors import InputError
 from mission.scenario import Scenario, bundled_map_path, load_scenario
 from planning.distance import distance_transform
 from planning.rules import CONE_BASE_RADIUS_M, DEFAULT_SIDES, Cone, Gate, Side, make_gate, side_of

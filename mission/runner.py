@@ -19,9 +19,9 @@ from py_trees.common import Status
 
 from behaviours.base import EventSink
 from behaviours.fusion import Fusion
-from mission import blackboard
-from mission.config import MissionConfig
-from mission.robot import Robot
+from behaviours import blackboard
+from behaviours.config import MissionConfig
+from behaviours.robot import Robot
 from trees.mission_tree import active_branch, branch_node, build_tree
 
 log = logging.getLogger("cone_mission.runner")

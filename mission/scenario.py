@@ -15,7 +15,7 @@ from typing import Any, Optional, Union
 
 import yaml
 
-from mission.errors import InputError
+from planning.errors import InputError
 from planning.geometry import Pose2D, wrap_angle
 from planning.rules import COLOURS, Cone
 

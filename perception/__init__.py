@@ -1,5 +1,5 @@
 """Perception: camera model, detectors, colour, depth -> gate observations, manager, overlay.
 
-A leaf package: it imports nothing from mission/, behaviours/ or trees/ (only the shared
-rules and geometry in planning/).
+A leaf package: it imports only planning/ (the shared rules, geometry and errors), never
+localization/, behaviours/, trees/ or mission/.
 """

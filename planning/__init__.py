@@ -1,4 +1,5 @@
 """Planning: map I/O, costmap + inflation, global planner, and the rules of the mission.
 
-A leaf package: it imports nothing from mission/, behaviours/ or trees/.
+The lowest floor: it imports no other package of the project. ``errors.py`` holds the
+project's input-error root (``InputError``).
 """

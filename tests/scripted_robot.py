@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
-from mission.robot import (CallStatus, GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
+from behaviours.robot import (CallStatus, GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
 from perception.observation import ConeSighting, GateObservation
 from planning.geometry import Point2D, Pose2D, wrap_angle

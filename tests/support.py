@@ -8,8 +8,8 @@ from typing import Any
 import py_trees
 
 from behaviours.base import MissionContext
-from mission import blackboard
-from mission.config import MissionConfig
+from behaviours import blackboard
+from behaviours.config import MissionConfig
 from mission.runner import MissionRunner
 from planning.geometry import Pose2D
 from tests.scripted_robot import ScriptedRobot

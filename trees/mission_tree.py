@@ -26,6 +26,7 @@ import py_trees
 from py_trees.composites import Selector, Sequence
 from py_trees.decorators import FailureIsSuccess, Inverter, SuccessIsRunning
 
+from behaviours import blackboard
 from behaviours.base import EventSink, MissionContext
 from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRelocalizationNeeded,
                                    IsViewAroundDue, IsWaypointReady)
@@ -37,10 +38,9 @@ from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
 from behaviours.relocalize import Relocalize
 from behaviours.timeout import ClockTimeout
+from behaviours.config import MissionConfig
+from behaviours.robot import Robot
 from behaviours.view_around import ViewAround
-from mission import blackboard
-from mission.config import MissionConfig
-from mission.robot import Robot
 
 BRANCHES = ("kidnap guard", "relocalize", "follow waypoint", "view around", "final goal")
 

@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _load_runner(spec: str):
-    from mission.errors import InputError
+    from planning.errors import InputError
     module, _, name = spec.partition(":")
     try:
         return getattr(importlib.import_module(module), name)
@@ -45,7 +45,7 @@ def _load_runner(spec: str):
 
 def run(args: argparse.Namespace) -> int:
     from mission.bench import format_table, run_bench
-    from mission.errors import InputError
+    from planning.errors import InputError
 
     if args.scenarios < 1:
         raise InputError("must be >= 1", field="--scenarios")

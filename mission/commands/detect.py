@@ -20,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from mission.errors import InputError
+from planning.errors import InputError
 
 
 def register(subparsers) -> None:

@@ -54,7 +54,7 @@ def node_parameters(path: Optional[str], node_name: str = NODE_NAME) -> dict[str
         return {}
     import yaml
 
-    from mission.errors import InputError
+    from planning.errors import InputError
 
     try:
         data = yaml.safe_load(Path(path).read_text())
@@ -84,8 +84,8 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     import os
 
-    from mission.config import load_config
-    from mission.errors import InputError
+    from behaviours.config import load_config
+    from planning.errors import InputError
 
     params = node_parameters(args.params)
     config_path = args.config or params.get("mission_config")

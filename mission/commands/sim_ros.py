@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         scenario = dataclasses.replace(scenario, seed=int(args.seed))
     if args.rtf <= 0:
-        from mission.errors import InputError
+        from planning.errors import InputError
 
         raise InputError(f"must be positive, got {args.rtf}", field="--rtf")
     if args.localhost or os.environ.get("CI"):

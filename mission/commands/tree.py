@@ -17,8 +17,8 @@ from typing import Optional
 import py_trees
 from py_trees.common import Status
 
-from mission.config import MissionConfig, load_config
-from mission.errors import InputError
+from behaviours.config import MissionConfig, load_config
+from planning.errors import InputError
 from planning.geometry import Pose2D
 
 FORMATS = ("unicode", "ascii", "dot", "svg", "png")

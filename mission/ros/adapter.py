@@ -1,4 +1,4 @@
-"""The ROS 2 backend: :class:`RosRobot` implements the robot port (:class:`mission.robot.Robot`)
+"""The ROS 2 backend: :class:`RosRobot` implements the robot port (:class:`behaviours.robot.Robot`)
 over rclpy, Nav2, AMCL, TF and the TurtleBot4 / Create3 interfaces.
 
 Owns, all on one rclpy node (topic names relative, so a robot namespace applies):
@@ -13,7 +13,7 @@ Owns, all on one rclpy node (topic names relative, so a robot namespace applies)
   goal is active; a zero command on cancel, on :meth:`close` and via :meth:`emergency_stop`.
 - ``local_costmap/clear_entirely_local_costmap`` (nav2_msgs/srv/ClearEntireCostmap),
   ``reinitialize_global_localization`` (std_srvs/Empty) and ``initialpose``
-  (geometry_msgs/PoseWithCovarianceStamped), returning :class:`mission.robot.ServiceCall`.
+  (geometry_msgs/PoseWithCovarianceStamped), returning :class:`behaviours.robot.ServiceCall`.
 - the pose from TF ``map -> base_link`` (tf2_ros when installed, else
   :class:`mission.ros.tf_buffer.SimpleTfBuffer` over ``/tf`` + ``/tf_static``), with
   ``amcl_pose`` (transient local) for the covariance and as fallback; health by a pluggable
@@ -56,7 +56,7 @@ from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import Bool
 from std_srvs.srv import Empty
 
-from mission.robot import (GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
+from behaviours.robot import (GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
 from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
 from mission.ros.health import ScanMapHealth, ScanView, covariance_only, scan_map_available

@@ -13,7 +13,7 @@ import rclpy
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
-from mission.config import MissionConfig
+from behaviours.config import MissionConfig
 from mission.ros.adapter import RosRobot, RosSetupError
 from mission.ros.runner import RosMission, spin_until_done
 

@@ -1,6 +1,6 @@
 """Planning constraints as obstacle points for stock Nav2 (the robot's planner).
 
-Owns: turning the port's :class:`mission.robot.PlanningConstraints` (known cones and gates, map
+Owns: turning the port's :class:`behaviours.robot.PlanningConstraints` (known cones and gates, map
 frame) into 2D points that Nav2's obstacle/voxel layer marks as an extra observation source, so
 that NavFn plans by the rules of SPEC section 1:
 
@@ -24,7 +24,7 @@ from typing import Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
-from mission.robot import PlanningConstraints
+from behaviours.robot import PlanningConstraints
 from planning.rules import CONE_BASE_RADIUS_M, Gate
 
 

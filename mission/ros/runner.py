@@ -23,8 +23,8 @@ from rclpy.executors import MultiThreadedExecutor
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from mission.config import MissionConfig
-from mission.robot import CallStatus, ServiceCall
+from behaviours.config import MissionConfig
+from behaviours.robot import CallStatus, ServiceCall
 from mission.ros.adapter import RosRobot
 from mission.runner import MissionRunner, Outcome
 

@@ -53,7 +53,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 from std_srvs.srv import Empty
 
-from mission.robot import CallStatus, GoalStatus, PlanningConstraints
+from behaviours.robot import CallStatus, GoalStatus, PlanningConstraints
 from mission.ros.perception import array_to_image
 from mission.ros.tf_buffer import quaternion_of_yaw, yaw_of_quaternion
 from planning.geometry import Pose2D

@@ -1,4 +1,4 @@
-"""The headless simulator: a simulated TurtleBot4 behind the ``mission.robot.Robot`` port.
+"""The headless simulator: a simulated TurtleBot4 behind the ``behaviours.robot.Robot`` port.
 
 Modules (all sim time, SI units, map frame unless named otherwise):
 

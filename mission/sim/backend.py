@@ -1,4 +1,4 @@
-"""The in-process simulated TurtleBot4: :class:`SimBackend` implements ``mission.robot.Robot``.
+"""The in-process simulated TurtleBot4: :class:`SimBackend` implements ``behaviours.robot.Robot``.
 
 Owns the simulated world's clock and the order of one step (``params.dt`` of sim time):
 
@@ -29,7 +29,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from mission.robot import (CallStatus, GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
+from behaviours.robot import (CallStatus, GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                            ServiceCall)
 from mission.scenario import Kidnap, Scenario
 from mission.sim.camera import GeometricCamera
@@ -54,7 +54,7 @@ def _mcl_factory(backend: "SimBackend") -> Localizer:
     """Monte Carlo localization (localization/) on the simulated scan and noisy odometry;
     the true pose is passed only to log the true error at convergence."""
     from localization.localizer import MclLocalizer
-    from mission.robot import PoseEstimate
+    from behaviours.robot import PoseEstimate
 
     return MclLocalizer(backend.grid, backend.scenario.start, rng=backend.loc_rng,
                         make_estimate=PoseEstimate, truth=lambda: backend.true_pose)

@@ -6,7 +6,7 @@ the backend:
 
 * ``update(odom_delta, scan, t)`` every step: the odometry's motion over the step (a Pose2D
   in the body frame of the step's start) and the new scan, if one arrived (else None);
-* ``estimate()``: the current :class:`mission.robot.PoseEstimate` (map frame), or None;
+* ``estimate()``: the current :class:`behaviours.robot.PoseEstimate` (map frame), or None;
 * ``request_global()`` / ``request_around(pose, std_xy, std_yaw)``: re-initialise, as Nav2's
   ``reinitialize_global_localization`` / ``initialpose``; return False to refuse.
 
@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Optional, Protocol, runtime_checkable
 
-from mission.robot import PoseEstimate
+from behaviours.robot import PoseEstimate
 from mission.sim.kinematics import compose
 from mission.sim.lidar import Scan
 from mission.sim.params import TruthLocalizationParams

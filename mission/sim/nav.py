@@ -26,7 +26,7 @@ from typing import Optional
 
 import numpy as np
 
-from mission.robot import GoalState, GoalStatus, PlanningConstraints
+from behaviours.robot import GoalState, GoalStatus, PlanningConstraints
 from mission.sim.kinematics import clamp
 from mission.sim.lidar import Scan
 from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame, to_frame

@@ -42,7 +42,7 @@ from typing import Any, Iterable, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from mission.errors import InputError
+from planning.errors import InputError
 from planning.geometry import Pose2D
 from planning.rules import CONE_BASE_RADIUS_M, CONE_HEIGHT_M
 
@@ -689,7 +689,7 @@ def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D,
     obstacles at this instant as ``("box", (xmin, ymin, xmax, ymax))`` or
     ``("circle", (x, y, r))`` (m); ``camera_pose``: the TRUE pose of base_link in the map;
     ``camera``: perception.camera.CameraModel (sizes, intrinsics, mount); ``rng``: the only
-    source of noise (same state => same images). Bad obstacles raise mission.errors.InputError.
+    source of noise (same state => same images). Bad obstacles raise planning.errors.InputError.
     """
     p = params or DEFAULT_RENDER_PARAMS
     layers = render_layers(grid, cones, obstacles, camera_pose, camera, p)

@@ -16,7 +16,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from mission.config import MissionConfig
+from behaviours.config import MissionConfig
 from mission.runner import MissionRunner
 from mission.scenario import Scenario
 

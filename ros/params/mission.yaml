@@ -1,6 +1,6 @@
 # cone-mission node parameters (`cone-mission robot --params ros/params/mission.yaml`,
 # or the launch file). Topic names without a leading slash follow the robot's namespace.
-# mission_config: the mission tree's tunables (start, goal, timeouts; mission/config.py),
+# mission_config: the mission tree's tunables (start, goal, timeouts; behaviours/config.py),
 # relative to this file. Adapter: mission/ros/adapter.py; perception: mission/ros/perception.py.
 /**/cone_mission:  # any namespace
   ros__parameters:

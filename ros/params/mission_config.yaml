@@ -1,4 +1,4 @@
-# cone-mission: the mission tree's tunables (mission/config.py; the seed's values as defaults).
+# cone-mission: the mission tree's tunables (behaviours/config.py; the seed's values as defaults).
 # Poses in the map frame: [x m, y m, yaw deg] or the seed's 'x, y, TurtleBot4Directions.NAME'.
 # Referenced by ros/params/mission.yaml (mission_config); `cone-mission robot --config FILE`
 # overrides it. Units: m, s, rad/s; angles in keys named *_deg.

@@ -7,9 +7,9 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.fusion import SelectWaypoint, fuse_observations, pending_observations
-from mission import blackboard
-from mission.blackboard import FinishedTarget
-from mission.config import WaypointConfig
+from behaviours import blackboard
+from behaviours.blackboard import FinishedTarget
+from behaviours.config import WaypointConfig
 from planning.geometry import Point2D
 from tests.scripted_robot import ScriptedRobot
 from tests.support import config, context, set_bb, tick_behaviour

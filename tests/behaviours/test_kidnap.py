@@ -5,7 +5,7 @@ from py_trees.common import Status
 
 from behaviours.gather import GatherObservations, LatchRelocalization
 from behaviours.kidnap import HandleKidnap
-from mission import blackboard
+from behaviours import blackboard
 from tests.scripted_robot import ScriptedRobot
 from tests.support import context, set_bb, tick_behaviour
 

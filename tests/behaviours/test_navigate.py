@@ -5,9 +5,9 @@ from py_trees.common import Status
 
 from behaviours.fusion import goal_beyond
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
-from mission import blackboard
-from mission.blackboard import Target
-from mission.robot import GoalStatus
+from behaviours import blackboard
+from behaviours.blackboard import Target
+from behaviours.robot import GoalStatus
 from planning.geometry import Point2D
 from tests.scripted_robot import ScriptedRobot
 from tests.support import GOAL, context, set_bb, tick_behaviour

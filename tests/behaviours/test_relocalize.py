@@ -7,7 +7,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.relocalize import Relocalize
-from mission import blackboard
+from behaviours import blackboard
 from tests.scripted_robot import ScriptedRobot
 from tests.support import config, context, set_bb, tick_behaviour
 

@@ -7,9 +7,9 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.view_around import ViewAround, turn_rate
-from mission import blackboard
-from mission.blackboard import FinishedTarget
-from mission.robot import PoseEstimate
+from behaviours import blackboard
+from behaviours.blackboard import FinishedTarget
+from behaviours.robot import PoseEstimate
 from planning.geometry import Point2D, Pose2D
 from tests.scripted_robot import ScriptedRobot
 from tests.support import context, set_bb

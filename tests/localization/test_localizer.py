@@ -54,7 +54,7 @@ def test_localizer_tracks_detects_a_silent_kidnap_and_relocalizes():
 
 def test_localizer_builds_the_callers_estimate_type_and_initial_pose_requests():
     @dataclass(frozen=True)
-    class PoseEstimate:  # what mission.robot.PoseEstimate looks like
+    class PoseEstimate:  # what behaviours.robot.PoseEstimate looks like
         pose: Pose2D
         health: float = 1.0
         localized: bool = True

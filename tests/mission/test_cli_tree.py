@@ -73,7 +73,7 @@ def test_help_on_each_subcommand():
 
 
 def test_tree_state_from_a_run_folder(tmp_path):
-    from mission.robot import GoalStatus
+    from behaviours.robot import GoalStatus
     from tests.support import Harness
 
     h = Harness()
@@ -98,7 +98,7 @@ def test_tree_state_from_a_run_folder(tmp_path):
 
 
 def test_scripted_robot_implements_the_port():
-    from mission.robot import Robot
+    from behaviours.robot import Robot
     from tests.scripted_robot import ScriptedRobot
 
     assert isinstance(ScriptedRobot(), Robot)

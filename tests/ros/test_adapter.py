@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from mission.robot import CallStatus, GoalStatus, PlanningConstraints, Robot  # noqa: E402
+from behaviours.robot import CallStatus, GoalStatus, PlanningConstraints, Robot  # noqa: E402
 from mission.ros.adapter import RosRobot  # noqa: E402
 from planning.geometry import Pose2D  # noqa: E402
 from planning.rules import Cone, make_gate  # noqa: E402

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from mission.robot import PlanningConstraints
+from behaviours.robot import PlanningConstraints
 from mission.ros.constraints import (ConstraintParams, DoorState, GridView, constraint_points,
                                      cone_points, flank_end)
 from planning.rules import Cone, make_gate

@@ -16,7 +16,7 @@ import rclpy  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from mission.config import load_config  # noqa: E402
+from behaviours.config import load_config  # noqa: E402
 from mission.ros.adapter import RosRobot  # noqa: E402
 from mission.ros.runner import RosMission  # noqa: E402
 from tests.ros.fakes import FakeNav2  # noqa: E402

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mission.robot import GoalStatus, Robot
+from behaviours.robot import GoalStatus, Robot
 from mission.scenario import Kidnap, Obstacle
 from mission.sim.backend import SimBackend
 from mission.sim.kinematics import Odometry, integrate, relative
@@ -216,7 +216,7 @@ def test_events_and_plan_identity():
 
 
 def test_localizer_hook_replaces_truth_mode():
-    from mission.robot import PoseEstimate
+    from behaviours.robot import PoseEstimate
     from mission.sim.backend import LOCALIZERS
     from mission.sim.localizer import Localizer, TruthLocalizer
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from mission.robot import GoalStatus, PlanningConstraints
+from behaviours.robot import GoalStatus, PlanningConstraints
 from mission.scenario import Kidnap, Obstacle
 from planning.geometry import Pose2D
 from planning.rules import Cone

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from mission.errors import InputError
+from planning.errors import InputError
 from mission.sim.render import (BAND, BOX, CEILING, CONE_MATERIAL0, CONE_COLOURS, CYLINDER, FLOOR, WALL,
                                 RenderParams, cast_walls, render_layers, render_rgbd)
 from perception.camera import CameraModel

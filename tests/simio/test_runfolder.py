@@ -139,7 +139,7 @@ def test_judge_cli_exit_codes(tmp_path, tmp_map, room, line, capsys):
 
 
 def test_csv_reader_checks_rows(tmp_path):
-    from mission.errors import InputError
+    from planning.errors import InputError
     from mission.judge import read_csv_table
     p = tmp_path / "trajectory.csv"
     p.write_text("t,x,y,yaw\n")

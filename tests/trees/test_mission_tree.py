@@ -9,8 +9,8 @@ import math
 
 import pytest
 
-from mission import blackboard
-from mission.robot import GoalStatus
+from behaviours import blackboard
+from behaviours.robot import GoalStatus
 from tests.support import GOAL, Harness, config
 
 

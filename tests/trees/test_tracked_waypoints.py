@@ -11,9 +11,9 @@ import math
 
 import pytest
 
-from mission import blackboard
-from mission.config import ConfigError, load_config
-from mission.robot import GoalStatus
+from behaviours import blackboard
+from behaviours.config import ConfigError, load_config
+from behaviours.robot import GoalStatus
 from planning.geometry import Pose2D
 from tests.support import Harness, config
 

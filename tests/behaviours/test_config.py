@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from mission.config import ConfigError, load_config, load_path_config
+from behaviours.config import ConfigError, load_config, load_path_config
 
 
 def write(tmp_path, name, text):

@@ -27,7 +27,7 @@ from typing import Any, Mapping, Optional
 
 import yaml
 
-from mission.errors import InputError
+from planning.errors import InputError
 from planning.geometry import Pose2D
 from planning.rules import DEFAULT_SIDES, Side
 

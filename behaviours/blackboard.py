@@ -18,10 +18,10 @@ from typing import Any, Iterable, Optional
 
 import py_trees
 
+from behaviours.robot import PoseEstimate
 from perception.observation import GateObservation
 from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
-from mission.robot import PoseEstimate
 
 NAMESPACE = "/mission"
 
