@@ -25,9 +25,9 @@ from benchmarks._machine import cpu_name  # noqa: E402
 import numpy as np  # noqa: E402
 
 from planning import planner  # noqa: E402
-from planning.costmap import Costmap, build_costmap  # noqa: E402
+from planning.costmap import Costmap, build_costmap, cached_weights  # noqa: E402
 from planning.maps import default_map_path, load_map  # noqa: E402
-from planning.planner import cached_weights, plan_path  # noqa: E402
+from planning.planner import plan_path  # noqa: E402
 from planning.rules import Cone, make_gate  # noqa: E402
 
 SEED_START = (-19.5, 0.0)

@@ -177,13 +177,44 @@ def _add_obstacles(cost: np.ndarray, ix: np.ndarray, iy: np.ndarray, resolution:
     return out, (y0, y1, x0, x1)
 
 
+# ------------------------------------------------------------------ planner weights
+# NavFn's cost model: entering a cell of cost c (< INSCRIBED) weighs 1 + c * COST_FACTOR / NEUTRAL_COST
+# per metre of step; cells of cost >= INSCRIBED weigh inf. planning.planner searches on these.
+
+NEUTRAL_COST = 50.0
+COST_FACTOR = 0.8
+
+WEIGHT_LUT = np.full(256, np.inf, dtype=np.float32)
+WEIGHT_LUT[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
+WEIGHT_LUT64 = WEIGHT_LUT.astype(np.float64)
+WEIGHT_LUT64[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
+ESCAPE_WEIGHT = float(1.0 + INSCRIBED * (COST_FACTOR / NEUTRAL_COST))
+
+
+def weights_from_cost(cost: np.ndarray) -> np.ndarray:
+    """Per-cell traversal weight (float32, >= 1; inf for cost >= INSCRIBED).
+
+    float32 is what pyastar2d takes; exact costs use the float64 table.
+    """
+    c = np.asarray(cost, dtype=np.uint8)
+    return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)  # take: ~3x faster than c-indexing
+
+
+def cached_weights(costmap: Costmap) -> np.ndarray:
+    """The costmap's weight array (height, width), computed once per costmap."""
+    w = costmap._cache.get("weights")
+    if w is None:
+        w = weights_from_cost(costmap.cost)
+        w.flags.writeable = False
+        costmap._cache["weights"] = w
+    return w
+
+
 def _derive_planner_cache(parent: Costmap, child: Costmap, window) -> None:
     """Carry the parent's planner weights into the child, updating only ``window``.
 
     The parent's weights are computed if missing: siblings (one per lidar update) share them.
     """
-    from planning.planner import cached_weights, weights_from_cost  # planner imports costmap
-
     weights = cached_weights(parent)
     y0, y1, x0, x1 = window
     wts = weights.copy()

@@ -6,7 +6,8 @@ path helpers :func:`prune_path` and :func:`resample_path`.
 Cost model (NavFn's): entering a cell of Nav2 cost ``c`` (< ``INSCRIBED``) costs
 ``step * (1 + c * COST_FACTOR / NEUTRAL_COST)`` metres-equivalent, ``step`` the move length in
 metres (resolution, or sqrt(2) x resolution on a diagonal); cells of cost >= ``INSCRIBED``
-are blocked. A path through free cells therefore costs its length in metres.
+are blocked. A path through free cells therefore costs its length in metres. The weights
+(:func:`planning.costmap.cached_weights`) belong to the costmap.
 
 Backends:
 
@@ -37,39 +38,12 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from planning.costmap import INSCRIBED, LETHAL, Costmap
+from planning.costmap import ESCAPE_WEIGHT, INSCRIBED, LETHAL, WEIGHT_LUT64, Costmap, cached_weights
 
 _log = logging.getLogger(__name__)
 
-NEUTRAL_COST = 50.0
-COST_FACTOR = 0.8
 SQRT2 = math.sqrt(2.0)
 METHODS = ("auto", "exact", "pyastar2d")
-
-_WEIGHT_LUT = np.full(256, np.inf, dtype=np.float32)
-_WEIGHT_LUT[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
-_WEIGHT_LUT64 = _WEIGHT_LUT.astype(np.float64)
-_WEIGHT_LUT64[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
-ESCAPE_WEIGHT = float(1.0 + INSCRIBED * (COST_FACTOR / NEUTRAL_COST))
-
-
-def weights_from_cost(cost: np.ndarray) -> np.ndarray:
-    """Per-cell traversal weight (float32, >= 1; inf for cost >= INSCRIBED).
-
-    float32 is what pyastar2d takes; exact costs use the float64 table.
-    """
-    c = np.asarray(cost, dtype=np.uint8)
-    return _WEIGHT_LUT.take(c.ravel()).reshape(c.shape)  # take: ~3x faster than c-indexing
-
-
-def cached_weights(costmap: Costmap) -> np.ndarray:
-    """The costmap's weight array (height, width), computed once per costmap."""
-    w = costmap._cache.get("weights")
-    if w is None:
-        w = weights_from_cost(costmap.cost)
-        w.flags.writeable = False
-        costmap._cache["weights"] = w
-    return w
 
 
 def _labels(costmap: Costmap) -> np.ndarray:
@@ -121,7 +95,7 @@ def _exact_list(costmap: Costmap) -> list:
     wl = costmap._cache.get("wlist")
     if wl is None:
         # one shared float object per cost value: 4x less memory than ndarray.tolist()
-        table = _WEIGHT_LUT64.tolist()
+        table = WEIGHT_LUT64.tolist()
         codes = np.pad(costmap.cost, 1, mode="constant", constant_values=LETHAL).ravel().tolist()
         wl = list(map(table.__getitem__, codes))
         costmap._cache["wlist"] = wl
@@ -222,7 +196,7 @@ def path_cost(costmap: Costmap, cells_iy_ix: np.ndarray) -> float:
     if np.any(steps > 1):
         raise ValueError("cells are not 8-connected")
     length = np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)
-    entered = _WEIGHT_LUT64[costmap.cost[cells[1:, 0], cells[1:, 1]]]
+    entered = WEIGHT_LUT64[costmap.cost[cells[1:, 0], cells[1:, 1]]]
     return float(np.sum(length * entered) * costmap.resolution)
 
 
@@ -382,7 +356,7 @@ def plan_path(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[flo
         cost = 0.0  # evaluated on the smoothed points below
     elif esc_y.size:  # cost with the escape cells' weight, as searched
         c = costmap.cost[cells[1:, 0], cells[1:, 1]]
-        entered = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, _WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
+        entered = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
         steps = np.abs(np.diff(cells, axis=0))
         length = np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)
         cost = float(np.sum(length * entered) * costmap.resolution)
@@ -426,7 +400,7 @@ def polyline_cost(costmap: Costmap, points: np.ndarray) -> float:
     xs = pts[idx, 0] + seg[idx, 0] * frac
     ys = pts[idx, 1] + seg[idx, 1] * frac
     c = costmap.costs_at_world(xs, ys)
-    w = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, _WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
+    w = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
     w = np.where(c >= LETHAL, np.inf, w)
     return float(np.sum(w * np.repeat(lengths / n, n)))
 
