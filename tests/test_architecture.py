@@ -2,6 +2,7 @@
 decision code never reads the wall clock, and every package imports without ROS."""
 from __future__ import annotations
 
+import ast
 import importlib
 import pkgutil
 import re
@@ -51,3 +52,166 @@ def test_every_module_outside_the_ros_adapter_imports_without_ros():
             if info.name.startswith("mission.ros"):
                 continue
             importlib.import_module(info.name)
+
+
+# --- Floors and cycles -------------------------------------------------------------------------
+# Each package imports only packages on a lower floor; perception and localization share a floor
+# and never import each other. Inside mission/ the CLI (cli.py, commands/) sits on top.
+FLOORS = {"planning": 0, "perception": 1, "localization": 1, "behaviours": 2, "trees": 3, "mission": 4}
+MISSION_CLI = ("mission.cli", "mission.commands")
+
+
+def module_name(path):
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def project_modules():
+    """{module name: path} for every .py file of the project packages (the ROS adapter too)."""
+    return {module_name(path): path for package in FLOORS for path in sorted((ROOT / package).rglob("*.py"))}
+
+
+def imports_of(name, path, modules):
+    """(imported project module, line) for every import in ``path`` (function-local and
+    TYPE_CHECKING ones too), resolved to the deepest project module it names."""
+    is_package = path.name == "__init__.py"
+    found = []
+
+    def resolve(dotted):
+        while dotted and dotted not in modules:
+            dotted = dotted.rpartition(".")[0]
+        return dotted
+
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = name.split(".")[: len(name.split(".")) - node.level + (1 if is_package else 0)]
+                base = ".".join(anchor + ([base] if base else []))
+            targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
+                       for alias in node.names]
+        else:
+            continue
+        for target in targets:
+            resolved = resolve(target)
+            if resolved and resolved != name:
+                found.append((resolved, node.lineno))
+    return found
+
+
+def import_graph():
+    """{module: [(imported module, 'file:line')]} over the project's own modules."""
+    modules = project_modules()
+    return {name: [(target, f"{path.relative_to(ROOT).as_posix()}:{line}")
+                   for target, line in imports_of(name, path, modules)]
+            for name, path in modules.items()}
+
+
+def package_of(module):
+    return module.split(".")[0]
+
+
+def upward_imports(graph):
+    """'file:line: ...' for every import of a package on the same or a higher floor."""
+    return [f"{where}: {src} (floor {FLOORS[package_of(src)]}) imports {dst} "
+            f"(floor {FLOORS[package_of(dst)]})"
+            for src, edges in graph.items() for dst, where in edges
+            if package_of(src) != package_of(dst) and FLOORS[package_of(dst)] >= FLOORS[package_of(src)]]
+
+
+def test_floors_only_look_down():
+    assert upward_imports(import_graph()) == []
+
+
+def test_the_floor_check_names_an_upward_import():
+    graph = {"behaviours.base": [("mission.runner", "behaviours/base.py:7"), ("planning.rules", "behaviours/base.py:8")],
+             "perception.camera": [("localization.se2", "perception/camera.py:3")]}
+    assert upward_imports(graph) == [
+        "behaviours/base.py:7: behaviours.base (floor 2) imports mission.runner (floor 4)",
+        "perception/camera.py:3: perception.camera (floor 1) imports localization.se2 (floor 1)"]
+
+
+def test_the_import_parser_sees_local_and_relative_imports(tmp_path):
+    path = tmp_path / "mod.py"
+    path.write_text("import os\nfrom . import sibling\n\ndef f():\n    from pkg.deep import thing\n")
+    modules = {"pkg.mod": path, "pkg.sibling": path, "pkg.deep": path}
+    assert imports_of("pkg.mod", path, modules) == [("pkg.sibling", 2), ("pkg.deep", 5)]
+
+
+def test_only_the_cli_imports_the_cli():
+    offenders = [f"{where}: {src} imports {dst}"
+                 for src, edges in import_graph().items() for dst, where in edges
+                 if dst.startswith(MISSION_CLI) and not src.startswith(MISSION_CLI)]
+    assert offenders == []
+
+
+def strongly_connected_components(graph):
+    """Tarjan's algorithm (iterative): the components of a {node: [node]} graph."""
+    index, low, on_stack, stack, components = {}, {}, set(), [], []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(graph[root]))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(graph[child])))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = set()
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.add(member)
+                    if member == node:
+                        break
+                components.append(component)
+    return components
+
+
+def cycles(edges):
+    """One message per import cycle in ``edges`` ({node: [(node, 'file:line')]}), naming the
+    imports that close it."""
+    graph = {node: sorted({dst for dst, _ in out}) for node, out in edges.items()}
+    messages = []
+    for component in strongly_connected_components(graph):
+        if len(component) > 1:
+            inside = sorted({f"{where}: {src} -> {dst}" for src in component
+                             for dst, where in edges[src] if dst in component})
+            messages.append(f"cycle {sorted(component)}: " + "; ".join(inside))
+    return messages
+
+
+def test_no_import_cycle_between_modules():
+    assert cycles(import_graph()) == []
+
+
+def test_no_import_cycle_between_packages():
+    packages = {package: [] for package in FLOORS}
+    for src, out in import_graph().items():
+        packages[package_of(src)] += [(package_of(dst), where) for dst, where in out
+                                      if package_of(dst) != package_of(src)]
+    assert cycles(packages) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    edges = {"a": [("b", "a.py:1")], "b": [("c", "b.py:2")], "c": [("a", "c.py:3")], "d": [("a", "d.py:1")]}
+    assert cycles(edges) == ["cycle ['a', 'b', 'c']: a.py:1: a -> b; b.py:2: b -> c; c.py:3: c -> a"]
+    assert cycles({"a": [("b", "a.py:1")], "b": []}) == []
