@@ -6,7 +6,7 @@ Events are small dicts ``{"t": backend time s, "type": ..., ...}`` that runners 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, ClassVar, Iterable, Optional
 
 import py_trees
 
@@ -25,12 +25,14 @@ def _ignore(event: dict) -> None:
 class MissionContext:
     """Shared by all behaviours of one tree: the port, the config, where events go and the
     static map (an OccupancyGrid-like grid, the one the robot localizes in; None when not
-    known: the gate tracker then rejects no track for lying in a wall)."""
+    known: the gate tracker then rejects no track for lying in a wall), and the blackboard
+    namespace the tree's keys live in (one per tree: see :func:`behaviours.blackboard.reset`)."""
 
     robot: Robot
     config: MissionConfig
     emit: EventSink = field(default=_ignore)
     grid: Any = None
+    namespace: str = blackboard.NAMESPACE
 
     def event(self, type_: str, **fields: Any) -> None:
         self.emit({"t": self.robot.now(), "type": type_, **fields})
@@ -39,19 +41,25 @@ class MissionContext:
 class MissionBehaviour(py_trees.behaviour.Behaviour):
     """A py_trees behaviour bound to a :class:`MissionContext` with a checked blackboard client.
 
-    Subclasses declare ``READS`` and ``WRITES`` (blackboard key names); the client ``self.bb``
-    gets exactly that access (WRITE only for keys the schema gives to this behaviour's name).
+    Subclasses declare, at class level, ``NAME`` (the node's default name in the tree, as
+    ``cone-mission tree`` shows it; an instance may be given another with ``name=``) and
+    ``READS`` / ``WRITES`` (blackboard key names): the client ``self.bb`` gets exactly that
+    access (WRITE only for keys the schema gives to this behaviour's class). Each concrete
+    behaviour's docstring lists the same keys in a ``Blackboard:`` section (``reads:`` and
+    ``writes:`` lines, ``none`` when empty); tests/behaviours/test_docstrings.py checks that
+    docstring, declarations and the ``self.bb`` accesses in the code agree.
     """
 
-    READS: tuple[str, ...] = ()
-    WRITES: tuple[str, ...] = ()
+    NAME: ClassVar[str] = ""
+    READS: ClassVar[tuple[str, ...]] = ()
+    WRITES: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, name: str, context: MissionContext):
-        super().__init__(name=name)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(name=self.NAME if name is None else name)
         self.context = context
         self.robot = context.robot
         self.config = context.config
-        self.bb = blackboard.attach(self, reads=self.READS, writes=self.WRITES)
+        self.bb = blackboard.attach(self, reads=self.READS, writes=self.WRITES, namespace=context.namespace)
 
     def now(self) -> float:
         return self.robot.now()

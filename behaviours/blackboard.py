@@ -8,8 +8,10 @@ Where several behaviours need a key changed (clear the observation queue on a ki
 latch or release relocalization), they write a *request* key of their own that the owner
 carries out on its next tick.
 
-All keys live in the ``/mission`` namespace. Poses are in the map frame (m, rad); times are
-backend-clock seconds.
+A tree's keys live in its own namespace (``/mission`` unless the tree factory is given
+another), so that trees in distinct namespaces share nothing. Each key is declared once, in
+:data:`KEYS`, with its type, meaning, writer and initial value. Poses are in the map frame
+(m, rad); times are backend-clock seconds.
 """
 from __future__ import annotations
 
@@ -90,141 +92,149 @@ class TrackedGate:
 
 @dataclass(frozen=True)
 class Key:
-    name: str
-    type: Any  # a type or a tuple of types, for isinstance checks
-    doc: str
-    writer: str  # the one behaviour class allowed WRITE access (one instance per tree)
+    """One blackboard key: everything about it in one place.
 
+    type: a type or a tuple of types (isinstance check); doc: its meaning; writer: the one
+    behaviour class (or non-behaviour owner such as ``"MissionRunner"``) allowed WRITE access,
+    one instance per tree; initial: the value :func:`reset` writes (``ABSENT``: none, the key
+    exists once its writer first ran); items: for a tuple key, the type of its items (checked
+    by :func:`type_errors`).
+    """
+
+    name: str
+    type: Any
+    doc: str
+    writer: str
+    initial: Any
+    items: Optional[type] = None
+
+
+ABSENT = object()
+_NONE = type(None)
+_NEVER = float("-inf")
 
 KEYS: dict[str, Key] = {k.name: k for k in (
-    Key("start", Pose2D, "mission start pose (map)", "SetMissionPoses"),
-    Key("goal", Pose2D, "mission final goal pose (map)", "SetMissionPoses"),
-    Key("pose", (PoseEstimate, type(None)), "estimated pose + health, None before the first estimate",
-        "GatherLocalization"),
+    Key("start", Pose2D, "mission start pose (map)", "SetMissionPoses", ABSENT),
+    Key("goal", Pose2D, "mission final goal pose (map)", "SetMissionPoses", ABSENT),
+    Key("pose", (PoseEstimate, _NONE), "estimated pose + health, None before the first estimate",
+        "GatherLocalization", None),
     Key("localization_health", float, "health in [0, 1] of the estimate (1 = scan fits the map)",
-        "GatherLocalization"),
-    Key("lost", bool, "localization health bad: a silent kidnap or divergence", "GatherLocalization"),
-    Key("kidnapped", bool, "the lift flag: robot off the floor (Create3 /kidnap_status)", "GatherKidnap"),
-    Key("clearance_m", (float, type(None)), "smallest lidar range around the robot (m), None without scan",
-        "GatherScan"),
+        "GatherLocalization", 0.0),
+    Key("lost", bool, "localization health bad: a silent kidnap or divergence", "GatherLocalization", False),
+    Key("kidnapped", bool, "the lift flag: robot off the floor (Create3 /kidnap_status)", "GatherKidnap",
+        False),
+    Key("clearance_m", (float, _NONE), "smallest lidar range around the robot (m), None without scan",
+        "GatherScan", None),
     Key("observations", tuple, "pending GateObservations, oldest first, at most queue_size, none older "
-        "than observation_max_age_s", "GatherObservations"),
+        "than observation_max_age_s", "GatherObservations", (), GateObservation),
     Key("observation_clear_request", float, "time of the latest request to empty the observation queue "
-        "(-inf: none)", "HandleKidnap"),
+        "(-inf: none)", "HandleKidnap", _NEVER),
     Key("relocalization_request", float, "time of the latest kidnap that needs relocalization (-inf: none)",
-        "HandleKidnap"),
-    Key("relocalization_done", float, "time relocalization last succeeded (-inf: never)", "Relocalize"),
+        "HandleKidnap", _NEVER),
+    Key("relocalization_done", float, "time relocalization last succeeded (-inf: never)", "Relocalize",
+        _NEVER),
     Key("relocalization_failed", bool, "relocalization gave up: the mission ends localization_lost",
-        "Relocalize"),
+        "Relocalize", False),
     Key("relocalization_needed", bool, "latched from a kidnap until relocalization succeeds",
-        "LatchRelocalization"),
-    Key("current_target", (Target, type(None)), "the waypoint being pursued, None when there is none",
-        "SelectWaypoint"),
-    Key("finished_targets", tuple, "FinishedTargets reached or failed, in order", "NavigateToWaypoint"),
+        "LatchRelocalization", False),
+    Key("current_target", (Target, _NONE), "the waypoint being pursued, None when there is none",
+        "SelectWaypoint", None),
+    Key("finished_targets", tuple, "FinishedTargets reached or failed, in order", "NavigateToWaypoint",
+        (), FinishedTarget),
     Key("view_around_done_for", int, "target_id of the finished target whose view-around ran (-1: none)",
-        "ViewAround"),
+        "ViewAround", -1),
     Key("final_goal_failed", bool, "navigation to the final goal failed max_attempts times",
-        "NavigateToFinalGoal"),
+        "NavigateToFinalGoal", False),
     Key("known_cones", tuple, "fusion seed: real cones (map) seen so far, merged; the planner's obstacles "
-        "(empty with fusion tracks: see gate_tracks)", "ShareKnownCones"),
+        "(empty with fusion tracks: see gate_tracks)", "ShareKnownCones", (), Cone),
     Key("known_gates", tuple, "fusion seed: gates (map) seen so far; one-way doors and closed flanks for "
-        "the planner (empty with fusion tracks: see gate_tracks)", "ShareKnownCones"),
+        "the planner (empty with fusion tracks: see gate_tracks)", "ShareKnownCones", (), Gate),
     Key("gate_tracks", tuple, "fusion tracks: TrackedGates by id; the confirmed legal ones (passed "
-        "included) are the planner's cones and gates", "TrackGates"),
-    Key("mission_phase", str, "name of the active branch after the last tick", "MissionRunner"),
+        "included) are the planner's cones and gates", "TrackGates", (), TrackedGate),
+    Key("mission_phase", str, "name of the active branch after the last tick", "MissionRunner", ""),
 )}
-
-INITIAL_VALUES: dict[str, Any] = {
-    "pose": None,
-    "localization_health": 0.0,
-    "lost": False,
-    "kidnapped": False,
-    "clearance_m": None,
-    "observations": (),
-    "observation_clear_request": float("-inf"),
-    "relocalization_request": float("-inf"),
-    "relocalization_done": float("-inf"),
-    "relocalization_failed": False,
-    "relocalization_needed": False,
-    "current_target": None,
-    "finished_targets": (),
-    "view_around_done_for": -1,
-    "final_goal_failed": False,
-    "known_cones": (),
-    "known_gates": (),
-    "gate_tracks": (),
-    "mission_phase": "",
-}
-
 
 class SchemaError(RuntimeError):
     """A behaviour asked for a key that is not in the schema, or WRITE access it does not own."""
 
 
-_claimed: dict[str, str] = {}
+_claimed: dict[str, str] = {}  # absolute key name -> the client that may write it
+_clients: dict[str, list[py_trees.blackboard.Client]] = {}  # namespace -> clients since its reset
+
+
+def _absolute(namespace: str, key: str) -> str:
+    return f"{namespace.rstrip('/')}/{key}"
 
 
 def attach(owner: py_trees.behaviour.Behaviour | str, reads: Iterable[str] = (),
-           writes: Iterable[str] = ()) -> py_trees.blackboard.Client:
+           writes: Iterable[str] = (), namespace: str = NAMESPACE) -> py_trees.blackboard.Client:
     """A blackboard client for ``owner`` (a behaviour, or the name of a non-behaviour writer
-    such as ``"MissionRunner"``) with checked access.
+    such as ``"MissionRunner"``) with checked access to the keys in ``namespace``.
 
     READ access to any schema key; WRITE only to keys whose ``writer`` is the owner's class
-    (or the given name), and only one client per key until the next :func:`reset`.
+    (or the given name), and only one client per key and namespace until the namespace's
+    next :func:`reset`.
     """
     if isinstance(owner, str):
         writer, name = owner, owner
-        client = py_trees.blackboard.Client(name=name, namespace=NAMESPACE)
+        client = py_trees.blackboard.Client(name=name, namespace=namespace)
     else:
         writer, name = type(owner).__name__, owner.name
-        client = owner.attach_blackboard_client(name=name, namespace=NAMESPACE)
+        client = owner.attach_blackboard_client(name=name, namespace=namespace)
     for key in writes:
         spec = KEYS.get(key)
         if spec is None:
             raise SchemaError(f"unknown blackboard key {key!r}")
         if spec.writer != writer:
             raise SchemaError(f"{writer} may not write {key!r}: its one writer is {spec.writer}")
-        if key in _claimed and _claimed[key] != name:
-            raise SchemaError(f"{key!r} already has a writer ({_claimed[key]!r}); {name!r} cannot be another")
-        _claimed[key] = name
+        full = _absolute(namespace, key)
+        if full in _claimed and _claimed[full] != name:
+            raise SchemaError(f"{key!r} already has a writer ({_claimed[full]!r}); {name!r} cannot be another")
+        _claimed[full] = name
         client.register_key(key=key, access=py_trees.common.Access.WRITE)
     for key in reads:
         if key not in KEYS:
             raise SchemaError(f"unknown blackboard key {key!r}")
         client.register_key(key=key, access=py_trees.common.Access.READ)
+    _clients.setdefault(namespace, []).append(client)
     return client
 
 
-def reset() -> None:
-    """Clear the blackboard and write every key's initial value (one mission per process)."""
-    py_trees.blackboard.Blackboard.clear()
-    _claimed.clear()
-    for key, value in INITIAL_VALUES.items():
-        py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/{key}", value)
+def reset(namespace: str = NAMESPACE) -> None:
+    """Start a fresh tree in ``namespace``: unregister the clients attached there since the
+    last reset (py_trees' ``Client.unregister``), drop their writer claims and write every
+    key's initial value. Keys and clients of other namespaces are left alone, so trees built
+    in distinct namespaces coexist in one process; a tree built again in the same namespace
+    replaces the previous one, which must not be ticked any more."""
+    for client in _clients.pop(namespace, []):
+        client.unregister(clear=True)
+    for key, spec in KEYS.items():
+        full = _absolute(namespace, key)
+        _claimed.pop(full, None)
+        if spec.initial is ABSENT:
+            py_trees.blackboard.Blackboard.unset(full)
+        else:
+            py_trees.blackboard.Blackboard.set(full, spec.initial)
 
 
-def read(key: str) -> Any:
+def read(key: str, namespace: str = NAMESPACE) -> Any:
     """Read a key outside the tree (runners, logs, tests)."""
     if key not in KEYS:
         raise SchemaError(f"unknown blackboard key {key!r}")
-    return py_trees.blackboard.Blackboard.get(f"{NAMESPACE}/{key}")
+    return py_trees.blackboard.Blackboard.get(_absolute(namespace, key))
 
 
-def type_errors() -> list[str]:
+def type_errors(namespace: str = NAMESPACE) -> list[str]:
     """Keys whose current value does not have the declared type (for tests and debugging)."""
     errors = []
     for key, spec in KEYS.items():
         try:
-            value = read(key)
+            value = read(key, namespace)
         except KeyError:
             errors.append(f"{key}: missing")
             continue
         if not isinstance(value, spec.type):
             errors.append(f"{key}: {type(value).__name__} is not {spec.type}")
-        if spec.type is tuple:
-            item_types = {"observations": GateObservation, "finished_targets": FinishedTarget,
-                          "known_cones": Cone, "known_gates": Gate, "gate_tracks": TrackedGate}
-            item_type: Optional[type] = item_types.get(key)
-            if item_type and not all(isinstance(v, item_type) for v in value):
-                errors.append(f"{key}: items are not all {item_type.__name__}")
+        if spec.items is not None and not all(isinstance(v, spec.items) for v in value):
+            errors.append(f"{key}: items are not all {spec.items.__name__}")
     return errors

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from behaviours.base import MissionBehaviour, MissionContext
+from behaviours.base import MissionBehaviour
 from behaviours.fusion import pending_observations, track_candidates
 
 
 class _Condition(MissionBehaviour):
+    """SUCCESS when :meth:`check` holds, FAILURE otherwise."""
+
     def check(self) -> bool:  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -16,48 +18,60 @@ class _Condition(MissionBehaviour):
 
 
 class IsKidnapped(_Condition):
-    """kidnapped? -- the lift flag is set. Reads ``kidnapped``."""
+    """kidnapped? -- the lift flag is set.
 
+    Blackboard:
+        reads: ``kidnapped``
+        writes: none
+    """
+
+    NAME = "kidnapped?"
     READS = ("kidnapped",)
-
-    def __init__(self, context: MissionContext, name: str = "kidnapped?"):
-        super().__init__(name, context)
 
     def check(self) -> bool:
         return bool(self.bb.kidnapped)
 
 
 class IsLost(_Condition):
-    """lost? -- localization health is bad (a silent kidnap, a slip). Reads ``lost``."""
+    """lost? -- localization health is bad (a silent kidnap, a slip).
 
+    Blackboard:
+        reads: ``lost``
+        writes: none
+    """
+
+    NAME = "lost?"
     READS = ("lost",)
-
-    def __init__(self, context: MissionContext, name: str = "lost?"):
-        super().__init__(name, context)
 
     def check(self) -> bool:
         return bool(self.bb.lost)
 
 
 class IsRelocalizationNeeded(_Condition):
-    """relocalization needed? -- the latch is set. Reads ``relocalization_needed``."""
+    """relocalization needed? -- the latch is set.
 
+    Blackboard:
+        reads: ``relocalization_needed``
+        writes: none
+    """
+
+    NAME = "relocalization needed?"
     READS = ("relocalization_needed",)
-
-    def __init__(self, context: MissionContext, name: str = "relocalization needed?"):
-        super().__init__(name, context)
 
     def check(self) -> bool:
         return bool(self.bb.relocalization_needed)
 
 
 class IsMissionAlive(_Condition):
-    """mission alive? -- relocalization has not given up. Reads ``relocalization_failed``."""
+    """mission alive? -- relocalization has not given up.
 
+    Blackboard:
+        reads: ``relocalization_failed``
+        writes: none
+    """
+
+    NAME = "mission alive?"
     READS = ("relocalization_failed",)
-
-    def __init__(self, context: MissionContext, name: str = "mission alive?"):
-        super().__init__(name, context)
 
     def check(self) -> bool:
         return not self.bb.relocalization_failed
@@ -69,13 +83,13 @@ class IsWaypointReady(_Condition):
     or (fusion ``tracks``) a confirmed, legal, not passed track lies ahead that was not
     reached or failed before.
 
-    Reads ``observations``, ``gate_tracks``, ``finished_targets``, ``current_target``.
+    Blackboard:
+        reads: ``observations``, ``gate_tracks``, ``finished_targets``, ``current_target``
+        writes: none
     """
 
+    NAME = "waypoint ready?"
     READS = ("observations", "gate_tracks", "finished_targets", "current_target")
-
-    def __init__(self, context: MissionContext, name: str = "waypoint ready?"):
-        super().__init__(name, context)
 
     def check(self) -> bool:
         cfg = self.config.waypoints
@@ -92,13 +106,13 @@ class IsWaypointReady(_Condition):
 class IsViewAroundDue(_Condition):
     """view around due? -- enabled, and the latest finished target has had no view-around.
 
-    Reads ``finished_targets``, ``view_around_done_for``.
+    Blackboard:
+        reads: ``finished_targets``, ``view_around_done_for``
+        writes: none
     """
 
+    NAME = "view around due?"
     READS = ("finished_targets", "view_around_done_for")
-
-    def __init__(self, context: MissionContext, name: str = "view around due?"):
-        super().__init__(name, context)
 
     def check(self) -> bool:
         if not self.config.view_around.enabled or not self.bb.finished_targets:

@@ -15,10 +15,18 @@ from behaviours.robot import CallStatus, ServiceCall
 
 
 class ClearLocalCostmap(MissionBehaviour):
-    """RUNNING while the call is pending, SUCCESS when cleared, FAILURE when the service failed."""
+    """clear local costmap -- RUNNING while the call is pending, SUCCESS when cleared,
+    FAILURE when the service failed or raised.
 
-    def __init__(self, context: MissionContext, name: str = "clear local costmap"):
-        super().__init__(name, context)
+    Blackboard:
+        reads: none
+        writes: none
+    """
+
+    NAME = "clear local costmap"
+
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self.call: Optional[ServiceCall] = None
 
     def initialise(self) -> None:

@@ -86,15 +86,18 @@ class SelectWaypoint(MissionBehaviour):
     (see the module doc); the target's id is the track's, its point and direction follow the
     track's estimate. Either way a target is cleared once it is finished or after a kidnap
     (``observation_clear_request``). SUCCESS when there is a target, FAILURE otherwise.
-    Reads ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``;
-    writes ``current_target``.
+
+    Blackboard:
+        reads: ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``
+        writes: ``current_target``
     """
 
+    NAME = "select waypoint"
     READS = ("observations", "gate_tracks", "finished_targets", "observation_clear_request")
     WRITES = ("current_target",)
 
-    def __init__(self, context: MissionContext, name: str = "select waypoint", fuse: Fusion = fuse_observations):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None, fuse: Fusion = fuse_observations):
+        super().__init__(context, name)
         self.fuse = fuse
         self._next_id = 0
         self._target: Optional[Target] = None

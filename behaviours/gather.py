@@ -6,6 +6,7 @@ requests other behaviours post for those keys.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 from py_trees.common import Status
 
@@ -17,12 +18,15 @@ from planning.rules import Cone, Gate, make_gate
 
 
 class SetMissionPoses(MissionBehaviour):
-    """Writes ``start`` and ``goal`` from the config."""
+    """Writes the mission's start and goal poses from the config.
 
+    Blackboard:
+        reads: none
+        writes: ``start``, ``goal``
+    """
+
+    NAME = "set mission poses"
     WRITES = ("start", "goal")
-
-    def __init__(self, context: MissionContext, name: str = "set mission poses"):
-        super().__init__(name, context)
 
     def update(self) -> Status:
         self.bb.start = self.config.start
@@ -31,16 +35,18 @@ class SetMissionPoses(MissionBehaviour):
 
 
 class GatherLocalization(MissionBehaviour):
-    """Writes ``pose``, ``localization_health`` and ``lost`` from the backend's estimate.
+    """Copies the backend's pose estimate and its health onto the blackboard.
 
     ``lost`` is the backend's verdict (health under its threshold). No estimate yet counts as
     not lost: the mission starts from the configured initial pose.
+
+    Blackboard:
+        reads: none
+        writes: ``pose``, ``localization_health``, ``lost``
     """
 
+    NAME = "gather localization"
     WRITES = ("pose", "localization_health", "lost")
-
-    def __init__(self, context: MissionContext, name: str = "gather localization"):
-        super().__init__(name, context)
 
     def update(self) -> Status:
         estimate = self.robot.pose_estimate()
@@ -55,12 +61,15 @@ class GatherLocalization(MissionBehaviour):
 
 
 class GatherKidnap(MissionBehaviour):
-    """Writes ``kidnapped`` (the lift flag)."""
+    """Copies the lift flag (Create3 ``/kidnap_status``) onto the blackboard.
 
+    Blackboard:
+        reads: none
+        writes: ``kidnapped``
+    """
+
+    NAME = "gather kidnap"
     WRITES = ("kidnapped",)
-
-    def __init__(self, context: MissionContext, name: str = "gather kidnap"):
-        super().__init__(name, context)
 
     def update(self) -> Status:
         self.bb.kidnapped = bool(self.robot.kidnapped())
@@ -68,12 +77,15 @@ class GatherKidnap(MissionBehaviour):
 
 
 class GatherScan(MissionBehaviour):
-    """Writes ``clearance_m``: the free distance around the robot from the latest scan."""
+    """The free distance around the robot (m) from the latest scan; None without a scan.
 
+    Blackboard:
+        reads: none
+        writes: ``clearance_m``
+    """
+
+    NAME = "gather scan"
     WRITES = ("clearance_m",)
-
-    def __init__(self, context: MissionContext, name: str = "gather scan"):
-        super().__init__(name, context)
 
     def update(self) -> Status:
         summary = self.robot.scan_summary()
@@ -87,13 +99,18 @@ class GatherObservations(MissionBehaviour):
     Appends the backend's new gate observations, drops those older than
     ``observation_max_age_s`` and keeps the newest ``queue_size``; empties the queue of
     everything stamped before an ``observation_clear_request``.
+
+    Blackboard:
+        reads: ``observation_clear_request``
+        writes: ``observations``
     """
 
+    NAME = "gather observations"
     READS = ("observation_clear_request",)
     WRITES = ("observations",)
 
-    def __init__(self, context: MissionContext, name: str = "gather observations"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self._queue: list = []
 
     def update(self) -> Status:
@@ -116,13 +133,15 @@ class LatchRelocalization(MissionBehaviour):
     """Owns ``relocalization_needed``: latched by a kidnap request, released by success.
 
     needed = the latest ``relocalization_request`` is newer than ``relocalization_done``.
+
+    Blackboard:
+        reads: ``relocalization_request``, ``relocalization_done``
+        writes: ``relocalization_needed``
     """
 
+    NAME = "latch relocalization"
     READS = ("relocalization_request", "relocalization_done")
     WRITES = ("relocalization_needed",)
-
-    def __init__(self, context: MissionContext, name: str = "latch relocalization"):
-        super().__init__(name, context)
 
     def update(self) -> Status:
         needed = self.bb.relocalization_request > self.bb.relocalization_done
@@ -138,14 +157,19 @@ class ShareKnownCones(MissionBehaviour):
     colour within ``merge_radius`` (running mean); gates are formed from observations whose
     both cones are real. The port is told only when something changed. Cleared on a kidnap
     request (positions seen under a wrong pose would block good paths).
+
+    Blackboard:
+        reads: ``observations``, ``observation_clear_request``
+        writes: ``known_cones``, ``known_gates``
     """
 
+    NAME = "share known cones"
     READS = ("observations", "observation_clear_request")
     WRITES = ("known_cones", "known_gates")
     MERGE_RADIUS_M = 0.35
 
-    def __init__(self, context: MissionContext, name: str = "share known cones"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self._cones: list[list] = []  # [x_sum, y_sum, n, colour]
         self._gates: list[tuple[int, int]] = []  # indices into _cones (left, right)
         self._seen: set = set()
@@ -208,14 +232,20 @@ class TrackGates(MissionBehaviour):
     port the tracker's planning constraints: the real cones and the gates (passed ones
     included) with their legal direction, so that a gate approached from its exit side is a
     one-way door. Tracker records go out as ``gate_track`` events.
+
+    Blackboard:
+        reads: ``observations``, ``observation_clear_request``, ``pose``, ``lost``, ``kidnapped``,
+            ``relocalization_needed``
+        writes: ``gate_tracks``
     """
 
+    NAME = "track gates"
     READS = ("observations", "observation_clear_request", "pose", "lost", "kidnapped",
              "relocalization_needed")
     WRITES = ("gate_tracks",)
 
-    def __init__(self, context: MissionContext, name: str = "track gates"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         cfg = self.config.waypoints
         params = TrackParams(gate_radius=cfg.track_association_m, confirm_after=max(1, cfg.min_observations),
                              max_age_tentative=cfg.observation_max_age_s)

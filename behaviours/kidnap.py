@@ -12,17 +12,22 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from behaviours.base import MissionBehaviour, MissionContext
+from behaviours.base import MissionBehaviour
 
 
 class HandleKidnap(MissionBehaviour):
-    """Reads ``kidnapped``, ``lost``; writes ``relocalization_request``, ``observation_clear_request``."""
+    """handle kidnap -- stop, drop the observations, request relocalization (see the module doc).
 
+    RUNNING while the robot is lifted and until a higher branch takes over.
+
+    Blackboard:
+        reads: ``kidnapped``, ``lost``
+        writes: ``relocalization_request``, ``observation_clear_request``
+    """
+
+    NAME = "handle kidnap"
     READS = ("kidnapped", "lost")
     WRITES = ("relocalization_request", "observation_clear_request")
-
-    def __init__(self, context: MissionContext, name: str = "handle kidnap"):
-        super().__init__(name, context)
 
     def initialise(self) -> None:
         now = self.now()

@@ -18,8 +18,8 @@ from planning.geometry import Pose2D
 class _GoalKeeper(MissionBehaviour):
     """Holds the id of the one goal this behaviour owns and cancels it when preempted."""
 
-    def __init__(self, name: str, context: MissionContext):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self.goal_id: Optional[int] = None
         self.goal: Optional[Pose2D] = None
 
@@ -50,14 +50,17 @@ class NavigateToWaypoint(_GoalKeeper):
     backend time: a far gate that is being approached never times out. The finished target
     is recorded (reached or failed) and never targeted again.
 
-    Reads ``current_target``, ``pose``; writes ``finished_targets``.
+    Blackboard:
+        reads: ``current_target``, ``pose``
+        writes: ``finished_targets``
     """
 
+    NAME = "navigate to waypoint"
     READS = ("current_target", "pose")
     WRITES = ("finished_targets",)
 
-    def __init__(self, context: MissionContext, name: str = "navigate to waypoint"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self.target: Optional[Target] = None
         self.best_distance = float("inf")
         self.last_progress = 0.0
@@ -123,14 +126,17 @@ class NavigateToFinalGoal(_GoalKeeper):
     A failed goal is re-sent up to ``final_goal.max_attempts`` times; then FAILURE and
     ``final_goal_failed`` (the mission ends with reason ``no_legal_path``).
 
-    Reads ``goal``; writes ``final_goal_failed``.
+    Blackboard:
+        reads: ``goal``
+        writes: ``final_goal_failed``
     """
 
+    NAME = "navigate to final goal"
     READS = ("goal",)
     WRITES = ("final_goal_failed",)
 
-    def __init__(self, context: MissionContext, name: str = "navigate to final goal"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self.failures = 0
 
     def initialise(self) -> None:

@@ -1,17 +1,4 @@
-"""relocalize: re-initialise localization and move so that it converges.
-
-One attempt: ask the backend for a global re-initialisation (bounded by
-``request_timeout_s``), then the seed's manoeuvre -- a circle of radius
-``circle_radius_m`` at ``circle_speed_m_s`` (one full turn) where the scan shows room
-for it, otherwise one turn in place -- then stand still for ``pause_fraction`` of the
-manoeuvre's time to look for cones. SUCCESS when localization health is back (not
-``lost``) for ``settle_s`` at the end of an attempt: ``relocalization_done`` is written,
-which releases the latch. After ``max_attempts`` failed attempts the behaviour writes
-``relocalization_failed`` (the mission ends with reason ``localization_lost`` instead of
-driving blind) and holds the robot still.
-
-Reads ``lost``, ``clearance_m``; writes ``relocalization_done``, ``relocalization_failed``.
-"""
+"""relocalize: re-initialise localization and move so that it converges."""
 from __future__ import annotations
 
 import math
@@ -24,11 +11,29 @@ from behaviours.robot import ServiceCall
 
 
 class Relocalize(MissionBehaviour):
+    """relocalize -- global re-initialisation, a manoeuvre, a pause; up to ``max_attempts``.
+
+    One attempt: ask the backend for a global re-initialisation (bounded by
+    ``request_timeout_s``), then the seed's manoeuvre -- a circle of radius
+    ``circle_radius_m`` at ``circle_speed_m_s`` (one full turn) where the scan shows room
+    for it, otherwise one turn in place -- then stand still for ``pause_fraction`` of the
+    manoeuvre's time to look for cones. SUCCESS when localization health is back (not
+    ``lost``) for ``settle_s`` at the end of an attempt: ``relocalization_done`` is written,
+    which releases the latch. After ``max_attempts`` failed attempts the behaviour writes
+    ``relocalization_failed`` (the mission ends with reason ``localization_lost`` instead of
+    driving blind) and holds the robot still.
+
+    Blackboard:
+        reads: ``lost``, ``clearance_m``
+        writes: ``relocalization_done``, ``relocalization_failed``
+    """
+
+    NAME = "relocalize"
     READS = ("lost", "clearance_m")
     WRITES = ("relocalization_done", "relocalization_failed")
 
-    def __init__(self, context: MissionContext, name: str = "relocalize"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self.attempt = 0
         self.phase = "idle"
         self.phase_end = 0.0

@@ -1,7 +1,8 @@
 """The robot port: the one interface between decision code and the world.
 
 Every backend (the in-process simulator, the ROS 2 adapter, the scripted test backend)
-implements :class:`Robot`. Behaviours talk to nothing else besides the blackboard.
+implements :class:`Robot`; :class:`NullRobot` is the backend of an empty world, for building
+(and drawing) the tree where there is no backend. Behaviours talk to nothing else besides the blackboard.
 
 Conventions: poses in the ``map`` frame (REP-105), metres and radians, velocities in
 m/s and rad/s in ``base_link`` (x forward, z up). Time is the backend's clock in seconds
@@ -114,8 +115,8 @@ class PlanningConstraints:
 
     cones: real cones (obstacles, base radius 0.075 m).
     gates: gates with their legal direction; a gate approached from its wrong side is a
-           closed one-way door, and its outer flanks (cone to nearest wall) are closed.
-    passed: gates already passed (still constrain the path on their correct side).
+           closed one-way door, and its outer flanks (cone to nearest wall) are closed;
+           gates already passed stay in the list (they still constrain the path).
     """
 
     cones: Sequence[Cone] = field(default_factory=tuple)
@@ -172,3 +173,54 @@ class Robot(Protocol):
     # -- planning input -----------------------------------------------------------
     def set_planning_constraints(self, constraints: PlanningConstraints) -> None:
         """Tell the planner the known cones and gates (Nav2 costmap points on the robot)."""
+
+
+class NullRobot:
+    """A :class:`Robot` in an empty world with a stopped clock: no pose, scan or observations
+    ever; goals are unknown to it and service calls fail at once. Enough to build and draw the
+    tree (``cone-mission tree``) without a backend; a mission ticked over it never ends."""
+
+    def now(self) -> float:
+        return 0.0
+
+    def navigate_to(self, goal: Pose2D) -> int:
+        return 0
+
+    def goal_state(self, goal_id: int) -> GoalState:
+        return GoalState(goal_id, GoalStatus.UNKNOWN)
+
+    def cancel_goal(self, goal_id: int) -> None:
+        return None
+
+    def drive(self, v: float, w: float) -> None:
+        return None
+
+    def stop(self) -> None:
+        return None
+
+    def clear_local_costmap(self) -> ServiceCall:
+        return self._no_service("clear_local_costmap")
+
+    def request_relocalization(self, around: Optional[Pose2D] = None, std_xy: float = 0.5,
+                               std_yaw: float = 0.5) -> ServiceCall:
+        return self._no_service("relocalization")
+
+    def pose_estimate(self) -> Optional[PoseEstimate]:
+        return None
+
+    def kidnapped(self) -> bool:
+        return False
+
+    def scan_summary(self) -> Optional[ScanSummary]:
+        return None
+
+    def take_gate_observations(self) -> list[GateObservation]:
+        return []
+
+    def set_planning_constraints(self, constraints: PlanningConstraints) -> None:
+        return None
+
+    def _no_service(self, name: str) -> ServiceCall:
+        call = ServiceCall(name, self.now())
+        call.fail("no backend")
+        return call

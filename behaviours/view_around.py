@@ -1,16 +1,4 @@
-"""view around: look left and right for cones after a waypoint, when none is pending.
-
-The seed's sequence by angles relative to the heading at the start (default: stop, right
-15 deg, stop, left 30 deg, stop, right 15 deg back to the start heading, stop), each stop
-``pause_s`` long. Turns are closed-loop on the estimated yaw with a trapezoidal rate
-profile within ``turn_rate_rad_s`` and ``angular_accel_rad_s2``. The tree bounds the whole
-with a :class:`~behaviours.timeout.ClockTimeout` of ``time_limit_s``. However it ends,
-``view_around_done_for`` records the finished target it ran for, so it runs once per
-finished target (the seed's manoeuvre sent the robot back to passed cones; here finished
-targets are never chosen again).
-
-Reads ``pose``, ``finished_targets``; writes ``view_around_done_for``.
-"""
+"""view around: look left and right for cones after a waypoint, when none is pending."""
 from __future__ import annotations
 
 import math
@@ -33,11 +21,29 @@ def turn_rate(error: float, previous: float, dt: float, max_rate: float, accel: 
 
 
 class ViewAround(MissionBehaviour):
+    """view around -- turn to a few headings and pause at each; SUCCESS after the last pause,
+    FAILURE when a turn has no pose estimate to close the loop on.
+
+    The seed's sequence by angles relative to the heading at the start (default: stop, right
+    15 deg, stop, left 30 deg, stop, right 15 deg back to the start heading, stop), each stop
+    ``pause_s`` long. Turns are closed-loop on the estimated yaw with a trapezoidal rate
+    profile within ``turn_rate_rad_s`` and ``angular_accel_rad_s2``. The tree bounds the whole
+    with a :class:`~behaviours.timeout.ClockTimeout` of ``time_limit_s``. However it ends,
+    ``view_around_done_for`` records the finished target it ran for, so it runs once per
+    finished target (the seed's manoeuvre sent the robot back to passed cones; here finished
+    targets are never chosen again).
+
+    Blackboard:
+        reads: ``pose``, ``finished_targets``
+        writes: ``view_around_done_for``
+    """
+
+    NAME = "view around"
     READS = ("pose", "finished_targets")
     WRITES = ("view_around_done_for",)
 
-    def __init__(self, context: MissionContext, name: str = "view around"):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
         self.steps: list[tuple[str, float]] = []
         self.index = 0
         self.step_started = 0.0

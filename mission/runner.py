@@ -46,14 +46,17 @@ class MissionRunner:
     MAX_CONSECUTIVE_ERRORS = 10
 
     def __init__(self, config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-                 fuse: Optional[Fusion] = None, snapshot: bool = True, grid: Any = None):
+                 fuse: Optional[Fusion] = None, snapshot: bool = True, grid: Any = None,
+                 namespace: str = blackboard.NAMESPACE):
         """``snapshot``: keep py_trees' SnapshotVisitor so that :meth:`tree_text` can mark the
         ticked path (it costs about a third of a tick; fast batch runs switch it off).
-        ``grid``: the static map, for the gate tracker's map checks (None: none)."""
+        ``grid``: the static map, for the gate tracker's map checks (None: none).
+        ``namespace``: the tree's blackboard namespace (one runner per namespace at a time)."""
         self.config = config
         self.robot = robot
         self.emit = emit
-        self.tree = build_tree(config, robot, emit, fuse, grid)
+        self.namespace = namespace
+        self.tree = build_tree(config, robot, emit, fuse, grid, namespace)
         self.root = self.tree.root
         self._priorities = branch_node(self.root, "priorities")
         self._nodes = list(self.root.iterate())
@@ -61,7 +64,7 @@ class MissionRunner:
         if snapshot:
             self.snapshot = py_trees.visitors.SnapshotVisitor()
             self.tree.visitors.append(self.snapshot)
-        self._phase = blackboard.attach("MissionRunner", writes=("mission_phase",))
+        self._phase = blackboard.attach("MissionRunner", writes=("mission_phase",), namespace=namespace)
         self.ticks = 0
         self.errors = 0
         self._consecutive_errors = 0
@@ -114,9 +117,9 @@ class MissionRunner:
         if status == Status.SUCCESS:
             return Outcome(True, True, "goal_reached")
         if status == Status.FAILURE:
-            if blackboard.read("relocalization_failed"):
+            if blackboard.read("relocalization_failed", self.namespace):
                 return Outcome(True, False, "localization_lost")
-            if blackboard.read("final_goal_failed"):
+            if blackboard.read("final_goal_failed", self.namespace):
                 return Outcome(True, False, "no_legal_path")
             return Outcome(True, False, "error")
         return Outcome(False, False, "")
@@ -142,7 +145,7 @@ class MissionRunner:
             "tick": self.ticks,
             "active_branch": self.last_phase,
             "status": {node.name: node.status.name for node in self._nodes},
-            "blackboard": blackboard_summary(),
+            "blackboard": blackboard_summary(self.namespace),
         }
 
 
@@ -150,25 +153,28 @@ def _num(x: float, digits: int = 3) -> Optional[float]:
     return round(x, digits) if math.isfinite(x) else None
 
 
-def blackboard_summary() -> dict[str, Any]:
-    """The key blackboard values, JSON-ready (map frame, m, rad)."""
-    pose = blackboard.read("pose")
-    target = blackboard.read("current_target")
-    finished = blackboard.read("finished_targets")
+def blackboard_summary(namespace: str = blackboard.NAMESPACE) -> dict[str, Any]:
+    """The key blackboard values of the tree in ``namespace``, JSON-ready (map frame, m, rad)."""
+    def read(key: str) -> Any:
+        return blackboard.read(key, namespace)
+
+    pose = read("pose")
+    target = read("current_target")
+    finished = read("finished_targets")
     return {
         "pose": None if pose is None else [_num(pose.pose.x), _num(pose.pose.y), _num(pose.pose.yaw)],
-        "localization_health": _num(blackboard.read("localization_health")),
-        "lost": blackboard.read("lost"),
-        "kidnapped": blackboard.read("kidnapped"),
-        "relocalization_needed": blackboard.read("relocalization_needed"),
-        "observations": len(blackboard.read("observations")),
+        "localization_health": _num(read("localization_health")),
+        "lost": read("lost"),
+        "kidnapped": read("kidnapped"),
+        "relocalization_needed": read("relocalization_needed"),
+        "observations": len(read("observations")),
         "current_target": None if target is None else {
             "id": target.target_id, "x": _num(target.point.x), "y": _num(target.point.y)},
         "reached": sum(f.outcome == "reached" for f in finished),
         "failed": sum(f.outcome == "failed" for f in finished),
-        "known_cones": len(blackboard.read("known_cones")),
-        "gate_tracks": _tracks_summary(blackboard.read("gate_tracks")),
-        "mission_phase": blackboard.read("mission_phase"),
+        "known_cones": len(read("known_cones")),
+        "gate_tracks": _tracks_summary(read("gate_tracks")),
+        "mission_phase": read("mission_phase"),
     }
 
 

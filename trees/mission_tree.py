@@ -53,18 +53,26 @@ FUSIONS = ("tracks", "seed")
 
 
 def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-               fuse: Fusion = fuse_observations, grid: Any = None) -> py_trees.behaviour.Behaviour:
-    """Build the mission tree's root for ``config`` over ``robot`` (and reset the blackboard).
+               fuse: Fusion = fuse_observations, grid: Any = None,
+               namespace: str = blackboard.NAMESPACE) -> py_trees.behaviour.Behaviour:
+    """Build the mission tree's root for ``config`` over ``robot``.
 
     ``config.waypoints.fusion`` picks the waypoint policy: ``tracks`` (gate tracker: the last
     gather step is ``track gates``) or ``seed`` (``share known cones``; ``fuse`` is the fusion
     function). ``grid``: the static map (OccupancyGrid-like) the gate tracker rejects tracks
-    with (outside the map, in walls, in unknown space); None = no map checks."""
+    with (outside the map, in walls, in unknown space); None = no map checks.
+
+    The tree's keys live in the blackboard ``namespace`` (default ``/mission``), which this
+    resets (:func:`behaviours.blackboard.reset`): nothing outside it is touched, so trees in
+    distinct namespaces run side by side in one process; building again in the same namespace
+    replaces the tree built there before (do not tick the old one).
+
+    To draw the structure without a backend, pass :class:`behaviours.robot.NullRobot`."""
     fusion = config.waypoints.fusion
     if fusion not in FUSIONS:
         raise ValueError(f"waypoints.fusion must be one of {', '.join(FUSIONS)}, got {fusion!r}")
-    blackboard.reset()
-    ctx = MissionContext(robot=robot, config=config, emit=emit, grid=grid)
+    blackboard.reset(namespace)
+    ctx = MissionContext(robot=robot, config=config, emit=emit, grid=grid, namespace=namespace)
     clock = robot.now
 
     share = TrackGates(ctx) if fusion == "tracks" else ShareKnownCones(ctx)
@@ -103,9 +111,10 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
 
 
 def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
-               fuse: Optional[Fusion] = None, grid: Any = None) -> py_trees.trees.BehaviourTree:
+               fuse: Optional[Fusion] = None, grid: Any = None,
+               namespace: str = blackboard.NAMESPACE) -> py_trees.trees.BehaviourTree:
     """The mission tree wrapped in a py_trees ``BehaviourTree`` (setup done); see :func:`build_root`."""
-    root = build_root(config, robot, emit, fuse or fuse_observations, grid)
+    root = build_root(config, robot, emit, fuse or fuse_observations, grid, namespace)
     tree = py_trees.trees.BehaviourTree(root)
     tree.setup(timeout=15.0)
     return tree

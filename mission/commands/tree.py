@@ -18,24 +18,21 @@ import py_trees
 from py_trees.common import Status
 
 from behaviours.config import MissionConfig, load_config
+from behaviours.robot import NullRobot
 from planning.errors import InputError
 from planning.geometry import Pose2D
 
 FORMATS = ("unicode", "ascii", "dot", "svg", "png")
 STATUS_COLOURS = {"SUCCESS": "green", "FAILURE": "red", "RUNNING": "blue", "INVALID": "gray"}
-
-
-class _StructureOnly:
-    """A port stand-in that only tells the time: enough to build (never tick) the tree."""
-
-    def now(self) -> float:
-        return 0.0
+DISPLAY_NAMESPACE = "/mission_display"
 
 
 def build_for_display(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """The tree's structure over the empty-world port (it is drawn, never ticked), in a
+    blackboard namespace of its own."""
     from trees.mission_tree import build_root
 
-    return build_root(config, _StructureOnly())  # type: ignore[arg-type]
+    return build_root(config, NullRobot(), namespace=DISPLAY_NAMESPACE)
 
 
 def load_tick(run_dir: Path, at: float) -> dict:
