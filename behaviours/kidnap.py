@@ -21,12 +21,12 @@ class HandleKidnap(MissionBehaviour):
     RUNNING while the robot is lifted and until a higher branch takes over.
 
     Blackboard:
-        reads: ``kidnapped``, ``lost``
+        reads: ``kidnapped``
         writes: ``relocalization_request``, ``observation_clear_request``
     """
 
     NAME = "handle kidnap"
-    READS = ("kidnapped", "lost")
+    READS = ("kidnapped",)
     WRITES = ("relocalization_request", "observation_clear_request")
 
     def initialise(self) -> None:

@@ -178,7 +178,8 @@ class Robot(Protocol):
 class NullRobot:
     """A :class:`Robot` in an empty world with a stopped clock: no pose, scan or observations
     ever; goals are unknown to it and service calls fail at once. Enough to build and draw the
-    tree (``cone-mission tree``) without a backend; a mission ticked over it never ends."""
+    tree (``cone-mission tree``) without a backend. A mission ticked over it ends with
+    ``no_legal_path`` once every attempt at the final goal came back unknown."""
 
     def now(self) -> float:
         return 0.0
