@@ -5,8 +5,8 @@ Two policies, chosen by ``waypoints.fusion`` in the config:
 * ``tracks`` (default): the gate tracker (localization.tracks, run by the gather behaviour
   TrackGates, snapshot in ``gate_tracks``) replaces the seed's average. The target is the
   nearest confirmed, legal, not yet passed gate or single cone the robot is on the entry side
-  of (the tracker's ``targets_ahead`` / ``select_target``), never one reached or failed
-  before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
+  of (the tracker's ``targets_ahead``: ``selectable`` in the snapshot), never one reached or
+  failed before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
   and direction following the track's estimate, until it is finished (reached or given up)
   or its track is gone (a kidnap); a gate passed on the way to it is never targeted.
 * ``seed``: the seed averaged the queued observations after dropping those farther than
@@ -79,7 +79,7 @@ def goal_beyond(point: Point2D, direction: float, beyond_m: float) -> Pose2D:
 
 
 class SelectWaypoint(MissionBehaviour):
-    """select waypoint -- writes ``current_target`` (its one writer) by the config's policy.
+    """select waypoint -- the target to pursue, chosen by the config's policy.
 
     ``fusion: seed``: fuses pending observations; keeps the target's id while the fused point
     stays within ``finished_radius_m`` of it. ``fusion: tracks``: picks from ``gate_tracks``
