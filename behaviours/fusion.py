@@ -5,8 +5,8 @@ Two policies, chosen by ``waypoints.fusion`` in the config:
 * ``tracks`` (default): the gate tracker (localization.tracks, run by the gather behaviour
   TrackGates, snapshot in ``gate_tracks``) replaces the seed's average. The target is the
   nearest confirmed, legal, not yet passed gate or single cone the robot is on the entry side
-  of (the tracker's ``targets_ahead`` / ``select_target``), never one reached or failed
-  before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
+  of (the tracker's ``targets_ahead``: ``selectable`` in the snapshot), never one reached or
+  failed before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
   and direction following the track's estimate, until it is finished (reached or given up)
   or its track is gone (a kidnap); a gate passed on the way to it is never targeted.
 * ``seed``: the seed averaged the queued observations after dropping those farther than
@@ -79,22 +79,25 @@ def goal_beyond(point: Point2D, direction: float, beyond_m: float) -> Pose2D:
 
 
 class SelectWaypoint(MissionBehaviour):
-    """select waypoint -- writes ``current_target`` (its one writer) by the config's policy.
+    """select waypoint -- the target to pursue, chosen by the config's policy.
 
     ``fusion: seed``: fuses pending observations; keeps the target's id while the fused point
     stays within ``finished_radius_m`` of it. ``fusion: tracks``: picks from ``gate_tracks``
     (see the module doc); the target's id is the track's, its point and direction follow the
     track's estimate. Either way a target is cleared once it is finished or after a kidnap
     (``observation_clear_request``). SUCCESS when there is a target, FAILURE otherwise.
-    Reads ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``;
-    writes ``current_target``.
+
+    Blackboard:
+        reads: ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``
+        writes: ``current_target``
     """
 
+    NAME = "select waypoint"
     READS = ("observations", "gate_tracks", "finished_targets", "observation_clear_request")
     WRITES = ("current_target",)
 
-    def __init__(self, context: MissionContext, name: str = "select waypoint", fuse: Fusion = fuse_observations):
-        super().__init__(name, context)
+    def __init__(self, context: MissionContext, name: Optional[str] = None, fuse: Fusion = fuse_observations):
+        super().__init__(context, name)
         self.fuse = fuse
         self._next_id = 0
         self._target: Optional[Target] = None
