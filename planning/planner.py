@@ -34,7 +34,7 @@ import heapq
 import logging
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -239,6 +239,156 @@ def _goal_candidates(costmap: Costmap, weights: np.ndarray, goal_xy, tolerance: 
     return np.stack([cy[order], cx[order]], axis=1)
 
 
+@dataclass(frozen=True)
+class _Request:
+    """A checked plan request: start and goal (map frame, m), tolerance (m, >= 0), the search
+    cells (iy, ix) and the backend."""
+
+    sx: float
+    sy: float
+    gx: float
+    gy: float
+    tolerance: float
+    start: Tuple[int, int]
+    goal_cell: Tuple[int, int]
+    fast: bool
+
+
+def _check_request(costmap: Costmap, start_xy, goal_xy, tolerance, use_astar: bool,
+                   method: str) -> Optional[_Request]:
+    """The request in cells, or None (non-finite input, logged; start off the map).
+
+    Raises ValueError for an unknown method, RuntimeError for ``"pyastar2d"`` when missing.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    sx, sy, gx, gy = (float(v) for v in (start_xy[0], start_xy[1], goal_xy[0], goal_xy[1]))
+    if not all(math.isfinite(v) for v in (sx, sy, gx, gy, float(tolerance))):
+        # bad data in a running pipeline: no plan, never a crash
+        _log.warning("plan_path: non-finite start %r / goal %r / tolerance %r: no plan",
+                     start_xy, goal_xy, tolerance)
+        return None
+    if method == "pyastar2d" and _pyastar2d is None:
+        raise RuntimeError("plan_path(method='pyastar2d'): the pyastar2d package is not installed")
+    fast = use_astar and _pyastar2d is not None and method in ("auto", "pyastar2d")
+    grid = costmap.grid
+    six, siy = grid.world_to_cell(sx, sy)
+    if not grid.in_bounds(six, siy):
+        return None
+    gix, giy = grid.world_to_cell(gx, gy)
+    return _Request(sx, sy, gx, gy, max(float(tolerance), 0.0), (siy, six), (giy, gix), fast)
+
+
+def _reachable_labels(costmap: Costmap, weights: np.ndarray, start: Tuple[int, int],
+                      esc_y: np.ndarray, esc_x: np.ndarray) -> set:
+    """Component labels the start can reach: its own, or (a blocked start) those of the
+    traversable cells touching the escape zone or the start cell."""
+    lab = _labels(costmap)
+    if np.isfinite(weights[start]):
+        return {int(lab[start])}
+    ys = np.concatenate([esc_y, [start[0]]])
+    xs = np.concatenate([esc_x, [start[1]]])
+    found = set()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            yy, xx = ys + dy, xs + dx
+            ok = (yy >= 0) & (yy < costmap.height) & (xx >= 0) & (xx < costmap.width)
+            found.update(int(v) for v in np.unique(lab[yy[ok], xx[ok]]))
+    found.discard(0)
+    return found
+
+
+def _searcher(costmap: Costmap, weights: np.ndarray, req: _Request, use_astar: bool,
+              esc_y: np.ndarray, esc_x: np.ndarray) -> Callable:
+    """``search(target (iy, ix)) -> (N, 2) (iy, ix) cells or None`` on the request's backend,
+    with the escape cells opened (``ESCAPE_WEIGHT``) when the start is blocked."""
+    start = req.start
+    if req.fast:
+        w_search = weights
+        if esc_y.size:
+            w_search = weights.copy()
+            w_search[esc_y, esc_x] = ESCAPE_WEIGHT
+
+        def search(target):
+            path = _pyastar_search(w_search, start, target)
+            return None if path is None else np.asarray(path, dtype=np.int64).reshape(-1, 2)
+        return search
+    wl = _exact_list(costmap)
+    W = costmap.width + 2
+
+    def search(target):
+        saved = []
+        for yy, xx in zip(esc_y.tolist(), esc_x.tolist()):
+            i = (yy + 1) * W + xx + 1
+            saved.append((i, wl[i]))
+            wl[i] = ESCAPE_WEIGHT
+        try:
+            cells = _exact_search(wl, costmap.width, costmap.height, start, target, use_astar)
+        finally:
+            for i, v in saved:
+                wl[i] = v
+        return None if cells is None else np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    return search
+
+
+def _search_goal(costmap: Costmap, search: Callable, candidates: np.ndarray, goal_cell,
+                 reachable: Callable[[], set]):
+    """(cells, target) of the first goal candidate the search reaches, or (None, None).
+
+    The goal cell itself is tried first, before labelling, when it heads the candidates and
+    no labels are cached; then candidates in reachable components, at most four searches."""
+    cells = target = None
+    first = (int(candidates[0][0]), int(candidates[0][1]))
+    if first == goal_cell and costmap._cache.get("labels") is None:
+        cells, target = search(first), first
+    if cells is not None:
+        return cells, target
+    labels = _labels(costmap)
+    ok = reachable()
+    tried = 0
+    for cy, cx in candidates:
+        cand = (int(cy), int(cx))
+        if int(labels[cand]) not in ok or cand == target:
+            continue
+        cells = search(cand)
+        tried += 1
+        if cells is not None:
+            return cells, cand
+        if tried >= 4:  # the escape zone can over-estimate reachability; stop early
+            break
+    return None, None
+
+
+def _escape_cost(costmap: Costmap, cells: np.ndarray) -> float:
+    """Cost of a cell path as searched from a blocked start: blocked cells at ESCAPE_WEIGHT."""
+    c = costmap.cost[cells[1:, 0], cells[1:, 1]]
+    entered = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
+    steps = np.abs(np.diff(cells, axis=0))
+    length = np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)
+    return float(np.sum(length * entered) * costmap.resolution)
+
+
+def _cell_points(costmap: Costmap, cells: np.ndarray, req: _Request, target) -> np.ndarray:
+    """(N >= 2, 2) map-frame points of a cell path: the start itself, the cell centres, and the
+    goal itself when its cell was reached."""
+    wx, wy = costmap.grid.cell_to_world(cells[:, 1], cells[:, 0])
+    pts = np.stack([np.atleast_1d(wx), np.atleast_1d(wy)], axis=1)
+    if len(pts) == 1:
+        pts = np.vstack([pts, pts])
+    pts[0] = (req.sx, req.sy)
+    pts[-1] = (req.gx, req.gy) if target == req.goal_cell else pts[-1]
+    return pts
+
+
+def _smoothed(costmap: Costmap, pts: np.ndarray) -> np.ndarray:
+    """String-pulled and resampled points; the escape from a blocked start is left as
+    searched, smoothing starts at the first free cell."""
+    own = costmap.costs_at_world(pts[:, 0], pts[:, 1])
+    k = int(np.argmax(own < INSCRIBED)) if np.any(own < INSCRIBED) else len(pts) - 1
+    tail = resample_path(prune_path(costmap, pts[k:]), costmap.resolution)
+    return np.vstack([pts[:k], tail])
+
+
 def plan_path(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[float],
               tolerance: float = 0.5, use_astar: bool = True, *, method: str = "auto",
               smooth: Optional[bool] = None) -> Optional[Plan]:
@@ -255,129 +405,32 @@ def plan_path(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[flo
     points; ``cells`` always holds the searched cell path.
     Non-finite coordinates give None (logged); an unknown method raises ValueError.
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    sx, sy, gx, gy = (float(v) for v in (start_xy[0], start_xy[1], goal_xy[0], goal_xy[1]))
-    if not all(math.isfinite(v) for v in (sx, sy, gx, gy, float(tolerance))):
-        # bad data in a running pipeline: no plan, never a crash
-        _log.warning("plan_path: non-finite start %r / goal %r / tolerance %r: no plan",
-                     start_xy, goal_xy, tolerance)
+    req = _check_request(costmap, start_xy, goal_xy, tolerance, use_astar, method)
+    if req is None:
         return None
-    tolerance = max(float(tolerance), 0.0)
-    if method == "pyastar2d" and _pyastar2d is None:
-        raise RuntimeError("plan_path(method='pyastar2d'): the pyastar2d package is not installed")
-    fast = use_astar and _pyastar2d is not None and method in ("auto", "pyastar2d")
-    grid = costmap.grid
-    six, siy = grid.world_to_cell(sx, sy)
-    if not grid.in_bounds(six, siy):
-        return None
-    start = (siy, six)
     weights = cached_weights(costmap)
-    candidates = _goal_candidates(costmap, weights, (gx, gy), tolerance)
+    candidates = _goal_candidates(costmap, weights, (req.gx, req.gy), req.tolerance)
     if len(candidates) == 0:
         return None
-    gcell = grid.world_to_cell(gx, gy)
-    goal_cell = (gcell[1], gcell[0])
-
     esc_y, esc_x = (np.zeros(0, np.int64),) * 2
-    if not np.isfinite(weights[start]):
-        esc_y, esc_x = _escape_cells(costmap, start)
-
-    def reachable_labels() -> set:
-        lab = _labels(costmap)
-        if np.isfinite(weights[start]):
-            return {int(lab[start])}
-        # Labels of traversable cells touching the escape zone (or the start cell).
-        ys = np.concatenate([esc_y, [start[0]]])
-        xs = np.concatenate([esc_x, [start[1]]])
-        found = set()
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                yy, xx = ys + dy, xs + dx
-                ok = (yy >= 0) & (yy < costmap.height) & (xx >= 0) & (xx < costmap.width)
-                found.update(int(v) for v in np.unique(lab[yy[ok], xx[ok]]))
-        found.discard(0)
-        return found
-
-    # Search backend, with the escape cells opened when the start is blocked.
-    if fast:
-        if esc_y.size:
-            w_search = weights.copy()
-            w_search[esc_y, esc_x] = ESCAPE_WEIGHT
-        else:
-            w_search = weights
-
-        def search(target):
-            path = _pyastar_search(w_search, start, target)
-            return None if path is None else np.asarray(path, dtype=np.int64).reshape(-1, 2)
-    else:
-        wl = _exact_list(costmap)
-        W = costmap.width + 2
-
-        def search(target):
-            saved = []
-            for yy, xx in zip(esc_y.tolist(), esc_x.tolist()):
-                i = (yy + 1) * W + xx + 1
-                saved.append((i, wl[i]))
-                wl[i] = ESCAPE_WEIGHT
-            try:
-                cells = _exact_search(wl, costmap.width, costmap.height, start, target, use_astar)
-            finally:
-                for i, v in saved:
-                    wl[i] = v
-            return None if cells is None else np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-
-    cells = None
-    target = None
-    first = (int(candidates[0][0]), int(candidates[0][1]))
-    if first == goal_cell and costmap._cache.get("labels") is None:
-        # Common case: the goal cell itself is traversable; try it before labelling.
-        cells = search(first)
-        target = first
-    if cells is None:
-        labels = _labels(costmap)
-        ok = reachable_labels()
-        tried = 0
-        for cy, cx in candidates:
-            cand = (int(cy), int(cx))
-            if int(labels[cand]) not in ok or cand == target:
-                continue
-            cells = search(cand)
-            tried += 1
-            if cells is not None:
-                target = cand
-                break
-            if tried >= 4:  # the escape zone can over-estimate reachability; stop early
-                break
+    if not np.isfinite(weights[req.start]):
+        esc_y, esc_x = _escape_cells(costmap, req.start)
+    search = _searcher(costmap, weights, req, use_astar, esc_y, esc_x)
+    cells, target = _search_goal(costmap, search, candidates, req.goal_cell,
+                                 lambda: _reachable_labels(costmap, weights, req.start, esc_y, esc_x))
     if cells is None:
         return None
-
-    if fast if smooth is None else smooth:
-        cost = 0.0  # evaluated on the smoothed points below
+    pts = _cell_points(costmap, cells, req, target)
+    if req.fast if smooth is None else smooth:
+        pts = _smoothed(costmap, pts)
+        cost = polyline_cost(costmap, pts)
     elif esc_y.size:  # cost with the escape cells' weight, as searched
-        c = costmap.cost[cells[1:, 0], cells[1:, 1]]
-        entered = np.where(c >= INSCRIBED, ESCAPE_WEIGHT, WEIGHT_LUT64[np.minimum(c, INSCRIBED - 1)])
-        steps = np.abs(np.diff(cells, axis=0))
-        length = np.where(steps.sum(axis=1) == 2, SQRT2, 1.0)
-        cost = float(np.sum(length * entered) * costmap.resolution)
+        cost = _escape_cost(costmap, cells)
     else:
         cost = path_cost(costmap, cells)
-    wx, wy = grid.cell_to_world(cells[:, 1], cells[:, 0])
-    pts = np.stack([np.atleast_1d(wx), np.atleast_1d(wy)], axis=1)
-    if len(pts) == 1:
-        pts = np.vstack([pts, pts])
-    pts[0] = (sx, sy)
-    pts[-1] = (gx, gy) if target == goal_cell else pts[-1]
-    if fast if smooth is None else smooth:
-        # leave the escape from a blocked start as searched, smooth from the first free cell
-        own = costmap.costs_at_world(pts[:, 0], pts[:, 1])
-        k = int(np.argmax(own < INSCRIBED)) if np.any(own < INSCRIBED) else len(pts) - 1
-        tail = resample_path(prune_path(costmap, pts[k:]), costmap.resolution)
-        pts = np.vstack([pts[:k], tail])
-        cost = polyline_cost(costmap, pts)
     return Plan(points=pts, cost=cost, reached_goal_cell=(target[1], target[0]),
                 cells=np.stack([cells[:, 1], cells[:, 0]], axis=1),
-                method="pyastar2d" if fast else "exact")
+                method="pyastar2d" if req.fast else "exact")
 
 
 # ------------------------------------------------------------------ path helpers
