@@ -1,0 +1,250 @@
+"""Scene geometry of the rendered camera: the obstacles it accepts, exact grid rays to the walls,
+analytic rays to boxes and cylinders, and the ray/cone intersection of the traffic cones.
+
+Frames: the ``map`` frame (metres); ray directions are per metre of X-depth (distance along
+the camera's optical axis). See :mod:`mission.sim.render` for the method.
+"""
+from __future__ import annotations
+
+import math
+import weakref
+from typing import Any, Iterable, List, Tuple
+
+import numpy as np
+
+from mission.sim.render_params import BOX, CYLINDER
+from planning.errors import InputError
+
+# ------------------------------------------------------------------------------------------
+# input checks
+
+def parse_obstacles(obstacles: Iterable) -> Tuple[np.ndarray, np.ndarray]:
+    """(boxes (Nb, 4), circles (Nc, 3)) float64 from ``[(kind, params), ...]``."""
+    boxes: List[Tuple[float, ...]] = []
+    circles: List[Tuple[float, ...]] = []
+    for i, item in enumerate(obstacles or ()):
+        try:
+            kind, values = item
+            vals = tuple(float(v) for v in values)
+        except (TypeError, ValueError):
+            raise InputError(f"expected (kind, params), got {item!r}", field=f"obstacles[{i}]") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"non-finite value in {vals!r}", field=f"obstacles[{i}]")
+        if kind == "box" and len(vals) == 4:
+            x0, y0, x1, y1 = vals
+            boxes.append((min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)))
+        elif kind == "circle" and len(vals) == 3 and vals[2] > 0:
+            circles.append(vals)
+        else:
+            raise InputError(f"expected ('box', (xmin, ymin, xmax, ymax)) or ('circle', (x, y, r>0)), "
+                             f"got {item!r}", field=f"obstacles[{i}]")
+    return (np.asarray(boxes, dtype=np.float64).reshape(-1, 4),
+            np.asarray(circles, dtype=np.float64).reshape(-1, 3))
+
+
+def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[float, ...]]]:
+    """Scenario obstacles (mission.scenario.Obstacle: ``box``, or ``circle`` with
+    ``position_at(t)``) as ``render_rgbd``'s ``[(kind, params), ...]`` at sim time ``t`` (s)."""
+    out: List[Tuple[str, Tuple[float, ...]]] = []
+    for ob in obstacles:
+        if getattr(ob, "box", None) is not None:
+            out.append(("box", tuple(float(v) for v in ob.box)))
+        elif getattr(ob, "circle", None) is not None:
+            x, y = ob.position_at(t) if hasattr(ob, "position_at") else ob.circle[:2]
+            out.append(("circle", (float(x), float(y), float(ob.circle[2]))))
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# walls: one exact grid ray per column
+
+_PADDED: "weakref.WeakKeyDictionary[Any, np.ndarray]" = weakref.WeakKeyDictionary()
+
+
+def _padded_occupancy(grid) -> np.ndarray:
+    """The grid's occupied cells with a one-cell free border, flattened (cached per grid)."""
+    try:
+        cached = _PADDED.get(grid)
+    except TypeError:           # an unhashable grid-like object
+        cached = None
+    occ = np.asarray(grid.occupied, dtype=bool)
+    if cached is not None and cached.size == (occ.shape[0] + 2) * (occ.shape[1] + 2):
+        return cached
+    pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
+    pad[1:-1, 1:-1] = occ
+    flat = pad.ravel()
+    try:
+        _PADDED[grid] = flat
+    except TypeError:
+        pass
+    return flat
+
+
+def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
+               max_range: float) -> Tuple[np.ndarray, np.ndarray]:
+    """First occupied cell along rays ``(ox, oy) + t (dx, dy)`` (map frame, m; t >= 0).
+
+    Returns ``t`` of the entry point (inf when no wall within ``max_range`` or the map) and
+    the face hit: 0 = a face normal to x, 1 = normal to y. Exact: every grid line crossed is
+    visited (in chunks that grow, all rays at once); the camera's own cell is not tested.
+    """
+    res = float(grid.resolution)
+    gh, gw = np.asarray(grid.occupied).shape
+    occ = _padded_occupancy(grid)
+    stride = gw + 2
+    gx = (ox - float(grid.origin[0])) / res
+    gy = (oy - float(grid.origin[1])) / res
+    n = dx.shape[0]
+    best = np.full(n, np.inf)
+    face = np.zeros(n, dtype=np.int8)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dg = (np.asarray(dx, np.float64) / res, np.asarray(dy, np.float64) / res)
+        # where the ray leaves the map's box (grid units); beyond it every cell is free
+        limit = np.full(n, float(max_range))
+        for g0, d, size in ((gx, dg[0], gw), (gy, dg[1], gh)):
+            far = np.where(d > 0, (size - g0) / d, np.where(d < 0, -g0 / d, np.inf))
+            limit = np.minimum(limit, far)
+    axes = []
+    for a, (g0, g1, d, d1) in enumerate(((gx, gy, dg[0], dg[1]), (gy, gx, dg[1], dg[0]))):
+        step = np.sign(d).astype(np.int64)
+        # first line ahead: the next one up when going up, the one at or below when going down
+        k0 = np.where(step > 0, math.floor(g0) + 1, math.floor(g0)).astype(np.int64)
+        with np.errstate(divide="ignore"):
+            inv = np.where(step != 0, 1.0 / np.where(d == 0, 1.0, d), 0.0)
+        active = (step != 0) & (limit > 0)
+        axes.append([a, g0, g1, d1, step, k0, inv, active, 0])
+    chunk = 16
+    while any(ax[7].any() for ax in axes):
+        for ax in axes:
+            a, g0, g1, d1, step, k0, inv, active, j0 = ax
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                continue
+            j = np.arange(j0, j0 + chunk, dtype=np.int64)
+            k = k0[idx, None] + step[idx, None] * j[None, :]        # grid line index
+            t = (k - g0) * inv[idx, None]                           # X-depth at the crossing
+            cell_a = k - (step[idx, None] < 0)                      # the cell entered
+            cell_b = np.floor(g1 + t * d1[idx, None]).astype(np.int64)
+            if a == 0:
+                cx_, cy_ = cell_a, cell_b
+            else:
+                cx_, cy_ = cell_b, cell_a
+            np.clip(cx_, -1, gw, out=cx_)
+            np.clip(cy_, -1, gh, out=cy_)
+            hit = occ[(cy_ + 1) * stride + (cx_ + 1)]
+            hit &= t <= limit[idx, None]
+            any_hit = hit.any(axis=1)
+            if any_hit.any():
+                rows = np.flatnonzero(any_hit)
+                first = np.argmax(hit[rows], axis=1)
+                th = t[rows, first]
+                r = idx[rows]
+                better = th < best[r]
+                best[r[better]] = th[better]
+                face[r[better]] = a
+            ax[7][idx] = t[:, -1] < np.minimum(best[idx], limit[idx])
+            ax[8] = j0 + chunk
+        chunk = min(chunk * 2, 256)
+    return best, face
+
+
+# ------------------------------------------------------------------------------------------
+# obstacles: analytic per column
+
+def cast_obstacles(boxes: np.ndarray, circles: np.ndarray, ox: float, oy: float,
+                    dx: np.ndarray, dy: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest obstacle along each column ray: X-depth (inf = none), material, shade."""
+    n = dx.shape[0]
+    best = np.full(n, np.inf)
+    mat = np.full(n, BOX, dtype=np.uint8)
+    shade = np.ones(n)
+    norm = np.hypot(dx, dy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if boxes.shape[0]:
+            ix = 1.0 / dx[:, None]
+            iy = 1.0 / dy[:, None]
+            tx1 = (boxes[None, :, 0] - ox) * ix
+            tx2 = (boxes[None, :, 2] - ox) * ix
+            ty1 = (boxes[None, :, 1] - oy) * iy
+            ty2 = (boxes[None, :, 3] - oy) * iy
+            txl, txh = np.minimum(tx1, tx2), np.maximum(tx1, tx2)
+            tyl, tyh = np.minimum(ty1, ty2), np.maximum(ty1, ty2)
+            tmin = np.maximum(txl, tyl)
+            tmax = np.minimum(txh, tyh)
+            ok = (tmax >= tmin) & (tmin > 0)
+            t = np.where(ok, tmin, np.inf)
+            k = np.argmin(t, axis=1)
+            tb = t[np.arange(n), k]
+            xface = txl[np.arange(n), k] >= tyl[np.arange(n), k]
+            cos_inc = np.where(xface, np.abs(dx), np.abs(dy)) / norm
+            sel = tb < best
+            best = np.where(sel, tb, best)
+            shade = np.where(sel, np.where(xface, 0.9, 0.72) * (0.85 + 0.15 * cos_inc), shade)
+        if circles.shape[0]:
+            qx = ox - circles[None, :, 0]
+            qy = oy - circles[None, :, 1]
+            a = (dx * dx + dy * dy)[:, None]
+            b = 2.0 * (qx * dx[:, None] + qy * dy[:, None])
+            c = qx * qx + qy * qy - circles[None, :, 2] ** 2
+            disc = b * b - 4.0 * a * c
+            t = (-b - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
+            ok = (disc >= 0) & (c > 0) & (t > 0)
+            t = np.where(ok, t, np.inf)
+            k = np.argmin(t, axis=1)
+            tc = t[np.arange(n), k]
+            r = circles[k, 2]
+            nx = (qx[0, k] + tc * dx) / r
+            ny = (qy[0, k] + tc * dy) / r
+            cos_inc = np.abs(nx * dx + ny * dy) / norm
+            sel = tc < best
+            best = np.where(sel, tc, best)
+            mat = np.where(sel, CYLINDER, mat).astype(np.uint8)
+            shade = np.where(sel, 0.55 + 0.45 * np.nan_to_num(cos_inc), shade)
+    return best, mat, shade
+
+
+# ------------------------------------------------------------------------------------------
+# cones: truncated circular cones on the floor, per pixel
+
+def cone_pixel_box(Xc: float, Yc: float, camera, h: float, hc: float, r0: float, near: float,
+                   W: int, H: int) -> Tuple[int, int, int, int]:
+    """Pixel box ``(u0, u1, v0, v1)`` (half-open, clipped to the W x H image) that holds a cone
+    of height ``hc`` and base radius ``r0`` at camera-frame ``(Xc, Yc)`` (m); camera at
+    height ``h``, nothing nearer than ``near`` (m)."""
+    xs = np.array([max(Xc - r0, near), max(Xc + r0, near)])
+    us = camera.cx - camera.fx * np.array([Yc - r0, Yc + r0])[:, None] / xs[None, :]
+    vs = camera.cy - camera.fy * np.array([-h, hc - h])[:, None] / xs[None, :]
+    u0 = max(int(math.floor(us.min())) - 1, 0)
+    u1 = min(int(math.ceil(us.max())) + 1, W)
+    v0 = max(int(math.floor(vs.min())) - 1, 0)
+    v1 = min(int(math.ceil(vs.max())) + 1, H)
+    return u0, u1, v0, v1
+
+
+def cone_surface(Xc: float, Yc: float, Yu: np.ndarray, Zv: np.ndarray, h: float, hc: float,
+                 r0: float, rt: float, near: float) -> Tuple[np.ndarray, np.ndarray]:
+    """X-depth (m, inf = miss) where the pixel rays of slopes ``Yu`` (1, w) and ``Zv`` (h, 1) hit
+    a truncated cone (base radius ``r0``, top radius ``rt``, height ``hc``) standing at
+    camera-frame ``(Xc, Yc)``, and the mask of hits on its top cap. Camera at height ``h``."""
+    za = hc * r0 / (r0 - rt) if r0 > rt else 1e9       # apex height of the full cone
+    kk = (r0 / za) ** 2                                # (radius per metre of height)^2
+    w = za - h
+    # (s - Xc)^2 + (s Yu - Yc)^2 = kk (za - h - s Zv)^2 with 0 <= h + s Zv <= hc
+    A = 1.0 + Yu * Yu - kk * Zv * Zv
+    B = -2.0 * (Xc + Yc * Yu) + 2.0 * kk * w * Zv
+    C = Xc * Xc + Yc * Yc - kk * w * w
+    disc = B * B - 4.0 * A * C
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1 = (-B - sq) / (2.0 * A)
+        s2 = (-B + sq) / (2.0 * A)
+    s = np.full(A.shape, np.inf)
+    for root in (s1, s2):
+        z = h + root * Zv
+        ok = (disc >= 0) & (root > near) & (z >= 0.0) & (z <= hc)
+        s = np.where(ok & (root < s), root, s)
+    # the top cap (seen from above)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sc = np.where(Zv < 0, (hc - h) / Zv, np.inf) * np.ones_like(Yu)
+    cap = ((sc - Xc) ** 2 + (sc * Yu - Yc) ** 2 <= rt * rt) & (sc > near) & (sc < s)
+    return np.where(cap, sc, s), cap
