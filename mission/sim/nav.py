@@ -8,8 +8,8 @@ replanning at ``replan_hz`` when something changed and at once when blocked, a r
 pure-pursuit follower with rotate-to-heading, Nav2's goal checker (xy tolerance, yaw
 ignored) and progress checker (``progress_min_m`` within ``progress_window_s``).
 
-A safety layer keeps the robot clear of what it senses: each command is rolled out over a
-short horizon against the last scan's hits and the known cones (slow down, else stop and
+A safety layer (:mod:`mission.sim.nav_safety`) keeps the robot clear of what it senses: each
+command is rolled out over a short horizon against the last scan's hits and the known cones (slow down, else stop and
 replan around the obstacle), and against tracked *moving* clusters predicted at constant
 velocity (wait; when even standing still is unsafe, pick the evasive command with the best
 predicted clearance). It uses only the map, the scans, the odometry and the estimated pose:
@@ -30,6 +30,7 @@ from behaviours.robot import GoalState, GoalStatus, PlanningConstraints
 from mission.sim.kinematics import clamp
 from mission.sim.lidar import Scan
 from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame, to_frame
+from mission.sim.nav_safety import SafetyLayer, Surroundings
 from mission.sim.params import BaseParams, NavParams
 from mission.sim.world import StaticMap
 from planning.costmap import build_costmap
@@ -98,15 +99,10 @@ class NavigationServer:
         self.plan_failures = 0
         self._odom_pose = Pose2D(0.0, 0.0, 0.0)
         self._checked_layer = -1
-        self._near_scan = None
-        self._near_dist = math.inf
         self._doors_cache = None
         self._door_state: list = []
         self._cone_xy = np.zeros((0, 2))
-        self._v_now = 0.0
-        self._w_now = 0.0
-        self._evade_cmd = (0.0, 0.0)
-        self._evade_until = -math.inf
+        self.safety = SafetyLayer(params, base, robot_radius)
         self._plan_cones = self._cone_xy
         self._plan_counts = (0, 0)
         self._path_blocked = False
@@ -125,7 +121,7 @@ class NavigationServer:
             self._finish(g, GoalStatus.FAILED, "invalid_goal", t)  # rejected, as Nav2 would
             return gid
         self.active = g
-        self._evade_until = -math.inf
+        self.safety.stop_evading()
         return gid
 
     def cancel(self, gid: int, t: float) -> None:
@@ -367,7 +363,6 @@ class NavigationServer:
         g = self.active
         if g is None:
             return None
-        self._v_now, self._w_now = v_now, w_now
         self._odom_pose = odom_pose
         if g.status is GoalStatus.PENDING:
             g.status = GoalStatus.ACTIVE
@@ -410,8 +405,16 @@ class NavigationServer:
         s = self._plan_s
         g.distance_remaining = off + float(s[-1] - s[near])
         v, w = self._pure_pursuit(est, near, v_now, g)
-        v, w = self._safety(t, est, odom_pose, v, w)
-        return float(v), float(w)
+        return self._safe(Surroundings(t, self.view, est, odom_pose, self._cone_xy, v_now, w_now), v, w)
+
+    def _safe(self, surroundings: Surroundings, v: float, w: float) -> tuple[float, float]:
+        """The safety layer's verdict on the follower's command, its mode and blocked flag applied."""
+        safe = self.safety.check(surroundings, v, w)
+        if safe.mode is not None:
+            self.mode = safe.mode
+        if safe.blocked:
+            self.blocked = True
+        return float(safe.v), float(safe.w)
 
     def _pure_pursuit(self, est: Pose2D, near: int, v_now: float, g: _Goal) -> tuple[float, float]:
         p = self.p
@@ -441,7 +444,7 @@ class NavigationServer:
         dist_end = min(remaining, math.hypot(g.goal.x - est.x, g.goal.y - est.y))
         if dist_end < p.approach_dist:
             v = min(v, max(max_v * dist_end / p.approach_dist, p.min_approach_v))
-        clear = self._nearest_clearance(est)
+        clear = self.safety.nearest_clearance(self.view, self._odom_pose, est, self._cone_xy)
         if clear < p.slow_near_obstacle_m:
             v = min(v, max(max_v * clear / p.slow_near_obstacle_m, p.min_v_near_obstacle))
         w = v * curv
@@ -450,152 +453,3 @@ class NavigationServer:
             w = math.copysign(max_w, w)
         self.mode = "following"
         return v, w
-
-    # -- safety -------------------------------------------------------------------------------
-    def _obstacles(self, t: float, est: Pose2D, odom_pose: Pose2D, reach: float, reach_moving: float):
-        """Static points (base frame) within ``reach`` with their radii, moving points
-        within ``reach_moving`` and their velocities (base frame)."""
-        empty = np.zeros((0, 2))
-        s_pts, s_rad, m_pts, m_vel = empty, np.zeros(0), empty, empty
-        if self.view is not None and self.view.points_odom.shape[0]:
-            v = self.view
-            po = v.points_odom
-            d2 = (po[:, 0] - odom_pose.x) ** 2 + (po[:, 1] - odom_pose.y) ** 2
-            stat = (d2 <= reach * reach) & ~v.moving_mask
-            s_pts = from_frame(odom_pose, po[stat])
-            s_rad = np.zeros(s_pts.shape[0])
-            mov = v.moving_mask & (d2 <= reach_moving * reach_moving)
-            if mov.any():
-                c, s = math.cos(odom_pose.yaw), math.sin(odom_pose.yaw)
-                vel = v.moving_velocity[mov]
-                vb = np.stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1]], axis=1)
-                now_odom = v.points_odom[mov] + vel * (t - v.stamp)
-                m_pts = from_frame(odom_pose, now_odom)
-                m_vel = vb
-        if self._cone_xy.shape[0]:
-            cb = from_frame(est, self._cone_xy)
-            near = np.hypot(cb[:, 0], cb[:, 1]) <= reach + CONE_BASE_RADIUS_M
-            s_pts = np.vstack([s_pts, cb[near]])
-            s_rad = np.concatenate([s_rad, np.full(int(near.sum()), CONE_BASE_RADIUS_M)])
-        return s_pts, s_rad, m_pts, m_vel
-
-    def _nearest_clearance(self, est: Pose2D) -> float:
-        """Gap (m) between the robot disc and the nearest sensed hit or known cone."""
-        best = math.inf
-        if self.view is not None and self.view.points_odom.shape[0]:
-            # nearest hit at scan time, less the distance driven since (odom frame)
-            v = self.view
-            if self._near_scan is not v:
-                d = np.hypot(v.points_odom[:, 0] - v.odom_pose.x, v.points_odom[:, 1] - v.odom_pose.y)
-                self._near_scan, self._near_dist = v, float(d.min())
-            op = self._odom_pose
-            best = self._near_dist - math.hypot(op.x - v.odom_pose.x, op.y - v.odom_pose.y) - self.radius
-        if self._cone_xy.shape[0]:
-            d = np.hypot(self._cone_xy[:, 0] - est.x, self._cone_xy[:, 1] - est.y)
-            best = min(best, float(d.min()) - CONE_BASE_RADIUS_M - self.radius)
-        return best
-
-    def _rollout(self, v: float, w: float, ts: np.ndarray, v0: float = None, w0: float = None) -> np.ndarray:
-        """Robot positions (base frame of now), (K, 2), at times ``ts`` (0, dt, 2 dt, ...)
-        commanding (v, w) from the velocities (v0, w0) under the acceleration limits."""
-        if v0 is None:
-            v0, w0 = v, w
-        dt = float(ts[1] - ts[0]) if ts.shape[0] > 1 else 0.1
-        a, al = self.base.max_acc * dt, self.base.max_alpha * dt
-        k = np.arange(ts.shape[0] - 1, dtype=np.float64)   # velocity over step k: ramped k+1 times
-        vk = v0 + np.clip(v - v0, -a * (k + 1), a * (k + 1))
-        wk = w0 + np.clip(w - w0, -al * (k + 1), al * (k + 1))
-        out = np.zeros((ts.shape[0], 2))
-        th = np.cumsum(wk * dt) - wk * dt
-        out[1:, 0] = np.cumsum(vk * np.cos(th)) * dt
-        out[1:, 1] = np.cumsum(vk * np.sin(th)) * dt
-        return out
-
-    def _clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel, v0=None, w0=None):
-        """Per time: gap to static things and to predicted moving things (m; inf if none)."""
-        xy = self._rollout(v, w, ts, v0, w0)
-        if s_pts.shape[0]:
-            d = np.hypot(xy[:, 0:1] - s_pts[None, :, 0], xy[:, 1:2] - s_pts[None, :, 1]) - s_rad[None, :]
-            ds = d.min(axis=1) - self.radius
-        else:
-            ds = np.full(ts.shape, np.inf)
-        if m_pts.shape[0]:
-            px = m_pts[None, :, 0] + m_vel[None, :, 0] * ts[:, None]
-            py = m_pts[None, :, 1] + m_vel[None, :, 1] * ts[:, None]
-            dm = np.hypot(xy[:, 0:1] - px, xy[:, 1:2] - py).min(axis=1) - self.radius
-        else:
-            dm = np.full(ts.shape, np.inf)
-        return ds, dm
-
-    def _safety(self, t: float, est: Pose2D, odom_pose: Pose2D, v: float, w: float) -> tuple[float, float]:
-        """Keep the command clear of sensed things (see module doc)."""
-        p = self.p
-        if self.view is None:
-            return v, w
-        h = p.safety_horizon_s
-        he = p.evade_horizon_s
-        max_v, max_w = self.base.max_v, self.base.max_w
-        reach = max(abs(v), abs(self._v_now)) * h + self.radius + p.safety_margin + 0.05
-        reach_m = max_v * he + self.radius + 1.5
-        s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, reach, reach_m)
-        if s_pts.shape[0] == 0 and m_pts.shape[0] == 0:
-            return v, w
-        ts = np.arange(0.0, h + 1e-9, 0.1)
-        te = np.arange(0.0, he + 1e-9, 0.1)
-        d0s, _ = self._clearances(0.0, 0.0, ts[:1], s_pts, s_rad, m_pts, m_vel)
-        now_static = float(d0s[0])
-        v0, w0 = self._v_now, self._w_now
-
-        def static_ok(ds) -> bool:
-            worst = float(ds.min())
-            return worst >= p.safety_margin or worst >= now_static - 1e-4
-
-        def moving_ok(dm) -> bool:
-            return float(dm.min()) >= p.moving_margin
-
-        # still carrying out an evasive move?
-        if self._evade_until > t:
-            cv, cw = self._evade_cmd
-            ds, dm = self._clearances(cv, cw, ts, s_pts, s_rad, m_pts, m_vel, v0, w0)
-            if static_ok(ds):
-                self.mode = "evading"
-                return cv, cw
-        cmd = None
-        for f in (1.0, 0.5, 0.25):
-            ds, _ = self._clearances(v * f, w * f, ts, s_pts, s_rad, m_pts, m_vel, v0, w0)
-            if static_ok(ds):
-                cmd = (v * f, w * f)
-                break
-        if cmd is None:
-            # blocked by something static in the way: stand (turning in place is always free)
-            self.blocked = True
-            self.mode = "blocked"
-            cmd = (0.0, 0.0)
-        elif cmd[0] != v:
-            self.mode = "slowing"
-        if m_pts.shape[0] == 0:
-            return cmd
-        # moving obstacles: the command held for the longer horizon must keep clear of them
-        _, dm = self._clearances(cmd[0], cmd[1], te, s_pts, s_rad, m_pts, m_vel, v0, w0)
-        if moving_ok(dm):
-            return cmd
-        self.blocked = True  # replan soon: maybe around where the obstacle is going
-        _, dm_stop = self._clearances(0.0, 0.0, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
-        if moving_ok(dm_stop):
-            self.mode = "waiting"
-            return (0.0, 0.0)
-        # even standing is unsafe: the evasive command with the best predicted clearance
-        best, best_score = (0.0, 0.0), -math.inf
-        s_pts, s_rad, m_pts, m_vel = self._obstacles(t, est, odom_pose, max_v * he + self.radius + 0.1, reach_m)
-        for cv in (0.0, -0.5 * max_v, 0.5 * max_v, -max_v, max_v):
-            for cw in (0.0, -0.5 * max_w, 0.5 * max_w, -max_w, max_w):
-                ds, dm = self._clearances(cv, cw, te, s_pts, s_rad, m_pts, m_vel, v0, w0)
-                if not static_ok(ds):
-                    continue
-                score = min(float(dm.min()) - p.moving_margin, float(ds.min()) - p.safety_margin + 0.3)
-                if score > best_score + 1e-6:
-                    best, best_score = (cv, cw), score
-        self.mode = "evading"
-        self._evade_cmd = best
-        self._evade_until = t + p.evade_commit_s
-        return best
