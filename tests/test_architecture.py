@@ -6,6 +6,7 @@ import ast
 import importlib
 import pkgutil
 import re
+import textwrap
 
 import pytest
 
@@ -215,3 +216,100 @@ def test_the_cycle_finder_finds_a_cycle():
     edges = {"a": [("b", "a.py:1")], "b": [("c", "b.py:2")], "c": [("a", "c.py:3")], "d": [("a", "d.py:1")]}
     assert cycles(edges) == ["cycle ['a', 'b', 'c']: a.py:1: a -> b; b.py:2: b -> c; c.py:3: c -> a"]
     assert cycles({"a": [("b", "a.py:1")], "b": []}) == []
+
+
+# --- Small pieces ------------------------------------------------------------------------------
+# No source file of the project packages (the ROS adapter too; not tests/ or benchmarks/) over
+# MAX_FILE_LINES lines; no function (methods and nested functions too, counted from its ``def``
+# line to its last line) over MAX_FUNCTION_LINES in the decision code and the runner.
+MAX_FILE_LINES = 600
+MAX_FUNCTION_LINES = 80
+RUNNER_FILES = ("mission/runner.py", "mission/sim/run.py")
+# being split in issue 12: the lead empties these when those branches are merged
+LONG_FILES_ALLOWED = ("localization/mcl.py", "mission/bench.py", "mission/ros/adapter.py")
+LONG_FUNCTIONS_ALLOWED = ("mission/sim/run.py:run_scenario",)
+
+
+def source_files():
+    """{'package/file.py': path} for every .py file of the project packages."""
+    return {path.relative_to(ROOT).as_posix(): path
+            for package in FLOORS for path in sorted((ROOT / package).rglob("*.py"))}
+
+
+def decision_and_runner_files():
+    """The files whose functions are kept short: behaviours/, trees/ and RUNNER_FILES."""
+    return {rel: path for rel, path in source_files().items()
+            if rel.startswith(("behaviours/", "trees/")) or rel in RUNNER_FILES}
+
+
+def long_files(files, limit):
+    """{'file': lines} for every file of ``files`` ({'file': path}) over ``limit`` lines."""
+    sizes = {rel: len(path.read_text().splitlines()) for rel, path in files.items()}
+    return {rel: n for rel, n in sizes.items() if n > limit}
+
+
+def long_functions(files, limit):
+    """{'file:function': 'file:line: N lines'} for every function (methods and nested ones
+    too) over ``limit`` lines, counted from its ``def`` line to its last."""
+    out = {}
+    for rel, path in files.items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > limit:
+                    out[f"{rel}:{node.name}"] = f"{rel}:{node.lineno}: {n} lines"
+    return out
+
+
+def unlisted(offenders, allowed):
+    """The offenders ({key: what}) whose key is not in ``allowed``."""
+    return {key: what for key, what in offenders.items() if key not in allowed}
+
+
+def test_no_source_file_over_600_lines():
+    assert unlisted(long_files(source_files(), MAX_FILE_LINES), LONG_FILES_ALLOWED) == {}
+
+
+def test_no_function_over_80_lines_in_behaviours_trees_and_the_runner():
+    assert [rel for rel in RUNNER_FILES if rel not in source_files()] == []   # named right
+    offenders = long_functions(decision_and_runner_files(), MAX_FUNCTION_LINES)
+    assert unlisted(offenders, LONG_FUNCTIONS_ALLOWED) == {}
+
+
+def test_the_allow_lists_hold_only_offenders():
+    """An entry that is no longer too long comes off its list: the lists only shrink."""
+    files = long_files(source_files(), MAX_FILE_LINES)
+    functions = long_functions(decision_and_runner_files(), MAX_FUNCTION_LINES)
+    assert [rel for rel in LONG_FILES_ALLOWED if rel not in files] == []
+    assert [name for name in LONG_FUNCTIONS_ALLOWED if name not in functions] == []
+
+
+def test_the_size_checks_name_a_new_offender(tmp_path):
+    short, long_ = tmp_path / "short.py", tmp_path / "long.py"
+    short.write_text("def f():\n    return 1\n")
+    long_.write_text(textwrap.dedent("""\
+        class C:
+            def short(self):
+                return 1
+
+        def long():
+            a = 1
+            b = 2
+            c = 3
+
+            def nested():
+                return a + b + c
+            return nested
+        """))
+    files = {"pkg/short.py": short, "pkg/long.py": long_}
+    assert long_files(files, 10) == {"pkg/long.py": 12}
+    assert long_files(files, 12) == {}
+    assert long_functions(files, 3) == {"pkg/long.py:long": "pkg/long.py:5: 8 lines"}
+    assert long_functions(files, 1) == {"pkg/short.py:f": "pkg/short.py:1: 2 lines",
+                                        "pkg/long.py:short": "pkg/long.py:2: 2 lines",
+                                        "pkg/long.py:long": "pkg/long.py:5: 8 lines",
+                                        "pkg/long.py:nested": "pkg/long.py:10: 2 lines"}
+    assert unlisted(long_files(files, 10), ("pkg/other.py",)) == {"pkg/long.py": 12}
+    assert unlisted(long_files(files, 10), ("pkg/long.py",)) == {}
+    assert unlisted(long_functions(files, 1), ("pkg/long.py:long", "pkg/long.py:short", "pkg/long.py:nested")) == {
+        "pkg/short.py:f": "pkg/short.py:1: 2 lines"}
