@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mission.bench import FreeSpace, _block_disc, _legal_mask, make_route
+from mission.bench.freespace import FreeSpace, block_disc, make_route
+from mission.bench.legality import legal_mask
 from mission.judge import pair_gates
 
 
@@ -24,9 +25,9 @@ def legal_route(fs: FreeSpace, scenario, secs, n_reversed: int = 0, start=None, 
     """Shortest way through the gates' gaps (flanks closed, the first ``n_reversed`` sections
     closed, every cone kept ``cone_clear`` m clear of, so that the smoothed route stays off them);
     fails the test when there is none."""
-    mask = _legal_mask(fs, [s[:5] for s in secs], n_reversed)
+    mask = legal_mask(fs, [s[:5] for s in secs], n_reversed)
     for c in scenario.cones:
-        _block_disc(fs, mask, c.x, c.y, cone_clear)
+        block_disc(fs, mask, c.x, c.y, cone_clear)
     sx, sy = start if start is not None else (scenario.start.x, scenario.start.y)
     dist, prev = fs.dijkstra(fs.to_coarse(sx, sy), mask)
     gx, gy = fs.to_coarse(scenario.goal.x, scenario.goal.y)

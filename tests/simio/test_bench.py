@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from mission import bench
-from mission.bench import (MAX_SPEED, FreeSpace, _block_box, _block_disc, _block_line, format_table,
-                           generate_scenario, legal_reachability, run_bench)
+from mission.bench import MAX_SPEED, FreeSpace, format_table, generate_scenario, legal_reachability, run_bench
+from mission.bench import batch
+from mission.bench.freespace import block_box, block_disc, block_line
 from mission.cli import main as cli_main
 from mission.judge import judge_run, pair_gates
 from mission.scenario import load_scenario, scenario_to_yaml
@@ -88,12 +88,12 @@ def test_legal_gates_are_passed_along_the_route_and_reversed_ones_avoided(world,
             if np.hypot(*(gen.route[k] - mid)) < 1.0:
                 assert dot > 0.0  # a legal gate the route passes, along its direction
             else:
-                _block_line(fs, mask, wa, wb)  # a reversed gate off the route
+                block_line(fs, mask, wa, wb)  # a reversed gate off the route
         for ob in s.obstacles:
             if ob.box is not None:
-                _block_box(fs, mask, ob.box, 0.22)
+                block_box(fs, mask, ob.box, 0.22)
             elif not ob.moving:
-                _block_disc(fs, mask, ob.circle[0], ob.circle[1], ob.circle[2] + 0.22)
+                block_disc(fs, mask, ob.circle[0], ob.circle[1], ob.circle[2] + 0.22)
         dist, _ = fs.dijkstra(fs.to_coarse(s.start.x, s.start.y), mask)
         gx, gy = fs.to_coarse(s.goal.x, s.goal.y)
         assert np.isfinite(dist[gy, gx])
@@ -191,7 +191,7 @@ def test_a_crashing_runner_is_an_error_row():
 
 
 def test_bench_cli_json_and_bad_input(monkeypatch, capsys, tmp_path):
-    monkeypatch.setattr(bench, "default_runner", fake_runner)
+    monkeypatch.setattr(batch, "default_runner", fake_runner)
     assert cli_main(["bench", "--scenarios", "3", "--seed", "4", "--jobs", "1", "--json"]) == 0
     captured = capsys.readouterr()
     data = json.loads(captured.out)

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mission.bench import FreeSpace, _block_box, _crosses
+from mission.bench.freespace import FreeSpace, block_box
+from mission.bench.legality import crosses
 from mission.judge import judge_run
 from mission.scenario import default_scenario
 from planning.maps import default_map_path, load_map
@@ -45,7 +46,7 @@ def test_gates_span_corridors_and_are_legal_along_the_way(world):
     d, prev = fs.dijkstra(fs.to_coarse(s.start.x, s.start.y))
     gx, gy = fs.to_coarse(s.goal.x, s.goal.y)
     free_route = fs.path_to(prev, (gx, gy))
-    assert all(_crosses(free_route, np.array(sec[2]), np.array(sec[3])) for sec in secs)
+    assert all(crosses(free_route, np.array(sec[2]), np.array(sec[3])) for sec in secs)
     # the single cone is on the way and leaves room on its side
     c = singles[0]
     assert min(np.hypot(*(route.p - [c.x, c.y]).T)) < 1.0
@@ -61,7 +62,7 @@ def test_gates_span_corridors_and_are_legal_along_the_way(world):
               & (free_route[:, 1] > y0 - 0.17) & (free_route[:, 1] < y1 + 0.17))
     assert inside.any()
     mask = fs.passable.copy()
-    _block_box(fs, mask, box.box, 0.22)
+    block_box(fs, mask, box.box, 0.22)
     d2, _ = fs.dijkstra(fs.to_coarse(s.start.x, s.start.y), mask)
     assert np.isfinite(d2[gy, gx])
 

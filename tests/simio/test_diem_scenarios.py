@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mission.bench import FreeSpace, _crosses, make_route
+from mission.bench import FreeSpace, make_route
+from mission.bench.legality import crosses
 from mission.judge import judge_run, pair_gates
 from mission.scenario import load_scenario
 from tests.simio.helpers import as_trajectory, gate_sections as sections, legal_route
@@ -52,7 +53,7 @@ def test_diem_gates_scenario(diem):
     assert route.t[k][0] > 0.9  # the way goes east there, so the cone's right side is its north
     # the moving obstacle crosses the legal route
     mover = next(o for o in s.obstacles if o.moving)
-    assert _crosses(route.p, np.array(mover.circle[:2]), np.array(mover.path[0]))
+    assert crosses(route.p, np.array(mover.circle[:2]), np.array(mover.path[0]))
 
 
 def test_diem_reversed_gate_leaves_a_detour(diem):
@@ -64,7 +65,7 @@ def test_diem_reversed_gate_leaves_a_detour(diem):
     shortest = make_route(fs, fs.path_to(prev, (gx, gy)))
     v = judge_run(as_trajectory(shortest), s, None, np.zeros((0, 5)))
     assert v.gates_reversed == 1  # the shortest way runs against the one-way door
-    reversed_idx = [i for i, sec in enumerate(secs) if _crosses(shortest.p, sec[0], sec[1])]
+    reversed_idx = [i for i, sec in enumerate(secs) if crosses(shortest.p, sec[0], sec[1])]
     assert len(reversed_idx) == 1
     ordered = [secs[i] for i in reversed_idx] + [sec for i, sec in enumerate(secs) if i not in reversed_idx]
     detour = legal_route(fs, s, ordered, n_reversed=1)
