@@ -14,7 +14,7 @@ towards its goal; at a random time between 5 and 10 s it is kidnapped to a rando
 (lifted for 3 s with the kidnap flag) or *silent* (moved instantly, no flag: the health value
 must notice). The tree then does what it always does (kidnap guard, relocalize branch, then the
 mission goes on). A trial stops once the estimate is relocalized and the tree has released its
-relocalization latch, or 60 s after set-down (``run_scenario(stop_when=...)``).
+relocalization latch, or 60 s after set-down (``run_scenario(..., RunOptions(stop_when=...))``).
 
 Measured afterwards from the run folder (``trajectory.csv``: true pose; ``estimate.csv``:
 estimated pose and the backend's ``localized`` verdict, every 0.05 s step):
@@ -219,7 +219,7 @@ def measure(traj: np.ndarray, est: np.ndarray, events: list[dict], sensed: bool,
 def run_trial(args: tuple) -> dict:
     trial, hold, keep, segment_m = args
     from mission.sim.params import OdometryParams, SimParams
-    from mission.sim.run import run_scenario
+    from mission.sim.run import RunOptions, run_scenario
 
     scenario = scenario_of(trial)
     set_down = trial.kidnap_at + (LIFT_S if trial.sensed else 0.0)
@@ -228,7 +228,7 @@ def run_trial(args: tuple) -> dict:
     wall = time.perf_counter()
     try:
         params = SimParams() if segment_m is None else SimParams(odom=OdometryParams(segment_m=segment_m))
-        summary = run_scenario(scenario, out_dir=out, stop_when=_stop_predicate(set_down, hold), params=params)
+        summary = run_scenario(scenario, RunOptions(out_dir=out, stop_when=_stop_predicate(set_down, hold), params=params))
         traj, est, events = read_run(out)
         row = measure(traj, est, events, trial.sensed, hold)
     except Exception as err:  # a crashed trial is a failed trial, reported

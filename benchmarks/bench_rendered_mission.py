@@ -31,7 +31,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mission.scenario import default_scenario  # noqa: E402
-from mission.sim.run import run_scenario  # noqa: E402
+from mission.sim.run import RunOptions, run_scenario  # noqa: E402
 
 
 def machine() -> str:
@@ -47,7 +47,7 @@ def machine() -> str:
 
 def one(camera: str, seed: int, out: Path) -> dict:
     w0, c0 = time.perf_counter(), time.process_time()
-    s = run_scenario(default_scenario(), seed=seed, out_dir=out, camera=camera)
+    s = run_scenario(default_scenario(), RunOptions(seed=seed, out_dir=out, camera=camera))
     s["_wall"], s["_cpu"] = time.perf_counter() - w0, time.process_time() - c0
     return s
 

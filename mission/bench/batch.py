@@ -36,8 +36,8 @@ def _worker_freespace(map_path: Optional[str]) -> tuple[Any, FreeSpace]:
 
 def default_runner(scenario: Scenario, seed: int, out_dir: Optional[Path], quiet: bool = True) -> dict:
     """The simulator's mission loop (mission.sim.run.run_scenario)."""
-    from mission.sim.run import run_scenario
-    return run_scenario(scenario, seed, out_dir, quiet=quiet)
+    from mission.sim.run import RunOptions, run_scenario
+    return run_scenario(scenario, RunOptions(seed=seed, out_dir=out_dir, quiet=quiet))
 
 
 def scenario_seed(base_seed: int, index: int) -> int:

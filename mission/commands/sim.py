@@ -9,16 +9,16 @@ from pathlib import Path
 
 def run(args: argparse.Namespace) -> int:
     from mission.scenario import default_scenario, load_scenario
-    from mission.sim.run import run_scenario
+    from mission.sim.run import RunOptions, run_scenario
 
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     seed = scenario.seed if args.seed is None else args.seed
     name = Path(args.scenario).stem if args.scenario else "default"
     out = Path(args.out) if args.out else Path("runs") / f"{name}-seed{seed}"
     quiet = args.quiet
-    summary = run_scenario(scenario, seed=seed, out_dir=out, quiet=quiet, realtime=args.realtime,
-                           show_tree=args.show_tree, localization=args.localization, stream=sys.stderr,
-                           camera=args.camera)
+    summary = run_scenario(scenario, RunOptions(seed=seed, out_dir=out, quiet=quiet, realtime=args.realtime,
+                                                show_tree=args.show_tree, localization=args.localization,
+                                                stream=sys.stderr, camera=args.camera))
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

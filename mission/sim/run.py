@@ -1,9 +1,11 @@
 """One simulated mission: the scenario's world, the simulated TurtleBot4 and the mission tree.
 
-The loop advances the simulator in fixed steps of sim time and ticks the tree every
-``1 / tick_rate_hz`` of sim time; nothing reads the wall clock except the reported
-``wall_time_s`` and the optional real-time pacing. Same scenario + seed => identical
-``trajectory.csv``.
+:func:`run_scenario` runs a scenario with :class:`RunOptions`: the loop (:func:`_run_loop`)
+advances the simulator in fixed steps of sim time and ticks the tree every
+``1 / tick_rate_hz`` of sim time; the recording (:class:`_Recording`) keeps the trajectory,
+the events and the run folder; the summary (:func:`_summary`) judges the run. Nothing reads
+the wall clock except the reported ``wall_time_s`` and the optional real-time pacing. Same
+scenario + seed => identical ``trajectory.csv``.
 """
 from __future__ import annotations
 
@@ -12,7 +14,8 @@ import functools
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Optional
+from dataclasses import dataclass
+from typing import Any, Callable, Optional, TextIO
 
 import numpy as np
 
@@ -86,152 +89,178 @@ def _one_opencv_thread(fn):
     return wrapper
 
 
-@_one_opencv_thread
-def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
-                 quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
-                 show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
-                 localization: str = "mcl", stream=None, camera: str = "geometric",
-                 stop_when: Optional[Callable[[object], bool]] = None) -> dict:
-    """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder.
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run one simulated mission (everything besides the scenario).
 
+    seed: the run's seed (None: the scenario's). out_dir: the run folder (None: none written).
+    quiet: no progress line. progress: called about once per sim second with t, branch,
+    distance_to_goal, kidnaps, realtime_factor (None: a text line on ``stream`` unless quiet).
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
-    progress: called about once per sim second with t, branch, distance_to_goal, ...
-    camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames through the
-    real detector pipeline, OpenCV on one thread for the run); both on sim time, so either run
-    is deterministic.
+    show_tree: print the tree on ``stream`` whenever the active branch changes.
+    config: the mission config under the scenario's start and goal (None: defaults).
+    params: the simulator's SimParams (None: defaults); ``localization`` and ``camera`` are
+    set on them. camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames
+    through the real detector pipeline, OpenCV on one thread for the run); both on sim time,
+    so either run is deterministic. stream: where text goes (None: stderr).
     stop_when: called with the SimBackend after every sim step; True ends the run there with
     reason ``stopped`` (experiments that need only part of a mission; None = never).
     """
-    from mission.sim.backend import SimBackend
-    from mission.sim.params import SimParams
 
-    stream = stream or sys.stderr
-    seed = scenario.seed if seed is None else int(seed)
-    scenario = dataclasses.replace(scenario, seed=seed)
-    grid = load_grid(scenario)
-    params = params or SimParams()
-    if hasattr(params, "localization"):
-        params = dataclasses.replace(params, localization=localization)
-    if hasattr(params, "camera_mode"):
-        params = dataclasses.replace(params, camera_mode=camera)
-    backend = SimBackend(scenario, grid, params, seed)
-    cfg = mission_config_for(scenario, config)
+    seed: Optional[int] = None
+    out_dir: Optional[str | Path] = None
+    quiet: bool = True
+    progress: Optional[Progress] = None
+    realtime: float = 0.0
+    show_tree: bool = False
+    config: Optional[MissionConfig] = None
+    params: Any = None
+    localization: str = "mcl"
+    camera: str = "geometric"
+    stream: Optional[TextIO] = None
+    stop_when: Optional[Callable[[object], bool]] = None
 
-    recorder = None
-    if out_dir is not None:
-        from mission.runfolder import RunRecorder
-        recorder = RunRecorder(Path(out_dir), scenario, grid)
-    events: list[dict] = []
 
-    def emit(event: dict) -> None:
-        events.append(event)
-        if recorder is not None:
-            recorder.record_event(event)
+class _Recording:
+    """What a run keeps while it goes: the true trajectory and the moving obstacles every sim
+    step (for the judge), the events, kidnap and collision counts, and, with a run folder, the
+    recorder's streams, particle clouds (at a kidnap, after re-initialisation, at recovery)
+    and each new plan."""
 
-    runner = MissionRunner(cfg, backend, emit=emit, snapshot=show_tree, grid=grid)
-    if progress is None and not quiet:
-        progress = _text_progress(stream)
+    def __init__(self, backend, recorder):
+        self.backend, self.recorder = backend, recorder
+        self.trajectory: list[tuple[float, float, float, float]] = []
+        self.obstacle_rows: list[tuple[float, int, float, float, float]] = []
+        self.events: list[dict] = []
+        self.kidnaps = 0
+        self.collisions = 0
+        self._particles = getattr(backend.localizer, "particles", None)
+        self._reinit_after: Optional[float] = None  # re-initialisation asked then: cloud after the next scan
+        self._last_plan_id: Optional[int] = None
 
-    dt = params.dt
-    steps_per_tick = max(1, int(round(runner.period / dt)))
-    trajectory: list[tuple[float, float, float, float]] = []
-    obstacle_rows: list[tuple[float, int, float, float, float]] = []
-    wall_start = time.perf_counter()
-    cpu_start = time.process_time()
-    reason = ""
-    step = 0
-    next_progress = 0.0
-    kidnaps = 0
-    collisions_seen = 0
-    last_plan_id = None
+    def emit(self, event: dict) -> None:
+        self.events.append(event)
+        if self.recorder is not None:
+            self.recorder.record_event(event)
 
-    def record_state() -> None:
+    def record_state(self) -> None:
+        backend = self.backend
         t = backend.time
         p = backend.true_pose
-        trajectory.append((t, p.x, p.y, p.yaw))
+        self.trajectory.append((t, p.x, p.y, p.yaw))
         states = backend.obstacle_states()
         for oid, ox, oy, r in states:
-            obstacle_rows.append((t, oid, ox, oy, r))
-        if recorder is not None:
+            self.obstacle_rows.append((t, oid, ox, oy, r))
+        if self.recorder is not None:
+            self.recorder.record_step(t, p, backend.pose_estimate(), states)
+
+    def record_tick(self, runner: MissionRunner) -> None:
+        if self.recorder is not None:
+            self.recorder.record_tick(runner.tick_record())
+
+    def after_step(self) -> None:
+        """Record the state after a sim step, then the backend's events, clouds and plan."""
+        self.record_state()
+        for event in self.backend.drain_events():
+            self._note(event)
+            self.emit(event)
+        scan = self.backend.last_scan
+        if self._reinit_after is not None and scan is not None and scan.stamp > self._reinit_after + 1e-9:
+            self._reinit_after = None
+            self._record_cloud("reinit")
+        plan = getattr(self.backend, "current_plan", None)
+        if self.recorder is not None and plan is not None and id(plan) != self._last_plan_id:
+            self._last_plan_id = id(plan)
+            self.recorder.record_plan(self.backend.time, np.asarray(plan))
+
+    def _note(self, event: dict) -> None:
+        kind = event.get("type")
+        if kind == "kidnap":
+            self.kidnaps += 1
+            self._record_cloud("kidnap")  # where the filter believes the robot is when it is moved
+        elif kind == "relocalization_started":
+            self._reinit_after = float(event.get("t", self.backend.time))
+        elif kind == "relocalized" and "time_to_converge_s" in event:
+            self._record_cloud("recovered")
+        if kind == "collision":
+            self.collisions += 1
+
+    def _record_cloud(self, label: str) -> None:
+        if self.recorder is not None and self._particles is not None:
+            self.recorder.record_particles(self.backend.time, label, self._particles())
+
+
+class _Pacer:
+    """Real-time pacing (``realtime`` x real time; 0: none) and the progress reports, once per
+    sim second, on the wall clock since ``wall_start``."""
+
+    def __init__(self, realtime: float, progress: Optional[Progress], goal, wall_start: float):
+        self.realtime, self.progress, self.goal, self.wall_start = realtime, progress, goal, wall_start
+        self._next_progress = 0.0
+
+    def after_step(self, backend, runner: MissionRunner, kidnaps: int) -> None:
+        if self.realtime > 0:
+            ahead = backend.time / self.realtime - (time.perf_counter() - self.wall_start)
+            if ahead > 0:
+                time.sleep(ahead)
+        if self.progress is not None and backend.time >= self._next_progress:
+            self._next_progress = backend.time + 1.0
+            wall = max(time.perf_counter() - self.wall_start, 1e-9)
             est = backend.pose_estimate()
-            recorder.record_step(t, p, est, states)
+            self.progress({"t": backend.time, "branch": runner.last_phase, "kidnaps": kidnaps,
+                           "distance_to_goal": None if est is None else est.pose.distance_to(self.goal),
+                           "realtime_factor": backend.time / wall})
 
-    particles = getattr(backend.localizer, "particles", None)
-    reinit_after: Optional[float] = None  # a re-initialisation asked at this time: cloud after the next scan
 
-    def record_cloud(label: str) -> None:
-        if recorder is not None and particles is not None:
-            recorder.record_particles(backend.time, label, particles())
+def _stop_reason(scenario: Scenario, backend, recording: _Recording,
+                 stop_when: Optional[Callable[[object], bool]]) -> Optional[str]:
+    """Why the run ends after this sim step (a collision, the time limit, ``stop_when``), or None."""
+    if recording.collisions:
+        return "collision_stop"
+    if backend.time >= scenario.time_limit:
+        return "time_limit"
+    if stop_when is not None and stop_when(backend):
+        return "stopped"
+    return None
 
-    record_state()
+
+def _run_loop(scenario: Scenario, backend, runner: MissionRunner, recording: _Recording,
+              options: RunOptions, pacer: _Pacer, stream: TextIO, dt: float) -> str:
+    """Step the simulator by ``dt`` (s), tick the tree every ``runner.period`` of sim time,
+    until the tree is done or :func:`_stop_reason` ends the run; returns the reason."""
+    steps_per_tick = max(1, int(round(runner.period / dt)))
+    step = 0
+    recording.record_state()
     while True:
         if step % steps_per_tick == 0:
             outcome = runner.tick()
-            if recorder is not None:
-                recorder.record_tick(runner.tick_record())
-            if show_tree and runner.phase_changed:
+            recording.record_tick(runner)
+            if options.show_tree and runner.phase_changed:
                 stream.write("\n" + runner.tree_text() + "\n")
             if outcome.done:
-                reason = outcome.reason
-                break
+                return outcome.reason
         backend.step()
         step += 1
-        record_state()
-        for event in backend.drain_events():
-            kind = event.get("type")
-            if kind == "kidnap":
-                kidnaps += 1
-                record_cloud("kidnap")  # where the filter believes the robot is when it is moved
-            elif kind == "relocalization_started":
-                reinit_after = float(event.get("t", backend.time))
-            elif kind == "relocalized" and "time_to_converge_s" in event:
-                record_cloud("recovered")
-            if kind == "collision":
-                collisions_seen += 1
-            emit(event)
-        scan = backend.last_scan
-        if reinit_after is not None and scan is not None and scan.stamp > reinit_after + 1e-9:
-            reinit_after = None
-            record_cloud("reinit")
-        plan = getattr(backend, "current_plan", None)
-        if recorder is not None and plan is not None and id(plan) != last_plan_id:
-            last_plan_id = id(plan)
-            recorder.record_plan(backend.time, np.asarray(plan))
-        if collisions_seen:
-            reason = "collision_stop"
-            break
-        if backend.time >= scenario.time_limit:
-            reason = "time_limit"
-            break
-        if stop_when is not None and stop_when(backend):
-            reason = "stopped"
-            break
-        if realtime > 0:
-            ahead = backend.time / realtime - (time.perf_counter() - wall_start)
-            if ahead > 0:
-                time.sleep(ahead)
-        if progress is not None and backend.time >= next_progress:
-            next_progress = backend.time + 1.0
-            wall = max(time.perf_counter() - wall_start, 1e-9)
-            est = backend.pose_estimate()
-            progress({"t": backend.time, "branch": runner.last_phase, "kidnaps": kidnaps,
-                      "distance_to_goal": None if est is None else est.pose.distance_to(scenario.goal),
-                      "realtime_factor": backend.time / wall})
-    wall_time = time.perf_counter() - wall_start
-    cpu_time = time.process_time() - cpu_start
-    if progress is not None and not quiet and hasattr(stream, "isatty") and stream.isatty():
-        stream.write("\n")
-        stream.flush()
+        recording.after_step()
+        reason = _stop_reason(scenario, backend, recording, options.stop_when)
+        if reason is not None:
+            return reason
+        pacer.after_step(backend, runner, recording.kidnaps)
 
+
+def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Recording, grid,
+             reason: str, wall_time: float, cpu_time: float, camera: str):
+    """The judge's verdict on the recorded run and the summary dict (SPEC section 3 + extras)."""
     from mission.judge import judge_run
 
-    traj = np.asarray(trajectory, dtype=float)
-    obstacles = np.asarray(obstacle_rows, dtype=float).reshape(-1, 5)
+    traj = np.asarray(recording.trajectory, dtype=float)
+    obstacles = np.asarray(recording.obstacle_rows, dtype=float).reshape(-1, 5)
     verdict = judge_run(traj, scenario, grid, obstacles)
     steps = np.hypot(np.diff(traj[:, 1]), np.diff(traj[:, 2])) if len(traj) > 1 else np.zeros(0)
     # teleports (kidnaps) are not driven distance
     path_length = float(steps[steps < 0.5].sum())
-    relocalized = sum(1 for e in events if e.get("type") == "relocalized")
+    relocalized = sum(1 for e in recording.events if e.get("type") == "relocalized")
+    kidnaps = recording.kidnaps
     goal_reached = reason == "goal_reached"
     summary = {
         "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
@@ -245,16 +274,55 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
         "kidnaps": kidnaps,
         "kidnaps_recovered": min(relocalized, kidnaps),
         "ticks": runner.ticks,
-        "seed": seed,
+        "seed": scenario.seed,
         "realtime_factor": round(backend.time / max(wall_time, 1e-9), 1),
         "final_distance_to_goal_m": round(backend.true_pose.distance_to(scenario.goal), 3),
         "cpu_time_s": round(cpu_time, 3),
         "camera": camera,
         "camera_frames": _camera_counts(backend),
     }
+    return verdict, summary
+
+
+@_one_opencv_thread
+def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict:
+    """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder
+    (``options.out_dir``, when given). See :class:`RunOptions` for the knobs."""
+    from mission.sim.backend import SimBackend
+    from mission.sim.params import SimParams
+
+    stream = options.stream or sys.stderr
+    seed = scenario.seed if options.seed is None else int(options.seed)
+    scenario = dataclasses.replace(scenario, seed=seed)
+    grid = load_grid(scenario)
+    params = dataclasses.replace(options.params or SimParams(), localization=options.localization,
+                                 camera_mode=options.camera)
+    backend = SimBackend(scenario, grid, params, seed)
+    recorder = None
+    if options.out_dir is not None:
+        from mission.runfolder import RunRecorder
+        recorder = RunRecorder(Path(options.out_dir), scenario, grid)
+    recording = _Recording(backend, recorder)
+    runner = MissionRunner(mission_config_for(scenario, options.config), backend, emit=recording.emit,
+                           snapshot=options.show_tree, grid=grid)
+    progress = options.progress
+    if progress is None and not options.quiet:
+        progress = _text_progress(stream)
+
+    wall_start = time.perf_counter()
+    cpu_start = time.process_time()
+    pacer = _Pacer(options.realtime, progress, scenario.goal, wall_start)
+    reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+    wall_time = time.perf_counter() - wall_start
+    cpu_time = time.process_time() - cpu_start
+    if progress is not None and not options.quiet and hasattr(stream, "isatty") and stream.isatty():
+        stream.write("\n")
+        stream.flush()
+
+    verdict, summary = _summary(scenario, backend, runner, recording, grid, reason, wall_time, cpu_time,
+                                options.camera)
     if recorder is not None:
         for event in verdict.events:
             recorder.record_event(event)
         recorder.finish(summary)
     return summary
-

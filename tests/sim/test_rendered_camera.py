@@ -13,7 +13,7 @@ from mission.scenario import Scenario, default_scenario
 from mission.sim import backend as backend_mod
 from mission.sim.params import CameraSimParams, SimParams
 from mission.sim.rendered_camera import RenderedCamera
-from mission.sim.run import run_scenario
+from mission.sim.run import RunOptions, run_scenario
 from mission.sim.world import World
 from perception.camera import CameraModel
 from perception.detectors import make_detector
@@ -210,7 +210,7 @@ def short_scenario(seed: int = 3) -> Scenario:
 def test_same_seed_gives_the_same_trajectory_with_the_rendered_camera(tmp_path):
     runs = []
     for name in ("a", "b"):
-        summary = run_scenario(short_scenario(), out_dir=tmp_path / name, camera="rendered")
+        summary = run_scenario(short_scenario(), RunOptions(out_dir=tmp_path / name, camera="rendered"))
         runs.append((summary, (tmp_path / name / "trajectory.csv").read_bytes()))
     (s1, t1), (s2, t2) = runs
     assert s1["success"] and s1["gates_passed"] == 1
@@ -250,7 +250,7 @@ def test_a_frame_that_makes_the_detector_raise_is_counted_and_the_mission_goes_o
     import cv2
     monkeypatch.setitem(backend_mod.CAMERAS, "rendered", flaky)
     threads_before = cv2.getNumThreads()
-    summary = run_scenario(short_scenario(), out_dir=tmp_path / "run", camera="rendered")
+    summary = run_scenario(short_scenario(), RunOptions(out_dir=tmp_path / "run", camera="rendered"))
     assert cv2.getNumThreads() == threads_before          # restored after the run
     cam = made[0]
     frames = summary["camera_frames"]
@@ -286,8 +286,8 @@ def test_cli_camera_flag_reaches_the_run(monkeypatch, tmp_path, capsys):
     import mission.sim.run as run_mod
     seen = {}
 
-    def fake_run(scenario, **kw):
-        seen.update(kw)
+    def fake_run(scenario, options):
+        seen.update(camera=options.camera)
         return {"success": True, "reason": "goal_reached", "sim_time_s": 1.0, "wall_time_s": 0.1,
                 "realtime_factor": 10.0, "cpu_time_s": 0.1, "gates_passed": 0, "cone_violations": 0,
                 "collisions": 0, "kidnaps": 0, "kidnaps_recovered": 0}
@@ -306,7 +306,7 @@ def test_cli_camera_flag_reaches_the_run(monkeypatch, tmp_path, capsys):
 
 def test_END_TO_END_default_mission_with_rendered_camera(tmp_path):
     """The whole bundled mission (about 190 s of sim time; ~15 s here)."""
-    summary = run_scenario(default_scenario(), out_dir=tmp_path / "run", camera="rendered")
+    summary = run_scenario(default_scenario(), RunOptions(out_dir=tmp_path / "run", camera="rendered"))
     assert summary["success"] and summary["reason"] == "goal_reached"
     assert summary["collisions"] == 0 and summary["cone_violations"] == 0
     assert summary["gates_passed"] >= 3 and summary["kidnaps_recovered"] == 1

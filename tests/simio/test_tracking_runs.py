@@ -12,7 +12,7 @@ import pytest
 from mission.judge import TRAJECTORY_HEADER, read_csv_table
 from mission.runfolder import ESTIMATE_HEADER, RunRecorder
 from mission.scenario import default_scenario, load_scenario
-from mission.sim.run import run_scenario
+from mission.sim.run import RunOptions, run_scenario
 from planning.geometry import Pose2D
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -43,7 +43,7 @@ def kidnap_run(tmp_path_factory):
 
     rf.RunRecorder.record_particles = spy
     try:
-        summary = run_scenario(default_scenario(), out_dir=out, stop_when=lambda backend: backend.time >= 47.0)
+        summary = run_scenario(default_scenario(), RunOptions(out_dir=out, stop_when=lambda backend: backend.time >= 47.0))
     finally:
         rf.RunRecorder.record_particles = original
     return summary, out, clouds
@@ -147,7 +147,7 @@ def diem_silent():
 def test_diem_mission_with_a_silent_kidnap_succeeds_without_violations(diem_silent, tmp_path):
     s = diem_silent
     assert len(s.kidnaps) == 1 and not s.kidnaps[0].sensed
-    summary = run_scenario(s, out_dir=tmp_path)
+    summary = run_scenario(s, RunOptions(out_dir=tmp_path))
     assert summary["success"] is True and summary["reason"] == "goal_reached", summary
     assert summary["collisions"] == 0 and summary["cone_violations"] == 0
     assert summary["gates_passed"] >= 3 and summary["kidnaps"] == 1
