@@ -1,6 +1,7 @@
 """Batch runs (`cone-mission bench`): random scenarios on a map, run in parallel, one table.
 
-The generator (:func:`generate_scenario`, ``mission.bench.generator``) works on the map's free space only:
+The generator (:func:`generate_scenario`, in ``mission.bench.generator``) works on the map's
+free space only (``mission.bench.freespace``: clearance, coarse grid, routes, masks):
 
 - a coarse grid (about 0.1 m) of cells where the robot fits (clearance >= 0.22 m to any
   non-free cell); shortest paths on it by Dijkstra (8-connected, sqrt(2) diagonals),
@@ -13,13 +14,14 @@ The generator (:func:`generate_scenario`, ``mission.bench.generator``) works on 
   closing that cross-section leaves a detour, and the route is then the detour;
 - static obstacles against a wall and moving obstacles crossing the route, never closing the
   only way; kidnaps to random free poses from which the goal stays legally reachable (checked
-  on the graph of free regions cut by the gates, each gate a one-way edge; ``mission.bench.legality``);
-  free space, routes and coarse masks live in ``mission.bench.freespace``.
+  on the graph of free regions cut by the gates, each gate a one-way edge:
+  ``mission.bench.legality``).
 
-:func:`run_bench` (``mission.bench.batch``) runs the scenarios in worker processes (``mission.sim.run.run_scenario``
-or an injected runner) and :func:`format_table` (``mission.bench.table``) prints success rate, rule violations,
-collisions, kidnaps recovered, mean time and time against the shortest possible (shortest
-route length / 0.26 m/s), and failures by reason. Map frame, metres, radians, sim seconds.
+:func:`run_bench` (``mission.bench.batch``) runs the scenarios in worker processes
+(``mission.sim.run.run_scenario`` or an injected runner) and :func:`format_table`
+(``mission.bench.table``) prints success rate, rule violations, collisions, kidnaps recovered,
+mean time and time against the shortest possible (shortest route length / 0.26 m/s), and
+failures by reason. Map frame, metres, radians, sim seconds.
 """
 
 from mission.bench.batch import BenchResult, Runner, default_runner, failure_reason, run_bench, scenario_seed
