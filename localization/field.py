@@ -32,12 +32,12 @@ class DistanceField:
         free = np.asarray(grid.free, dtype=bool)
         source = getattr(grid, "source", None) or "map"
         if occ.ndim != 2 or occ.shape != free.shape:
-            raise LocalizationError("occupied and free must be 2-D arrays of one shape", source, "occupied")
+            raise LocalizationError("occupied and free must be 2-D arrays of one shape", file=source, field="occupied")
         res = float(grid.resolution)
         if not np.isfinite(res) or res <= 0.0:
-            raise LocalizationError(f"must be a positive number, got {grid.resolution!r}", source, "resolution")
+            raise LocalizationError(f"must be a positive number, got {grid.resolution!r}", file=source, field="resolution")
         if not max_dist > 0.0:
-            raise LocalizationError(f"must be positive, got {max_dist!r}", "mcl", "laser_likelihood_max_dist")
+            raise LocalizationError(f"must be positive, got {max_dist!r}", file="mcl", field="laser_likelihood_max_dist")
         self.resolution = res
         self.origin = (float(grid.origin[0]), float(grid.origin[1]))
         self.height, self.width = occ.shape

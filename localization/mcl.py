@@ -126,7 +126,7 @@ class MclParams:
 
     def validate(self) -> None:
         def bad(name: str, why: str) -> LocalizationError:
-            return LocalizationError(f"{why}, got {getattr(self, name)!r}", "mcl", name)
+            return LocalizationError(f"{why}, got {getattr(self, name)!r}", file="mcl", field=name)
 
         for name in ("alpha1", "alpha2", "alpha3", "alpha4", "z_hit", "z_rand", "update_min_d",
                      "update_min_a", "recovery_alpha_slow", "recovery_alpha_fast",
@@ -288,7 +288,7 @@ def systematic_resample(weights: np.ndarray, n_out: int, rng: np.random.Generato
     offset from ``rng`` and any output count."""
     cum = np.cumsum(weights, dtype=np.float64)
     if not cum[-1] > 0.0:
-        raise LocalizationError("weights sum to zero", "mcl", "weights")
+        raise LocalizationError("weights sum to zero", file="mcl", field="weights")
     cum /= cum[-1]
     positions = (rng.random() + np.arange(n_out)) / n_out
     idx = np.searchsorted(cum, positions, side="right")
@@ -348,11 +348,11 @@ class MonteCarloLocalization:
         elif rng is None or isinstance(rng, (int, np.integer)):
             self.rng = np.random.default_rng(0 if rng is None else int(rng))
         else:
-            raise LocalizationError(f"expected a numpy Generator or an int, got {type(rng).__name__}", "mcl", "rng")
+            raise LocalizationError(f"expected a numpy Generator or an int, got {type(rng).__name__}", file="mcl", field="rng")
         self.field = distance_field or DistanceField(grid, self.params.laser_likelihood_max_dist)
         self._free_ix, self._free_iy = self.field.free_cells()
         if self._free_ix.size == 0:
-            raise LocalizationError("map has no free cell", self.field.source or "map", "free")
+            raise LocalizationError("map has no free cell", file=self.field.source or "map", field="free")
         self._matcher = matcher
         self._tables: dict[float, LikelihoodTable] = {}
         self.x = np.zeros(0)
@@ -391,18 +391,18 @@ class MonteCarloLocalization:
         (defaults ``init_std_xy`` / ``init_std_yaw``). Forces the next update."""
         p = self.params
         if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.yaw)):
-            raise LocalizationError(f"pose must be finite, got {pose}", "mcl", "initial_pose")
+            raise LocalizationError(f"pose must be finite, got {pose}", file="mcl", field="initial_pose")
         if cov is None:
             sx = p.init_std_xy if std_xy is None else std_xy
             sa = p.init_std_yaw if std_yaw is None else std_yaw
             cov = np.diag([sx * sx, sx * sx, sa * sa])
         cov = np.asarray(cov, dtype=float)
         if cov.shape != (3, 3) or not np.all(np.isfinite(cov)):
-            raise LocalizationError("must be a finite 3x3 matrix", "mcl", "initial_cov")
+            raise LocalizationError("must be a finite 3x3 matrix", file="mcl", field="initial_cov")
         cov = 0.5 * (cov + cov.T)
         evals, evecs = np.linalg.eigh(cov)
         if evals.min() < -1e-12:
-            raise LocalizationError("must be positive semi-definite", "mcl", "initial_cov")
+            raise LocalizationError("must be positive semi-definite", file="mcl", field="initial_cov")
         z = self.rng.standard_normal((p.max_particles, 3)) * np.sqrt(np.maximum(evals, 0.0))
         d = z @ evecs.T
         self._set_particles(pose.x + d[:, 0], pose.y + d[:, 1], angle_diff(pose.yaw + d[:, 2], 0.0))
@@ -481,7 +481,7 @@ class MonteCarloLocalization:
             return False
         try:
             if not all(math.isfinite(v) for v in (odom.x, odom.y, odom.yaw)):
-                raise LocalizationError(f"non-finite odometry pose {odom}", "mcl", "odom")
+                raise LocalizationError(f"non-finite odometry pose {odom}", file="mcl", field="odom")
             validate_scan(scan)
         except LocalizationError as err:
             self.rejected_inputs += 1

@@ -55,17 +55,17 @@ def validate_scan(scan, source: str = "scan") -> None:
     """Raise :class:`LocalizationError` when ``scan`` cannot be used at all."""
     ranges = np.asarray(scan.ranges)
     if ranges.ndim != 1 or ranges.size < 2:
-        raise LocalizationError("expected a 1-D array of at least 2 ranges", source, "ranges")
+        raise LocalizationError("expected a 1-D array of at least 2 ranges", file=source, field="ranges")
     for name in ("angle_min", "angle_increment", "range_min", "range_max"):
         value = getattr(scan, name)
         if not math.isfinite(value):
-            raise LocalizationError(f"must be finite, got {value!r}", source, name)
+            raise LocalizationError(f"must be finite, got {value!r}", file=source, field=name)
     if scan.angle_increment == 0.0:
-        raise LocalizationError("must be non-zero", source, "angle_increment")
+        raise LocalizationError("must be non-zero", file=source, field="angle_increment")
     if not 0.0 <= scan.range_min < scan.range_max:
         raise LocalizationError(
             f"need 0 <= range_min < range_max, got {scan.range_min} and {scan.range_max}",
-            source, "range_max")
+            file=source, field="range_max")
 
 
 def sensor_pose_of(scan) -> Pose2D:
@@ -81,7 +81,7 @@ def sensor_pose_of(scan) -> Pose2D:
 def beam_step(n_ranges: int, max_beams: int) -> int:
     """AMCL's beam subsampling step: ``(n - 1) // (max_beams - 1)``, at least 1."""
     if max_beams < 2:
-        raise LocalizationError(f"must be >= 2, got {max_beams}", "mcl", "max_beams")
+        raise LocalizationError(f"must be >= 2, got {max_beams}", file="mcl", field="max_beams")
     return max(1, (n_ranges - 1) // (max_beams - 1))
 
 

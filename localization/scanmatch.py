@@ -59,12 +59,12 @@ class MatcherParams:
     def validate(self) -> None:
         for name in ("sigma", "angle_step", "max_range", "nms_xy", "nms_yaw"):
             if not getattr(self, name) > 0.0:
-                raise LocalizationError(f"must be positive, got {getattr(self, name)!r}", "matcher", name)
+                raise LocalizationError(f"must be positive, got {getattr(self, name)!r}", file="matcher", field=name)
         if not 0 <= self.top_level <= 6:
-            raise LocalizationError(f"must be in 0..6, got {self.top_level}", "matcher", "top_level")
+            raise LocalizationError(f"must be in 0..6, got {self.top_level}", file="matcher", field="top_level")
         if self.keep_per_level < 1 or self.max_hypotheses < 1 or self.n_beams < 2:
             raise LocalizationError("keep_per_level, max_hypotheses >= 1 and n_beams >= 2 needed",
-                                    "matcher", "keep_per_level")
+                                    file="matcher", field="keep_per_level")
 
 
 @dataclass(frozen=True)

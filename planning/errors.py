@@ -2,9 +2,11 @@
 
 Its message is one line that names the file, the line where known, and the field:
 ``mission.yaml:12: field 'goal': expected [x, y, yaw_deg]``. The CLI prints it and exits 2.
-Leaf packages (planning/, perception/, localization/) raise their own ``ValueError``
-subclasses with the same one-line form; the CLI treats every ``ValueError`` subclass that
-defines ``one_line`` alike.
+Every package's bad-input error is a subclass with the same arguments (``message`` first,
+then the ``file``, ``line`` and ``field`` keywords): ``MapError`` (planning/maps.py),
+``PerceptionInputError``/``ImageError`` (perception/errors.py), ``LocalizationError``
+(localization/errors.py), ``ScenarioError`` (mission/scenario.py). The CLI catches them all
+as ``InputError`` (any ``ValueError`` with ``one_line``).
 """
 from __future__ import annotations
 
@@ -28,8 +30,14 @@ class InputError(ValueError):
 
     def __init__(self, message: str, file: Optional[str] = None, line: Optional[int] = None,
                  field: Optional[str] = None):
-        self.file, self.line, self.field, self.message = file, line, field, message
-        super().__init__(format_location(file, line, field, message))
+        self.file = None if file is None else str(file)
+        self.line, self.field, self.message = line, field, message
+        super().__init__(self.describe())
+
+    def describe(self) -> str:
+        """The full message; subclasses with another house style override this only."""
+        return format_location(self.file, self.line, self.field, self.message)
 
     def one_line(self) -> str:
-        return str(self).splitlines()[0] if str(self) else self.message
+        text = str(self)
+        return text.splitlines()[0] if text else self.message

@@ -20,23 +20,23 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
+from planning.errors import InputError
+
 MODES = ("trinary", "scale", "raw")
 REQUIRED_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 
 
-class MapError(ValueError):
-    """A map file that cannot be used; the message names the file and the key."""
+class MapError(InputError):
+    """A map file that cannot be used: ``file`` is the map YAML, ``field`` its key.
 
-    def __init__(self, path: Union[str, Path, None], key: Optional[str], message: str):
-        self.path = str(path) if path is not None else None
-        self.key = key
-        self.message = message
-        super().__init__(self.one_line())
+    Its own house style (kept byte-for-byte): ``path: key: message``, ``<map>`` without a
+    file, on one line.
+    """
 
-    def one_line(self) -> str:
-        where = self.path or "<map>"
-        if self.key:
-            where = f"{where}: {self.key}"
+    def describe(self) -> str:
+        where = self.file or "<map>"
+        if self.field:
+            where = f"{where}: {self.field}"
         return f"{where}: {self.message}".replace("\n", " ")
 
 
@@ -169,10 +169,10 @@ class OccupancyGrid:
 def _number(doc: dict, key: str, path: Path) -> float:
     value = doc[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise MapError(path, key, f"expected a number, got {value!r}")
+        raise MapError(f"expected a number, got {value!r}", file=path, field=key)
     value = float(value)
     if not math.isfinite(value):
-        raise MapError(path, key, f"must be finite, got {value!r}")
+        raise MapError(f"must be finite, got {value!r}", file=path, field=key)
     return value
 
 
@@ -180,11 +180,11 @@ def _read_yaml(path: Path) -> dict:
     import yaml
 
     if not path.is_file():
-        raise MapError(path, None, "map YAML file not found")
+        raise MapError("map YAML file not found", file=path)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(path, None, f"cannot read: {exc}") from None
+        raise MapError(f"cannot read: {exc}", file=path) from None
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -192,9 +192,9 @@ def _read_yaml(path: Path) -> dict:
         mark = getattr(exc, "problem_mark", None)
         if mark is not None:
             detail = f"{getattr(exc, 'problem', detail)} at line {mark.line + 1}"
-        raise MapError(path, None, f"invalid YAML: {detail}") from None
+        raise MapError(f"invalid YAML: {detail}", file=path) from None
     if not isinstance(doc, dict):
-        raise MapError(path, None, "expected a YAML mapping with the map_server keys")
+        raise MapError("expected a YAML mapping with the map_server keys", file=path)
     return doc
 
 
@@ -203,17 +203,17 @@ def _read_image(image_path: Path, yaml_path: Path) -> np.ndarray:
     import cv2
 
     if not image_path.is_file():
-        raise MapError(yaml_path, "image", f"image file not found: {image_path}")
+        raise MapError(f"image file not found: {image_path}", file=yaml_path, field="image")
     data = np.fromfile(str(image_path), dtype=np.uint8)
     img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if img is None or img.size == 0:
-        raise MapError(yaml_path, "image", f"cannot decode image {image_path}")
+        raise MapError(f"cannot decode image {image_path}", file=yaml_path, field="image")
     if img.dtype == np.uint8:
         scale = 255.0
     elif img.dtype == np.uint16:
         scale = 65535.0
     else:
-        raise MapError(yaml_path, "image", f"unsupported pixel type {img.dtype} in {image_path}")
+        raise MapError(f"unsupported pixel type {img.dtype} in {image_path}", file=yaml_path, field="image")
     img = img.astype(np.float64) / scale
     if img.ndim == 2:
         return img, np.ones_like(img)
@@ -243,40 +243,40 @@ def load_map(yaml_path: Union[str, Path]) -> OccupancyGrid:
     doc = _read_yaml(path)
     for key in REQUIRED_KEYS:
         if key not in doc or doc[key] is None:
-            raise MapError(path, key, "required key missing")
+            raise MapError("required key missing", file=path, field=key)
 
     image = doc["image"]
     if not isinstance(image, str) or not image.strip():
-        raise MapError(path, "image", f"expected a file name, got {image!r}")
+        raise MapError(f"expected a file name, got {image!r}", file=path, field="image")
     resolution = _number(doc, "resolution", path)
     if resolution <= 0.0:
-        raise MapError(path, "resolution", f"must be > 0, got {resolution}")
+        raise MapError(f"must be > 0, got {resolution}", file=path, field="resolution")
     origin = doc["origin"]
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
-        raise MapError(path, "origin", f"expected [x, y, yaw], got {origin!r}")
+        raise MapError(f"expected [x, y, yaw], got {origin!r}", file=path, field="origin")
     ovals = []
     for v in origin:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-            raise MapError(path, "origin", f"expected three finite numbers, got {origin!r}")
+            raise MapError(f"expected three finite numbers, got {origin!r}", file=path, field="origin")
         ovals.append(float(v))
     if abs(ovals[2]) > 1e-9:
-        raise MapError(path, "origin", f"yaw {ovals[2]} rad is not supported (rotated maps); it must be 0")
+        raise MapError(f"yaw {ovals[2]} rad is not supported (rotated maps); it must be 0", file=path, field="origin")
     negate = doc["negate"]
     if isinstance(negate, bool):
         negate = int(negate)
     if not isinstance(negate, int) or negate not in (0, 1):
-        raise MapError(path, "negate", f"expected 0 or 1, got {doc['negate']!r}")
+        raise MapError(f"expected 0 or 1, got {doc['negate']!r}", file=path, field="negate")
     occ_t = _number(doc, "occupied_thresh", path)
     free_t = _number(doc, "free_thresh", path)
     if not 0.0 <= occ_t <= 1.0:
-        raise MapError(path, "occupied_thresh", f"must be in [0, 1], got {occ_t}")
+        raise MapError(f"must be in [0, 1], got {occ_t}", file=path, field="occupied_thresh")
     if not 0.0 <= free_t <= 1.0:
-        raise MapError(path, "free_thresh", f"must be in [0, 1], got {free_t}")
+        raise MapError(f"must be in [0, 1], got {free_t}", file=path, field="free_thresh")
     if free_t > occ_t:
-        raise MapError(path, "free_thresh", f"{free_t} is above occupied_thresh {occ_t}")
+        raise MapError(f"{free_t} is above occupied_thresh {occ_t}", file=path, field="free_thresh")
     mode = doc.get("mode", "trinary")
     if not isinstance(mode, str) or mode.strip().lower() not in MODES:
-        raise MapError(path, "mode", f"expected one of {'|'.join(MODES)}, got {mode!r}")
+        raise MapError(f"expected one of {'|'.join(MODES)}, got {mode!r}", file=path, field="mode")
     mode = mode.strip().lower()
 
     image_path = Path(image).expanduser()

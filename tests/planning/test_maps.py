@@ -153,7 +153,7 @@ def test_bad_keys_raise_map_error_naming_file_and_key(tmp_path, key, change):
         load_map(y)
     err = ei.value
     assert isinstance(err, ValueError)
-    assert err.key == key
+    assert err.field == key
     line = err.one_line()
     assert str(y) in line and key in line and "\n" not in line
 
@@ -177,7 +177,7 @@ def test_bad_files(tmp_path):
     (tmp_path / "garbage.pgm").write_text("this is not a PGM")
     with pytest.raises(MapError) as ei:
         load_map(y)
-    assert ei.value.key == "image" and "cannot decode" in ei.value.one_line()
+    assert ei.value.field == "image" and "cannot decode" in ei.value.one_line()
 
 
 def test_negate_accepts_bool_and_mode_defaults_to_trinary(tmp_path):
