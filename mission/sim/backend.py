@@ -31,9 +31,10 @@ import numpy as np
 
 from behaviours.robot import (CallStatus, GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                            ServiceCall)
+from localization.se2 import between
 from mission.scenario import Kidnap, Scenario
 from mission.sim.camera import GeometricCamera
-from mission.sim.kinematics import DiffDrive, Odometry, integrate, relative
+from mission.sim.kinematics import DiffDrive, Odometry, integrate
 from mission.sim.lidar import Lidar, Scan
 from mission.sim.localizer import Localizer, TruthLocalizer
 from mission.sim.nav import NavigationServer
@@ -155,7 +156,7 @@ class SimBackend:
             self._move(v_cmd, w_cmd, p.dt)
         else:
             self.base.halt()
-        delta = relative(old, self.true_pose)
+        delta = between(old, self.true_pose)
         odom_delta = self.odometry.update(delta)
         self.time = t1
         self._sense(odom_delta=odom_delta)

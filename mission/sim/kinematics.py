@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from localization.se2 import compose
 from mission.sim.params import BaseParams, OdometryParams
 from planning.geometry import Pose2D, wrap_angle
 
@@ -29,19 +30,6 @@ def integrate(pose: Pose2D, v: float, w: float, dt: float) -> Pose2D:
     r = v / w
     return Pose2D(pose.x + r * (math.sin(th2) - math.sin(th)),
                   pose.y - r * (math.cos(th2) - math.cos(th)), wrap_angle(th2))
-
-
-def compose(a: Pose2D, b: Pose2D) -> Pose2D:
-    """a (+) b: pose b given in a's frame, expressed in a's parent frame."""
-    c, s = math.cos(a.yaw), math.sin(a.yaw)
-    return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap_angle(a.yaw + b.yaw))
-
-
-def relative(a: Pose2D, b: Pose2D) -> Pose2D:
-    """a^-1 (+) b: pose b expressed in a's frame."""
-    c, s = math.cos(a.yaw), math.sin(a.yaw)
-    dx, dy = b.x - a.x, b.y - a.y
-    return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap_angle(b.yaw - a.yaw))
 
 
 class DiffDrive:

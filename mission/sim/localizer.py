@@ -26,7 +26,7 @@ import math
 from typing import Callable, Optional, Protocol, runtime_checkable
 
 from behaviours.robot import PoseEstimate
-from mission.sim.kinematics import compose
+from localization.se2 import compose
 from mission.sim.lidar import Scan
 from mission.sim.params import TruthLocalizationParams
 from planning.geometry import Pose2D, wrap_angle

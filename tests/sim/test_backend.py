@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from behaviours.robot import GoalStatus, Robot
+from localization.se2 import between
 from mission.scenario import Kidnap, Obstacle
 from mission.sim.backend import SimBackend
-from mission.sim.kinematics import Odometry, integrate, relative
+from mission.sim.kinematics import Odometry, integrate
 from mission.sim.params import OdometryParams, SimParams
 from planning.geometry import Pose2D
 from tests.sim.worlds import backend, quiet_params, room, run_until, scenario
@@ -124,7 +125,7 @@ def test_odometry_noise_model():
         pose = Pose2D(0.0, 0.0, 0.0)
         for _ in range(2300):
             q = integrate(pose, 0.26, 0.0, 0.05)
-            o.update(relative(pose, q))
+            o.update(between(pose, q))
             pose = q
         lat.append(o.pose.y)
         yaw.append(o.pose.yaw)
@@ -136,7 +137,7 @@ def test_odometry_noise_model():
     pose = Pose2D(0.0, 0.0, 0.0)
     for _ in range(2300):
         q = integrate(pose, 0.26, 0.0, 0.05)
-        o.update(relative(pose, q))
+        o.update(between(pose, q))
         pose = q
     assert o.pose.distance_to(pose) > 0.0
 
