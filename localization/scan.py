@@ -1,14 +1,19 @@
-"""Laser scans as localization consumes them (sensor_msgs/LaserScan, reduced).
+"""The project's one laser-scan type (sensor_msgs/LaserScan, reduced) and valid-beam rule.
 
 A :class:`Scan` holds the ranges of one 2D lidar sweep (metres), its angles in the
 lidar frame (radians, counter-clockwise, REP-103) and the lidar's pose in ``base_link``
 (the TurtleBot4's RPLIDAR is yawed +90 degrees: pass that pose, do not rotate ranges).
-``stamp`` is on the caller's clock (sim time or ROS time).
+``stamp`` is on the caller's clock (sim time or ROS time). The simulator's lidar
+(mission/sim/lidar.py) produces it, localization/ consumes it, and the ROS health
+(mission/ros/health.py) extends it with the estimate at the scan's stamp.
 
-:func:`beam_endpoints_base` turns the usable beams of a scan into points in
-``base_link``; every consumer (MCL, health, scan matcher) goes through it, so all of
-them treat invalid beams alike: NaN/inf, ``r <= range_min`` (AMCL maps those to max
-range) and ``r >= range_max`` are not used.
+:func:`valid_beams` is the one rule for a usable beam, everywhere: finite and
+``range_min <= r < range_max``. LaserScan says to discard values outside
+[range_min, range_max]; a return at ``range_max`` itself is a max-range reading (what
+drivers report for "no echo", and what AMCL's likelihood field skips), so it counts as
+no return too. :func:`beam_endpoints_base` turns the valid beams into points in
+``base_link``; every consumer (MCL, health, scan matcher, the simulator's obstacle
+layer) goes through it.
 """
 from __future__ import annotations
 
@@ -26,7 +31,8 @@ from planning.geometry import Pose2D
 class Scan:
     """One lidar sweep.
 
-    ranges:          (n,) metres; NaN/inf or out of [range_min, range_max) = no return
+    ranges:          (n,) metres; not :func:`valid_beams` (NaN/inf, out of
+                     [range_min, range_max)) = no return
     angle_min:       angle of ranges[0] in the lidar frame (rad)
     angle_increment: angle step between consecutive beams (rad)
     range_min/max:   valid range interval of the sensor (m)
@@ -50,6 +56,27 @@ class Scan:
         """Beam angles in the lidar frame (rad), shape (n,)."""
         return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
 
+    def valid(self) -> np.ndarray:
+        """Mask (n,) of the beams with a return, by :func:`valid_beams`."""
+        return valid_beams(self.ranges, self.range_min, self.range_max)
+
+    def points_base(self) -> np.ndarray:
+        """(m, 2) hits of the valid beams in base_link (m)."""
+        return beam_endpoints_base(self)[0]
+
+    def clearance(self) -> float:
+        """Smallest valid range (m, from the lidar); inf when no beam returned."""
+        ok = self.valid()
+        return float(self.ranges[ok].min()) if ok.any() else math.inf
+
+
+def valid_beams(ranges: np.ndarray, range_min: float, range_max: float) -> np.ndarray:
+    """The one valid-beam rule: finite and ``range_min <= r < range_max`` (a return at
+    ``range_max`` is a max-range reading, i.e. no echo). Boolean mask like ``ranges``."""
+    r = np.asarray(ranges, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(r) & (r >= range_min) & (r < range_max)
+
 
 def validate_scan(scan, source: str = "scan") -> None:
     """Raise :class:`LocalizationError` when ``scan`` cannot be used at all."""
@@ -68,16 +95,6 @@ def validate_scan(scan, source: str = "scan") -> None:
             file=source, field="range_max")
 
 
-def sensor_pose_of(scan) -> Pose2D:
-    """The lidar pose in base_link of any scan-like object: its ``sensor_pose``, else a scan
-    already turned into base_link with the lidar ``mount_x`` ahead of the centre (the
-    simulator's scan), else the identity."""
-    pose = getattr(scan, "sensor_pose", None)
-    if pose is not None:
-        return pose
-    return Pose2D(float(getattr(scan, "mount_x", 0.0) or 0.0), 0.0, 0.0)
-
-
 def beam_step(n_ranges: int, max_beams: int) -> int:
     """AMCL's beam subsampling step: ``(n - 1) // (max_beams - 1)``, at least 1."""
     if max_beams < 2:
@@ -85,12 +102,12 @@ def beam_step(n_ranges: int, max_beams: int) -> int:
     return max(1, (n_ranges - 1) // (max_beams - 1))
 
 
-def beam_endpoints_base(scan, max_beams: Optional[int] = None,
+def beam_endpoints_base(scan: Scan, max_beams: Optional[int] = None,
                         max_range: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
     """Endpoints of the usable beams in base_link.
 
     Beams are subsampled every :func:`beam_step` like AMCL when ``max_beams`` is given,
-    then beams without a valid return are dropped; ``max_range`` additionally drops longer
+    then beams that are not :func:`valid_beams` are dropped; ``max_range`` additionally drops longer
     returns (used by the scan matcher). Returns ``(points (m, 2) metres in base_link,
     ranges (m,))``; ``m`` may be 0.
     """
@@ -99,12 +116,12 @@ def beam_endpoints_base(scan, max_beams: Optional[int] = None,
     idx = np.arange(0, n, beam_step(n, max_beams)) if max_beams else np.arange(n)
     r = ranges[idx]
     angles = scan.angle_min + scan.angle_increment * idx
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(r) & (r > scan.range_min) & (r < scan.range_max)
-        if max_range is not None:
+    ok = valid_beams(r, scan.range_min, scan.range_max)
+    if max_range is not None:
+        with np.errstate(invalid="ignore"):
             ok &= r <= max_range
     r, angles = r[ok], angles[ok]
-    sp = sensor_pose_of(scan)
+    sp = scan.sensor_pose
     a = sp.yaw + angles
     pts = np.empty((r.size, 2))
     pts[:, 0] = sp.x + r * np.cos(a)

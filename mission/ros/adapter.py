@@ -58,6 +58,7 @@ from std_srvs.srv import Empty
 
 from behaviours.robot import (GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
+from localization.scan import valid_beams
 from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
 from mission.ros.health import ScanMapHealth, ScanView, covariance_only, scan_map_available
 from mission.ros.tf_buffer import SimpleTfBuffer, Transform, quaternion_of_yaw, yaw_of_quaternion
@@ -681,7 +682,7 @@ class RosRobot:
 
     def _on_scan(self, msg: LaserScan) -> None:
         r = np.asarray(msg.ranges, dtype=float)
-        valid = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
+        valid = valid_beams(r, msg.range_min, msg.range_max)
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         clearance = float("inf")
         off = self.lookup_transform(self._p["base_frame"], msg.header.frame_id) \

@@ -13,27 +13,28 @@ alone (:func:`mission.ros.adapter.covariance_health` semantics). No ROS import.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Optional, Tuple
 
 import numpy as np
 
+from localization.scan import Scan
 from planning.geometry import Pose2D
 
 
-@dataclass
-class ScanView:
-    """A /scan reduced to what the health needs: ranges (m), beam angles (rad, lidar frame),
-    the lidar's pose in base_link and the stamp (ROS time, s)."""
+@dataclass(frozen=True)
+class ScanView(Scan):
+    """A /scan as the project's :class:`localization.scan.Scan` (ranges in m, angles in rad
+    in the lidar frame, the lidar's pose in base_link, ROS stamp in s), plus ``pose``: base_link
+    in the map at the scan's stamp (TF), when known.
 
-    ranges: np.ndarray
-    angle_min: float
-    angle_increment: float
-    range_min: float
-    range_max: float
-    sensor_pose: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
-    stamp: float = 0.0
-    pose: Optional[Pose2D] = None   # base_link in the map at the scan's stamp (TF), when known
+    Not validated on construction: a malformed message must not raise in the subscriber
+    callback; the health treats it like any scan (few or no valid beams: no value)."""
+
+    pose: Optional[Pose2D] = None
+
+    def __post_init__(self) -> None:
+        pass
 
 
 def covariance_only(cov: Optional[np.ndarray], xy_std_bad: float = 0.5, yaw_std_bad: float = 0.5,

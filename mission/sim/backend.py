@@ -31,11 +31,12 @@ import numpy as np
 
 from behaviours.robot import (CallStatus, GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                            ServiceCall)
+from localization.scan import Scan
 from localization.se2 import between
 from mission.scenario import Kidnap, Scenario
 from mission.sim.camera import GeometricCamera
 from mission.sim.kinematics import DiffDrive, Odometry, integrate
-from mission.sim.lidar import Lidar, Scan
+from mission.sim.lidar import Lidar
 from mission.sim.localizer import Localizer, TruthLocalizer
 from mission.sim.nav import NavigationServer
 from mission.sim.params import SimParams

@@ -1,54 +1,22 @@
-"""Simulated 2D lidar (RPLIDAR A1) and its scan type.
+"""Simulated 2D lidar (RPLIDAR A1) producing the project's :class:`localization.scan.Scan`.
 
-Owns :class:`Scan` (ranges in base_link, counter-clockwise from ``angle_min``; REP-103) and
-:class:`Lidar`, which casts against walls and obstacles of :class:`mission.sim.world.World` at
-the TRUE pose and adds Gaussian range noise. Cones are below the scan plane and never seen.
-Readings outside [range_min, range_max] are ``inf`` (no return). The scan is given directly
-in base_link (beam 0 points backwards, angles counter-clockwise), i.e. already through the TF
-that on the robot undoes the RPLIDAR link's +90 deg yaw in the TurtleBot4 URDF.
+Owns :class:`Lidar`, which casts against walls and obstacles of :class:`mission.sim.world.World`
+at the TRUE pose and adds Gaussian range noise. Cones are below the scan plane and never seen.
+Readings that are not :func:`localization.scan.valid_beams` are ``inf`` (no return). The scan
+is given directly in base_link (beam 0 points backwards, angles counter-clockwise), i.e.
+already through the TF that on the robot undoes the RPLIDAR link's +90 deg yaw in the
+TurtleBot4 URDF: its ``sensor_pose`` is ``(mount_x, 0, 0)``.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from localization.scan import Scan, valid_beams
 from mission.sim.params import LidarParams
 from mission.sim.world import World
 from planning.geometry import Pose2D
-
-
-@dataclass(frozen=True)
-class Scan:
-    """One lidar scan in base_link: beam i points at ``angle_min + i * angle_increment`` (rad)."""
-
-    stamp: float
-    angle_min: float
-    angle_increment: float
-    ranges: np.ndarray        # (N,) metres; inf = no valid return
-    range_min: float
-    range_max: float
-    mount_x: float = 0.0
-
-    @property
-    def angles(self) -> np.ndarray:
-        return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[0])
-
-    def valid(self) -> np.ndarray:
-        return np.isfinite(self.ranges)
-
-    def points_base(self) -> np.ndarray:
-        """(M,2) valid hits in base_link (m)."""
-        ok = self.valid()
-        a = self.angles[ok]
-        r = self.ranges[ok]
-        return np.stack([self.mount_x + r * np.cos(a), r * np.sin(a)], axis=1)
-
-    def clearance(self) -> float:
-        """Smallest valid range (m); inf when no beam returned."""
-        ok = self.valid()
-        return float(self.ranges[ok].min()) if ok.any() else math.inf
 
 
 class Lidar:
@@ -71,6 +39,7 @@ class Lidar:
         r = world.cast(ox, oy, self._angles + pose.yaw, p.range_max)
         noise = self.rng.standard_normal(r.shape[0]) * p.sigma
         r = r + noise  # inf stays inf
-        r[(r < p.range_min) | (r > p.range_max)] = np.inf
-        return Scan(stamp=t, angle_min=self.angle_min, angle_increment=self.angle_increment,
-                    ranges=r, range_min=p.range_min, range_max=p.range_max, mount_x=p.mount_x)
+        r[~valid_beams(r, p.range_min, p.range_max)] = np.inf
+        return Scan(ranges=r, angle_min=self.angle_min, angle_increment=self.angle_increment,
+                    range_min=p.range_min, range_max=p.range_max,
+                    sensor_pose=Pose2D(p.mount_x, 0.0, 0.0), stamp=t)

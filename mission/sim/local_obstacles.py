@@ -21,7 +21,7 @@ from typing import Optional
 
 import numpy as np
 
-from mission.sim.lidar import Scan
+from localization.scan import Scan
 from mission.sim.world import StaticMap
 from planning.geometry import Pose2D
 
@@ -95,7 +95,7 @@ class ClusterTracker:
         beam = np.nonzero(ok)[0]
         a = scan.angles[ok]
         r = scan.ranges[ok]
-        base = np.stack([scan.mount_x + r * np.cos(a), r * np.sin(a)], axis=1)
+        base = scan.points_base()  # the same valid beams, in order
         odom = to_frame(odom_pose, base)
         in_map = to_frame(est_pose, base)
         thr = self.explained_m if explained_m is None else explained_m

@@ -26,8 +26,8 @@ import math
 from typing import Callable, Optional, Protocol, runtime_checkable
 
 from behaviours.robot import PoseEstimate
+from localization.scan import Scan
 from localization.se2 import compose
-from mission.sim.lidar import Scan
 from mission.sim.params import TruthLocalizationParams
 from planning.geometry import Pose2D, wrap_angle
 

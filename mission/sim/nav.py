@@ -27,8 +27,8 @@ from typing import Optional
 import numpy as np
 
 from behaviours.robot import GoalState, GoalStatus, PlanningConstraints
+from localization.scan import Scan
 from mission.sim.kinematics import clamp
-from mission.sim.lidar import Scan
 from mission.sim.local_obstacles import ClusterTracker, LocalObstacleLayer, ScanView, from_frame, to_frame
 from mission.sim.params import BaseParams, NavParams
 from mission.sim.world import StaticMap

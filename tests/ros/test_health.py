@@ -2,6 +2,7 @@
 scan-against-map health at the estimate, fed from /scan and /map views (no ROS needed)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -78,7 +79,6 @@ def test_health_uses_the_estimate_at_the_scan_stamp():
     now = Pose2D(2.0, 2.5, 1.3)       # turned since the scan was taken
     health = ScanMapHealth()
     for k in range(10):
-        scan = scan_at(then, stamp=0.1 * k)
-        scan.pose = then
+        scan = dataclasses.replace(scan_at(then, stamp=0.1 * k), pose=then)
         h, ok = health(now, None, scan, grid)
     assert ok and h > 0.8

@@ -1,0 +1,28 @@
+"""The one scan type and valid-beam rule (localization/scan.py), shared by the simulator's
+lidar, localization and the ROS health."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from localization.scan import Scan, beam_endpoints_base, valid_beams
+from planning.geometry import Pose2D
+
+
+def test_valid_beam_is_finite_and_in_range_min_inclusive_range_max_exclusive():
+    r = np.array([0.1, 0.15, 1.0, 11.99, 12.0, 12.5, np.inf, -np.inf, np.nan])
+    assert valid_beams(r, 0.15, 12.0).tolist() == [False, True, True, True, False, False,
+                                                   False, False, False]
+
+
+def test_scan_points_and_clearance_use_the_rule_and_the_sensor_pose():
+    scan = Scan(np.array([1.0, 12.0, 0.1, 2.0]), angle_min=0.0, angle_increment=math.pi / 2,
+                sensor_pose=Pose2D(0.5, 0.0, 0.0))
+    assert scan.valid().tolist() == [True, False, False, True]
+    pts = scan.points_base()
+    assert np.allclose(pts, [[1.5, 0.0], [0.5, -2.0]])
+    assert np.array_equal(pts, beam_endpoints_base(scan)[0])
+    assert scan.clearance() == 1.0
+    empty = Scan(np.full(3, np.inf), angle_min=0.0, angle_increment=0.1)
+    assert empty.clearance() == math.inf and empty.points_base().shape == (0, 2)
