@@ -17,7 +17,8 @@ from behaviours.robot import Robot
 EventSink = Callable[[dict], None]
 
 
-def _ignore(event: dict) -> None:
+def ignore_event(event: dict) -> None:
+    """The default :data:`EventSink`: drops the event."""
     return None
 
 
@@ -29,7 +30,7 @@ class MissionContext:
 
     robot: Robot
     config: MissionConfig
-    emit: EventSink = field(default=_ignore)
+    emit: EventSink = field(default=ignore_event)
     grid: Any = None
 
     def event(self, type_: str, **fields: Any) -> None:

@@ -5,7 +5,7 @@ Two policies, chosen by ``waypoints.fusion`` in the config:
 * ``tracks`` (default): the gate tracker (localization.tracks, run by the gather behaviour
   TrackGates, snapshot in ``gate_tracks``) replaces the seed's average. The target is the
   nearest confirmed, legal, not yet passed gate or single cone the robot is on the entry side
-  of (the tracker's ``targets_ahead`` / ``select_target``), never one reached or failed
+  of (the tracker's ``targets_ahead``: :func:`track_candidates`), never one reached or failed
   before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
   and direction following the track's estimate, until it is finished (reached or given up)
   or its track is gone (a kidnap); a gate passed on the way to it is never targeted.

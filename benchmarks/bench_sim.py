@@ -81,7 +81,7 @@ def run_once(seed: int, profile: bool):
     scenario, what = bench_scenario()
     grid = load_map(scenario.map_path or default_map_path())
     scenario.kidnaps = []
-    b = SimBackend(scenario, grid, SimParams(), seed)
+    b = SimBackend(scenario, grid, SimParams(localization="truth"), seed)
     timers = {}
     if profile:
         for name, obj, attr in (("lidar scan", b.lidar, "scan"), ("camera frame", b.camera, "frame"),

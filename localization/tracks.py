@@ -36,7 +36,8 @@ noise for the drift of the localization). Its life:
     a rigid map-frame correction (old estimate -> new estimate) and rebuilds.
 
 ``targets_ahead(robot)`` lists the confirmed, not passed, legal tracks the robot is on the
-entry side of, nearest first; :func:`select_target` is the tree's waypoint-fusion role.
+entry side of, nearest first; choosing the target among them (and never one finished) is
+the tree's waypoint-fusion role, :mod:`behaviours.fusion`.
 """
 from __future__ import annotations
 
@@ -528,12 +529,6 @@ class GateTracker:
         """``gate_track`` records for events.jsonl since the last call."""
         out, self._events = self._events, []
         return out
-
-
-def select_target(tracker: GateTracker, robot_pose: Pose2D) -> Optional[GateTrack]:
-    """The waypoint-fusion role: the nearest confirmed, not passed, legal gate ahead, or None."""
-    ahead = tracker.targets_ahead(robot_pose)
-    return ahead[0] if ahead else None
 
 
 def _transform_observation(obs, c: Pose2D):

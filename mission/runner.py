@@ -17,7 +17,7 @@ from typing import Any, Optional
 import py_trees
 from py_trees.common import Status
 
-from behaviours.base import EventSink
+from behaviours.base import EventSink, ignore_event
 from behaviours.fusion import Fusion
 from behaviours import blackboard
 from behaviours.config import MissionConfig
@@ -36,16 +36,12 @@ class Outcome:
     reason: str  # "" while running; goal_reached | no_legal_path | localization_lost | error
 
 
-def _ignore(event: dict) -> None:
-    return None
-
-
 class MissionRunner:
     """The mission tree over one robot backend."""
 
     MAX_CONSECUTIVE_ERRORS = 10
 
-    def __init__(self, config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+    def __init__(self, config: MissionConfig, robot: Robot, emit: EventSink = ignore_event,
                  fuse: Optional[Fusion] = None, snapshot: bool = True, grid: Any = None):
         """``snapshot``: keep py_trees' SnapshotVisitor so that :meth:`tree_text` can mark the
         ticked path (it costs about a third of a tick; fast batch runs switch it off).

@@ -27,7 +27,7 @@ from py_trees.composites import Selector, Sequence
 from py_trees.decorators import FailureIsSuccess, Inverter, SuccessIsRunning
 
 from behaviours import blackboard
-from behaviours.base import EventSink, MissionContext
+from behaviours.base import EventSink, MissionContext, ignore_event
 from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRelocalizationNeeded,
                                    IsViewAroundDue, IsWaypointReady)
 from behaviours.costmap import ClearLocalCostmap
@@ -45,14 +45,10 @@ from behaviours.view_around import ViewAround
 BRANCHES = ("kidnap guard", "relocalize", "follow waypoint", "view around", "final goal")
 
 
-def _ignore(event: dict) -> None:
-    return None
-
-
 FUSIONS = ("tracks", "seed")
 
 
-def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_event,
                fuse: Fusion = fuse_observations, grid: Any = None) -> py_trees.behaviour.Behaviour:
     """Build the mission tree's root for ``config`` over ``robot`` (and reset the blackboard).
 
@@ -102,7 +98,7 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
     return Sequence("mission", memory=False, children=[gather, IsMissionAlive(ctx), priorities])
 
 
-def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = ignore_event,
                fuse: Optional[Fusion] = None, grid: Any = None) -> py_trees.trees.BehaviourTree:
     """The mission tree wrapped in a py_trees ``BehaviourTree`` (setup done); see :func:`build_root`."""
     root = build_root(config, robot, emit, fuse or fuse_observations, grid)

@@ -82,7 +82,7 @@ def run_sim_ros(args: argparse.Namespace, scenario) -> dict:
 
     grid = load_grid(scenario)
     params = SimParams()
-    if args.localization and hasattr(params, "localization"):
+    if args.localization:
         params = dataclasses.replace(params, localization=args.localization)
     if args.camera == "rendered":
         params = dataclasses.replace(params, camera_enabled=False)  # the mission's perception sees images

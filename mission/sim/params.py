@@ -124,7 +124,7 @@ class ServiceParams:
 
 @dataclass
 class TruthLocalizationParams:
-    """The 'truth' localization mode used until localization/ lands.
+    """The 'truth' localization mode (``SimParams.localization = "truth"``): odometry + drift.
 
     Health = exp(-0.5 ((e_xy / sigma_xy)^2 + (e_yaw / sigma_yaw)^2)) from the error between
     the estimate and the true pose; localized when health >= threshold.
@@ -148,7 +148,7 @@ class SimParams:
     nav: NavParams = field(default_factory=NavParams)
     services: ServiceParams = field(default_factory=ServiceParams)
     truth_loc: TruthLocalizationParams = field(default_factory=TruthLocalizationParams)
-    localization: str = "truth"   # mission.sim.backend.LOCALIZERS key; "truth": see mission/sim/localizer.py
+    localization: str = "mcl"     # mission.sim.backend.LOCALIZERS key: "mcl" (Monte Carlo on the scan) | "truth" (mission/sim/localizer.py)
     camera_mode: str = "geometric"  # mission.sim.backend.CAMERAS key: "geometric" | "rendered"
     camera_enabled: bool = True
     lidar_enabled: bool = True

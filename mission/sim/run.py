@@ -90,7 +90,7 @@ def _one_opencv_thread(fn):
 def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Optional[str | Path] = None,
                  quiet: bool = True, progress: Optional[Progress] = None, realtime: float = 0.0,
                  show_tree: bool = False, config: Optional[MissionConfig] = None, params=None,
-                 localization: str = "mcl", stream=None, camera: str = "geometric",
+                 localization: Optional[str] = None, stream=None, camera: Optional[str] = None,
                  stop_when: Optional[Callable[[object], bool]] = None) -> dict:
     """Run one mission; returns the summary dict (SPEC section 3) and writes the run folder.
 
@@ -99,6 +99,8 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames through the
     real detector pipeline, OpenCV on one thread for the run); both on sim time, so either run
     is deterministic.
+    localization, camera: override ``params.localization`` / ``params.camera_mode`` (None:
+    keep the params', whose defaults are "mcl" and "geometric").
     stop_when: called with the SimBackend after every sim step; True ends the run there with
     reason ``stopped`` (experiments that need only part of a mission; None = never).
     """
@@ -110,9 +112,9 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     scenario = dataclasses.replace(scenario, seed=seed)
     grid = load_grid(scenario)
     params = params or SimParams()
-    if hasattr(params, "localization"):
+    if localization is not None:
         params = dataclasses.replace(params, localization=localization)
-    if hasattr(params, "camera_mode"):
+    if camera is not None:
         params = dataclasses.replace(params, camera_mode=camera)
     backend = SimBackend(scenario, grid, params, seed)
     cfg = mission_config_for(scenario, config)

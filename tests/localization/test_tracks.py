@@ -8,10 +8,16 @@ import numpy as np
 import pytest
 
 from tests.localization.loc_helpers import StubGrid
-from localization.tracks import GateTracker, TrackParams, select_target
+from localization.tracks import GateTracker, TrackParams
 from perception.observation import ConeSighting, GateObservation
 from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
+
+
+def nearest_ahead(tracker: GateTracker, robot: Pose2D):
+    """The first of ``targets_ahead`` (what the tree's fusion picks absent finished targets)."""
+    ahead = tracker.targets_ahead(robot)
+    return ahead[0] if ahead else None
 
 
 def gate_obs(left, right, stamp, rng=None, noise=0.0, distance=3.0, reversed=False,
@@ -81,10 +87,10 @@ def test_confirmation_after_n_observations_and_tentative_expiry():
     tracker.update([gate_obs(*G1, 0.0)])
     tracker.update([gate_obs(*G1, 0.1)])
     assert not tracker.tracks[0].confirmed
-    assert select_target(tracker, robot) is None
+    assert nearest_ahead(tracker, robot) is None
     tracker.update([gate_obs(*G1, 0.2)])
     assert tracker.tracks[0].confirmed
-    assert select_target(tracker, robot) is tracker.tracks[0]
+    assert nearest_ahead(tracker, robot) is tracker.tracks[0]
     tracker.update([gate_obs(*G2, 1.0)], now=1.0)
     tracker.prune(7.0)  # G2 is tentative and 6 s old; G1 is confirmed and stays
     assert len(tracker.tracks) == 1 and tracker.tracks[0].confirmed
@@ -139,13 +145,13 @@ def test_driving_through_a_gate_marks_it_passed_and_it_stays_passed():
     tracker = GateTracker(TrackParams(confirm_after=1))
     tracker.update([gate_obs(*G1, 0.0), gate_obs(*G2, 0.0)])
     robot = Pose2D(0.0, 0.0, 0.0)
-    assert select_target(tracker, robot).target.x == pytest.approx(2.0)
+    assert nearest_ahead(tracker, robot).target.x == pytest.approx(2.0)
     poses = [Pose2D(0.1 * k, 0.05, 0.0) for k in range(0, 31)]  # x from 0 to 3 m
     passed = _drive(tracker, poses)
     assert [t.target.x for t in passed] == [pytest.approx(2.0)]
     assert passed[0].passed_through
     # next target: the second gate, not the one behind
-    assert select_target(tracker, poses[-1]).target.x == pytest.approx(5.0)
+    assert nearest_ahead(tracker, poses[-1]).target.x == pytest.approx(5.0)
     # seeing the passed gate again (from its exit side: reversed) keeps it passed
     tracker.update([gate_obs(*G1, 5.0, reversed=True)])
     g1 = min(tracker.tracks, key=lambda t: t.target.x)
@@ -164,7 +170,7 @@ def test_a_reversed_gate_is_a_one_way_door():
     robot = Pose2D(4.0, 0.0, math.pi)
     assert tr.direction == pytest.approx(0.0, abs=1e-9)  # the legal direction is still +x
     assert tr.reversed_for(robot)
-    assert select_target(tracker, robot) is None
+    assert nearest_ahead(tracker, robot) is None
     # driving through it against its direction does not mark it passed
     assert _drive(tracker, [Pose2D(4.0 - 0.1 * k, 0.0, math.pi) for k in range(40)]) == []
     assert not tr.passed
@@ -172,7 +178,7 @@ def test_a_reversed_gate_is_a_one_way_door():
     (g,) = tracker.planning_constraints().gates
     assert g.direction == pytest.approx(0.0, abs=1e-9)
     # from the entry side it is a legal target
-    assert select_target(tracker, Pose2D(0.0, 0.0, 0.0)) is tr
+    assert nearest_ahead(tracker, Pose2D(0.0, 0.0, 0.0)) is tr
 
 
 def test_going_around_a_gate_outside_marks_it_passed_but_not_through():
@@ -230,7 +236,7 @@ def test_clear_and_forget_since_after_a_silent_kidnap():
     tracker.forget_since(10.0)
     assert len(tracker.tracks) == 1 and tracker.tracks[0].n_obs == 2 and tracker.tracks[0].confirmed
     tracker.clear()
-    assert tracker.tracks == [] and select_target(tracker, Pose2D(0, 0, 0)) is None
+    assert tracker.tracks == [] and nearest_ahead(tracker, Pose2D(0, 0, 0)) is None
 
 
 def test_reanchor_moves_recent_observations_onto_the_old_track():

@@ -183,7 +183,7 @@ def test_same_seed_same_trajectory_other_seed_differs():
                   kidnaps=[Kidnap(at=12.0, to=Pose2D(2.0, 2.0, 0.0), sensed=True, lift_s=1.0)])
 
     def run(seed):
-        b = SimBackend(sc, room(), SimParams(), seed)
+        b = SimBackend(sc, room(), SimParams(localization="truth"), seed)
         b.navigate_to(Pose2D(8.0, 3.0, 0.0))
         traj = []
         for k in range(400):

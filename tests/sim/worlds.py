@@ -41,8 +41,8 @@ def scenario(start=(1.0, 3.0, 0.0), goal=(8.0, 3.0, 0.0), cones: Sequence[tuple]
 
 
 def quiet_params(**changes) -> SimParams:
-    """Default params; no camera unless asked (faster)."""
-    p = SimParams()
+    """Default params with the 'truth' localizer and no camera unless asked (faster)."""
+    p = SimParams(localization="truth")
     p.camera_enabled = False
     for k, v in changes.items():
         setattr(p, k, v)
