@@ -4,6 +4,7 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
+from behaviours.config import FusionPolicy
 from behaviours.fusion import pending_observations, track_candidates
 
 
@@ -83,7 +84,7 @@ class IsWaypointReady(_Condition):
         target = self.bb.current_target
         if target is not None and not any(f.target_id == target.target_id for f in finished):
             return True
-        if cfg.fusion == "tracks":
+        if cfg.fusion == FusionPolicy.TRACKS:
             return bool(track_candidates(self.bb.gate_tracks, finished, cfg))
         pending = pending_observations(self.bb.observations, finished, cfg)
         return len(pending) >= cfg.min_observations

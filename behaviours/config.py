@@ -22,6 +22,7 @@ import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
@@ -30,6 +31,16 @@ import yaml
 from planning.errors import InputError
 from planning.geometry import Pose2D
 from planning.rules import DEFAULT_SIDES, Side
+
+
+class FusionPolicy(str, Enum):
+    """Where waypoint targets come from (``waypoints.fusion``; the value is the YAML word)."""
+
+    TRACKS = "tracks"   # the gate tracker (localization.tracks), the default
+    SEED = "seed"       # the seed's average of the queued observations
+
+    def __str__(self) -> str:
+        return self.value
 
 TURTLEBOT4_DIRECTIONS_DEG = {
     "NORTH": 0.0,
@@ -68,7 +79,7 @@ class WaypointConfig:
     # the robot goes through, a reversed gate a one-way door for the planner); the target is the
     # nearest confirmed, not yet passed gate ahead. "seed" = the seed's average of the queued
     # observations (outliers beyond outlier_distance_m dropped) and the merged known cones.
-    fusion: str = "tracks"
+    fusion: FusionPolicy = FusionPolicy.TRACKS
     track_association_m: float = 0.6  # tracks: an observation joins a track whose cones lie this near
     # tracks: after a silent kidnap (noticed late), passings this long before the detection are
     # forgotten (they were judged with a wrong pose); a sensed kidnap is noticed at once.
@@ -229,16 +240,15 @@ def _section(cls: type, data: Any, file: str, lines: dict, name: str) -> Any:
     return cls(**values)
 
 
-#: fields whose value is one of a few names
-CHOICES = {"waypoints.fusion": ("tracks", "seed")}
-
-
 def _coerce(value: Any, default: Any, file: str, line: Optional[int], fld: str) -> Any:
+    if isinstance(default, Enum):  # a closed set: one of its values
+        choices = [member.value for member in type(default)]
+        if not isinstance(value, str) or value not in choices:
+            raise ConfigError(f"expected {' or '.join(choices)}, got {value!r}", file, line, fld)
+        return type(default)(value)
     if isinstance(default, str):
-        choices = CHOICES.get(fld)
-        if not isinstance(value, str) or (choices is not None and value not in choices):
-            expected = " or ".join(choices) if choices else "a string"
-            raise ConfigError(f"expected {expected}, got {value!r}", file, line, fld)
+        if not isinstance(value, str):
+            raise ConfigError(f"expected a string, got {value!r}", file, line, fld)
         return value
     if isinstance(default, bool):
         if not isinstance(value, bool):
@@ -334,6 +344,7 @@ def config_to_dict(config: MissionConfig) -> dict:
                            "tick_rate_hz": config.tick_rate_hz}
     for name in SECTIONS:
         section = dataclasses.asdict(getattr(config, name))
-        out[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in section.items()}
+        out[name] = {k: list(v) if isinstance(v, tuple) else v.value if isinstance(v, Enum) else v
+                     for k, v in section.items()}
     out["sides"] = {c: s.value for c, s in config.sides.items()}
     return out

@@ -23,7 +23,7 @@ from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.blackboard import FinishedTarget, Target, TrackedGate
-from behaviours.config import WaypointConfig
+from behaviours.config import FusionPolicy, WaypointConfig
 from perception.observation import GateObservation
 from planning.geometry import Point2D, Pose2D
 
@@ -109,7 +109,7 @@ class SelectWaypoint(MissionBehaviour):
             self._target = None
         if self._target is not None and any(f.target_id == self._target.target_id for f in finished):
             self._target = None
-        if cfg.fusion == "tracks":
+        if cfg.fusion == FusionPolicy.TRACKS:
             self._target = self._from_tracks(cfg, finished)
         else:
             self._target = self._from_observations(cfg, finished)

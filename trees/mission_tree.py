@@ -38,14 +38,11 @@ from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
 from behaviours.relocalize import Relocalize
 from behaviours.timeout import ClockTimeout
-from behaviours.config import MissionConfig
+from behaviours.config import FusionPolicy, MissionConfig
 from behaviours.robot import Robot
 from behaviours.view_around import ViewAround
 
 BRANCHES = ("kidnap guard", "relocalize", "follow waypoint", "view around", "final goal")
-
-
-FUSIONS = ("tracks", "seed")
 
 
 def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_event,
@@ -57,13 +54,14 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_eve
     function). ``grid``: the static map (OccupancyGrid-like) the gate tracker rejects tracks
     with (outside the map, in walls, in unknown space); None = no map checks."""
     fusion = config.waypoints.fusion
-    if fusion not in FUSIONS:
-        raise ValueError(f"waypoints.fusion must be one of {', '.join(FUSIONS)}, got {fusion!r}")
+    if fusion not in tuple(FusionPolicy):
+        choices = ", ".join(p.value for p in FusionPolicy)
+        raise ValueError(f"waypoints.fusion must be one of {choices}, got {fusion!r}")
     blackboard.reset()
     ctx = MissionContext(robot=robot, config=config, emit=emit, grid=grid)
     clock = robot.now
 
-    share = TrackGates(ctx) if fusion == "tracks" else ShareKnownCones(ctx)
+    share = TrackGates(ctx) if fusion == FusionPolicy.TRACKS else ShareKnownCones(ctx)
     gather = Sequence("gather", memory=False, children=[
         SetMissionPoses(ctx), GatherLocalization(ctx), GatherKidnap(ctx), GatherScan(ctx),
         GatherObservations(ctx), LatchRelocalization(ctx), share,
