@@ -19,6 +19,7 @@ from typing import Any, Iterable, Optional
 import py_trees
 
 from behaviours.robot import PoseEstimate
+from localization.tracks import TrackKind
 from perception.observation import GateObservation
 from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
@@ -71,7 +72,7 @@ class TrackedGate:
     """
 
     track_id: int
-    kind: str
+    kind: TrackKind
     point: Point2D
     direction: float
     confirmed: bool
@@ -85,7 +86,7 @@ class TrackedGate:
 
     @property
     def single_cone(self) -> bool:
-        return self.kind == "single"
+        return self.kind == TrackKind.SINGLE
 
 
 @dataclass(frozen=True)

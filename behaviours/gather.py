@@ -12,7 +12,7 @@ from py_trees.common import Status
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.blackboard import TrackedGate
 from behaviours.robot import PlanningConstraints
-from localization.tracks import GateTracker, TrackParams
+from localization.tracks import GateTracker, TrackKind, TrackParams
 from planning.rules import Cone, Gate, make_gate
 
 
@@ -277,6 +277,6 @@ class TrackGates(MissionBehaviour):
                 track_id=tr.id, kind=tr.kind, point=target, direction=tr.direction,
                 confirmed=tr.confirmed, legal=tr.legal, passed=tr.passed, selectable=tr.id in ahead,
                 distance=distance, observations=tr.n_obs, cones=tuple(tr.cones()),
-                gate=tr.gate() if tr.kind == "gate" else None))
+                gate=tr.gate() if tr.kind == TrackKind.GATE else None))
         out.sort(key=lambda g: g.track_id)
         return tuple(out)

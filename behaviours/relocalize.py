@@ -15,12 +15,24 @@ Reads ``lost``, ``clearance_m``; writes ``relocalization_done``, ``relocalizatio
 from __future__ import annotations
 
 import math
+from enum import Enum
 from typing import Optional
 
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.robot import ServiceCall
+
+
+class Phase(Enum):
+    """Where :class:`Relocalize` stands: idle -> request (the relocalization service) -> move
+    (the manoeuvre) -> pause (let the filter settle) -> request again, or gave_up."""
+
+    IDLE = "idle"
+    REQUEST = "request"
+    MOVE = "move"
+    PAUSE = "pause"
+    GAVE_UP = "gave_up"
 
 
 class Relocalize(MissionBehaviour):
@@ -30,7 +42,7 @@ class Relocalize(MissionBehaviour):
     def __init__(self, context: MissionContext, name: str = "relocalize"):
         super().__init__(name, context)
         self.attempt = 0
-        self.phase = "idle"
+        self.phase = Phase.IDLE
         self.phase_end = 0.0
         self.call: Optional[ServiceCall] = None
         self.good_since: Optional[float] = None
@@ -75,26 +87,26 @@ class Relocalize(MissionBehaviour):
             self.call = None
             self.logger.warning(f"relocalization request raised: {err}")
             self.context.event("service_failed", service="relocalization", error=str(err))
-        self.phase = "request"
+        self.phase = Phase.REQUEST
         self.phase_end = self.now() + self.config.relocalize.request_timeout_s
 
     def _begin_motion(self) -> None:
         self.mode = "circle" if self.room_for_circle() else "turn"
-        self.phase = "move"
+        self.phase = Phase.MOVE
         self.phase_end = self.now() + self.manoeuvre_time()
         self.context.event("relocalize_manoeuvre", mode=self.mode, attempt=self.attempt)
 
     def update(self) -> Status:
         cfg = self.config.relocalize
         now = self.now()
-        if self.phase == "gave_up":
+        if self.phase is Phase.GAVE_UP:
             self.robot.stop()
             return Status.RUNNING
         if not self.bb.lost:
             self.good_since = now if self.good_since is None else self.good_since
         else:
             self.good_since = None
-        if self.phase == "request":
+        if self.phase is Phase.REQUEST:
             if self.call is None or self.call.done or now >= self.phase_end:
                 if self.call is not None and not self.call.done:
                     self.logger.warning("relocalization request: no answer in time, manoeuvring anyway")
@@ -106,15 +118,15 @@ class Relocalize(MissionBehaviour):
                 self.robot.stop()
                 self.feedback_message = "waiting for the relocalization service"
                 return Status.RUNNING
-        if self.phase == "move":
+        if self.phase is Phase.MOVE:
             if now < self.phase_end:
                 self.command()
                 self.feedback_message = f"attempt {self.attempt}: {self.mode}"
                 return Status.RUNNING
             self.robot.stop()
-            self.phase = "pause"
+            self.phase = Phase.PAUSE
             self.phase_end = now + cfg.pause_fraction * self.manoeuvre_time()
-        if self.phase == "pause":
+        if self.phase is Phase.PAUSE:
             self.robot.stop()
             if now < self.phase_end:
                 self.feedback_message = f"attempt {self.attempt}: looking around"
@@ -126,7 +138,7 @@ class Relocalize(MissionBehaviour):
                 self.feedback_message = f"localized after {self.attempt} attempt(s)"
                 return Status.SUCCESS
             if self.attempt >= cfg.max_attempts:
-                self.phase = "gave_up"
+                self.phase = Phase.GAVE_UP
                 self.bb.relocalization_failed = True
                 self.context.event("localization_lost", attempts=self.attempt)
                 self.feedback_message = "gave up: localization lost"

@@ -45,6 +45,7 @@ import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import TYPE_CHECKING, Iterable, NamedTuple, Optional
 
 import numpy as np
@@ -55,6 +56,16 @@ from planning.rules import Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
 CONE_CLEARANCE_M = 0.3  # a clamped single-cone target stays at least this far from its cone
+
+
+class TrackKind(str, Enum):
+    """What a track follows; the value is what events.jsonl records."""
+
+    GATE = "gate"       # both cones real
+    SINGLE = "single"   # one cone (the seed's virtual partner)
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @dataclass
@@ -96,10 +107,10 @@ def _kf_point(kf: KalmanFilter) -> Point2D:
 
 @dataclass
 class GateTrack:
-    """One gate (both cones real) or single cone (``kind == "single"``) in the map frame."""
+    """One gate (both cones real) or single cone (``kind == TrackKind.SINGLE``) in the map frame."""
 
     id: int
-    kind: str                                   # "gate" | "single"
+    kind: TrackKind
     target_kf: KalmanFilter
     left_kf: Optional[KalmanFilter]
     right_kf: Optional[KalmanFilter]
@@ -139,13 +150,13 @@ class GateTrack:
     @property
     def direction(self) -> float:
         """Legal traversal heading (rad, map frame)."""
-        if self.kind == "gate":
+        if self.kind == TrackKind.GATE:
             return self.gate().direction
         return math.atan2(self._dir_s, self._dir_c)
 
     def gate(self) -> Gate:
         """The track as a planning.rules.Gate (gate tracks only)."""
-        if self.kind != "gate":
+        if self.kind != TrackKind.GATE:
             raise ValueError(f"track {self.id} is a single cone, not a gate")
         lp, rp = self.left, self.right
         return Gate(Cone(lp.x, lp.y, self.left_colour), Cone(rp.x, rp.y, self.right_colour))
@@ -161,7 +172,7 @@ class GateTrack:
     @property
     def anchor(self) -> Point2D:
         """Where the track is passed: the target of a gate, the real cone of a single cone."""
-        if self.kind == "gate":
+        if self.kind == TrackKind.GATE:
             return self.target
         return self.left if self.left_kf is not None else self.right
 
@@ -273,7 +284,7 @@ class GateTracker:
         var = self._meas_var(obs)
         single = obs.left.virtual or obs.right.virtual
         tr = GateTrack(
-            id=next(self._ids), kind="single" if single else "gate",
+            id=next(self._ids), kind=TrackKind.SINGLE if single else TrackKind.GATE,
             target_kf=_new_kf(obs.target.x, obs.target.y, var),
             left_kf=None if obs.left.virtual else _new_kf(obs.left.x, obs.left.y, var),
             right_kf=None if obs.right.virtual else _new_kf(obs.right.x, obs.right.y, var),
@@ -293,9 +304,9 @@ class GateTracker:
         dt = max(float(obs.stamp) - tr.last_seen, 0.0)
         Q = np.eye(2) * (p.process_std ** 2) * dt
         obs_single = obs.left.virtual or obs.right.virtual
-        if tr.kind == "single" and not obs_single:
+        if tr.kind == TrackKind.SINGLE and not obs_single:
             # the partner appeared: the track becomes a gate
-            tr.kind = "gate"
+            tr.kind = TrackKind.GATE
             if tr.left_kf is None:
                 tr.left_kf = _new_kf(obs.left.x, obs.left.y, var)
                 tr.left_colour = obs.left.colour
@@ -308,7 +319,7 @@ class GateTracker:
             if kf is not None and not sighting.virtual:
                 kf.predict(Q=Q)
                 kf.update(np.array([[sighting.x], [sighting.y]]), R=R)
-        if tr.kind == "single" or not obs_single:
+        if tr.kind == TrackKind.SINGLE or not obs_single:
             # a single-cone sighting of a gate says nothing new about the gate's midpoint
             tr.target_kf.predict(Q=Q)
             tr.target_kf.update(np.array([[obs.target.x], [obs.target.y]]), R=R)
@@ -344,7 +355,7 @@ class GateTracker:
         """Move a single cone's target along the line to its cone until it lies on a free
         cell (``target_clearance`` from walls when a field is known)."""
         tr._aim = None
-        if tr.kind != "single":
+        if tr.kind != TrackKind.SINGLE:
             return
         raw = _kf_point(tr.target_kf)
         cone = tr.anchor
@@ -409,7 +420,7 @@ class GateTracker:
             cx, cy = prev.x + f * mx, prev.y + f * my
             d, a = tr.direction, tr.anchor
             lat = -(cx - a.x) * math.sin(d) + (cy - a.y) * math.cos(d)
-            if tr.kind == "gate":
+            if tr.kind == TrackKind.GATE:
                 half = 0.5 * tr.gate().width
                 through = abs(lat) <= half + self.params.pass_margin
                 if not through and abs(lat) > half + PASS_RADIUS_M:
@@ -451,7 +462,7 @@ class GateTracker:
             if not (tr.confirmed and tr.legal):
                 continue
             cones.extend(tr.cones())
-            if tr.kind == "gate":
+            if tr.kind == TrackKind.GATE:
                 g = tr.gate()
                 gates.append(g)
                 if tr.passed:
