@@ -24,13 +24,14 @@ from typing import Any, Iterable, Optional, Sequence, Union
 import numpy as np
 
 from mission.judge import JUMP_M, OBSTACLES_HEADER, TRAJECTORY_HEADER, Verdict, judge_run, read_csv_table
+from mission.runner import Reason
 from mission.scenario import Scenario, scenario_to_yaml
 from planning.geometry import Pose2D
 
 #: summary.json keys in SPEC order; extra keys follow them.
 SUMMARY_KEYS = ("success", "reason", "sim_time_s", "wall_time_s", "path_length_m", "collisions",
                 "cone_violations", "gates_passed", "kidnaps", "ticks", "seed")
-REASONS = ("goal_reached", "time_limit", "no_legal_path", "localization_lost", "collision_stop", "error")
+REASONS = tuple(r.value for r in Reason if r is not Reason.RUNNING)
 RUN_FILES = ("summary.json", "trajectory.csv", "obstacles.csv", "events.jsonl", "ticks.jsonl",
              "scenario.yaml", "mission.png")
 #: estimate.csv (beside trajectory.csv, whose header is fixed): the estimated pose every sim

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, Optional
 
 import py_trees
@@ -27,13 +28,29 @@ from trees.mission_tree import active_branch, branch_node, build_tree
 log = logging.getLogger("cone_mission.runner")
 
 
+class Reason(str, Enum):
+    """Why a run ended (summary.json's ``reason``; the value is what is written)."""
+
+    RUNNING = ""                        # not ended yet
+    GOAL_REACHED = "goal_reached"
+    TIME_LIMIT = "time_limit"
+    NO_LEGAL_PATH = "no_legal_path"
+    LOCALIZATION_LOST = "localization_lost"
+    COLLISION_STOP = "collision_stop"
+    STOPPED = "stopped"                 # a stop_when predicate ended an experiment
+    ERROR = "error"
+
+    def __str__(self) -> str:
+        return self.value
+
+
 @dataclass(frozen=True)
 class Outcome:
     """How the mission stands: ``done`` once the root returned SUCCESS or FAILURE."""
 
     done: bool
     success: bool
-    reason: str  # "" while running; goal_reached | no_legal_path | localization_lost | error
+    reason: Reason  # RUNNING while running; then GOAL_REACHED, NO_LEGAL_PATH, LOCALIZATION_LOST or ERROR
 
 
 class MissionRunner:
@@ -61,7 +78,7 @@ class MissionRunner:
         self.ticks = 0
         self.errors = 0
         self._consecutive_errors = 0
-        self._outcome = Outcome(False, False, "")
+        self._outcome = Outcome(False, False, Reason.RUNNING)
         self.last_phase = ""
         self.phase_changed = False
         self.tick_time = float("nan")
@@ -90,7 +107,7 @@ class MissionRunner:
             except Exception:
                 log.exception("stop after a failed tick failed")
             if self._consecutive_errors >= self.MAX_CONSECUTIVE_ERRORS:
-                self._outcome = Outcome(True, False, "error")
+                self._outcome = Outcome(True, False, Reason.ERROR)
             return self._outcome
         phase = active_branch(self.root, self._priorities)
         self.phase_changed = phase != self.last_phase
@@ -102,20 +119,20 @@ class MissionRunner:
         if self._outcome.done:
             self.robot.stop()
             self.emit({"t": self.robot.now(), "type": "mission_end", "success": self._outcome.success,
-                       "reason": self._outcome.reason})
+                       "reason": self._outcome.reason.value})
         return self._outcome
 
     def _read_outcome(self) -> Outcome:
         status = self.root.status
         if status == Status.SUCCESS:
-            return Outcome(True, True, "goal_reached")
+            return Outcome(True, True, Reason.GOAL_REACHED)
         if status == Status.FAILURE:
             if blackboard.read("relocalization_failed"):
-                return Outcome(True, False, "localization_lost")
+                return Outcome(True, False, Reason.LOCALIZATION_LOST)
             if blackboard.read("final_goal_failed"):
-                return Outcome(True, False, "no_legal_path")
-            return Outcome(True, False, "error")
-        return Outcome(False, False, "")
+                return Outcome(True, False, Reason.NO_LEGAL_PATH)
+            return Outcome(True, False, Reason.ERROR)
+        return Outcome(False, False, Reason.RUNNING)
 
     @property
     def outcome(self) -> Outcome:

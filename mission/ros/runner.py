@@ -26,7 +26,7 @@ from std_srvs.srv import Trigger
 from behaviours.config import MissionConfig
 from behaviours.robot import CallStatus, ServiceCall
 from mission.ros.adapter import RosRobot
-from mission.runner import MissionRunner, Outcome
+from mission.runner import MissionRunner, Outcome, Reason
 
 log = logging.getLogger("cone_mission.ros")
 
@@ -68,7 +68,7 @@ class RosMission:
         self._step: Optional[tuple[str, ServiceCall, float]] = None
         self.started = not self._start_steps
         self._t0: Optional[float] = None
-        self.outcome = Outcome(False, False, "")
+        self.outcome = Outcome(False, False, Reason.RUNNING)
         self.done = threading.Event()
         self._tree_pub = self.node.create_publisher(String, "cone_mission/tree", 1)
         self._group = MutuallyExclusiveCallbackGroup()
@@ -119,7 +119,7 @@ class RosMission:
             if self._t0 is None:
                 self._t0 = now
             if self.time_limit_s is not None and now - self._t0 > self.time_limit_s:
-                self.outcome = Outcome(True, False, "time_limit")
+                self.outcome = Outcome(True, False, Reason.TIME_LIMIT)
                 self._emit({"t": now, "type": "mission_end", "success": False, "reason": "time_limit"})
                 self._finish()
                 return
@@ -130,7 +130,7 @@ class RosMission:
         except Exception:  # the runner already isolates tree errors; this guards the rest
             log.exception("mission timer failed")
             self.robot.emergency_stop()
-            self.outcome = Outcome(True, False, "error")
+            self.outcome = Outcome(True, False, Reason.ERROR)
             self._finish()
 
     def _publish_state(self) -> None:

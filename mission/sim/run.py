@@ -17,7 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from behaviours.config import MissionConfig
-from mission.runner import MissionRunner
+from mission.runner import MissionRunner, Reason
 from mission.scenario import Scenario
 
 Progress = Callable[[dict], None]
@@ -140,7 +140,7 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     obstacle_rows: list[tuple[float, int, float, float, float]] = []
     wall_start = time.perf_counter()
     cpu_start = time.process_time()
-    reason = ""
+    reason = Reason.RUNNING
     step = 0
     next_progress = 0.0
     kidnaps = 0
@@ -200,13 +200,13 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
             last_plan_id = id(plan)
             recorder.record_plan(backend.time, np.asarray(plan))
         if collisions_seen:
-            reason = "collision_stop"
+            reason = Reason.COLLISION_STOP
             break
         if backend.time >= scenario.time_limit:
-            reason = "time_limit"
+            reason = Reason.TIME_LIMIT
             break
         if stop_when is not None and stop_when(backend):
-            reason = "stopped"
+            reason = Reason.STOPPED
             break
         if realtime > 0:
             ahead = backend.time / realtime - (time.perf_counter() - wall_start)
@@ -234,10 +234,10 @@ def run_scenario(scenario: Scenario, seed: Optional[int] = None, out_dir: Option
     # teleports (kidnaps) are not driven distance
     path_length = float(steps[steps < 0.5].sum())
     relocalized = sum(1 for e in events if e.get("type") == "relocalized")
-    goal_reached = reason == "goal_reached"
+    goal_reached = reason == Reason.GOAL_REACHED
     summary = {
         "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
-        "reason": reason,
+        "reason": Reason(reason).value,
         "sim_time_s": round(backend.time, 3),
         "wall_time_s": round(wall_time, 3),
         "path_length_m": round(path_length, 3),
