@@ -27,7 +27,7 @@ from py_trees.composites import Selector, Sequence
 from py_trees.decorators import FailureIsSuccess, Inverter, SuccessIsRunning
 
 from behaviours import blackboard
-from behaviours.base import EventSink, MissionContext
+from behaviours.base import EventSink, MissionContext, ignore_event
 from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRelocalizationNeeded,
                                    IsViewAroundDue, IsWaypointReady)
 from behaviours.costmap import ClearLocalCostmap
@@ -38,21 +38,14 @@ from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
 from behaviours.relocalize import Relocalize
 from behaviours.timeout import ClockTimeout
-from behaviours.config import MissionConfig
+from behaviours.config import FusionPolicy, MissionConfig
 from behaviours.robot import Robot
 from behaviours.view_around import ViewAround
 
 BRANCHES = ("kidnap guard", "relocalize", "follow waypoint", "view around", "final goal")
 
 
-def _ignore(event: dict) -> None:
-    return None
-
-
-FUSIONS = ("tracks", "seed")
-
-
-def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_event,
                fuse: Fusion = fuse_observations, grid: Any = None,
                namespace: str = blackboard.NAMESPACE) -> py_trees.behaviour.Behaviour:
     """Build the mission tree's root for ``config`` over ``robot``.
@@ -69,13 +62,14 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
 
     To draw the structure without a backend, pass :class:`behaviours.robot.NullRobot`."""
     fusion = config.waypoints.fusion
-    if fusion not in FUSIONS:
-        raise ValueError(f"waypoints.fusion must be one of {', '.join(FUSIONS)}, got {fusion!r}")
+    if fusion not in tuple(FusionPolicy):
+        choices = ", ".join(p.value for p in FusionPolicy)
+        raise ValueError(f"waypoints.fusion must be one of {choices}, got {fusion!r}")
     blackboard.reset(namespace)
     ctx = MissionContext(robot=robot, config=config, emit=emit, grid=grid, namespace=namespace)
     clock = robot.now
 
-    share = TrackGates(ctx) if fusion == "tracks" else ShareKnownCones(ctx)
+    share = TrackGates(ctx) if fusion == FusionPolicy.TRACKS else ShareKnownCones(ctx)
     gather = Sequence("gather", memory=False, children=[
         SetMissionPoses(ctx), GatherLocalization(ctx), GatherKidnap(ctx), GatherScan(ctx),
         GatherObservations(ctx), LatchRelocalization(ctx), share,
@@ -110,7 +104,7 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
     return Sequence("mission", memory=False, children=[gather, IsMissionAlive(ctx), priorities])
 
 
-def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
+def build_tree(config: MissionConfig, robot: Robot, emit: EventSink = ignore_event,
                fuse: Optional[Fusion] = None, grid: Any = None,
                namespace: str = blackboard.NAMESPACE) -> py_trees.trees.BehaviourTree:
     """The mission tree wrapped in a py_trees ``BehaviourTree`` (setup done); see :func:`build_root`."""

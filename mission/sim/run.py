@@ -20,7 +20,7 @@ from typing import Any, Callable, Optional, TextIO
 import numpy as np
 
 from behaviours.config import MissionConfig
-from mission.runner import MissionRunner
+from mission.runner import MissionRunner, Reason
 from mission.scenario import Scenario
 
 Progress = Callable[[dict], None]
@@ -99,8 +99,9 @@ class RunOptions:
     realtime: pace the loop at this multiple of real time (0 = as fast as possible).
     show_tree: print the tree on ``stream`` whenever the active branch changes.
     config: the mission config under the scenario's start and goal (None: defaults).
-    params: the simulator's SimParams (None: defaults); ``localization`` and ``camera`` are
-    set on them. camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames
+    params: the simulator's SimParams (None: defaults). localization, camera: override
+    ``params.localization`` / ``params.camera_mode`` (None: keep the params', whose defaults
+    are "mcl" and "geometric"). camera: "geometric" (projected boxes) or "rendered" (rendered RGB-D frames
     through the real detector pipeline, OpenCV on one thread for the run); both on sim time,
     so either run is deterministic. stream: where text goes (None: stderr).
     stop_when: called with the SimBackend after every sim step; True ends the run there with
@@ -115,8 +116,8 @@ class RunOptions:
     show_tree: bool = False
     config: Optional[MissionConfig] = None
     params: Any = None
-    localization: str = "mcl"
-    camera: str = "geometric"
+    localization: Optional[str] = None
+    camera: Optional[str] = None
     stream: Optional[TextIO] = None
     stop_when: Optional[Callable[[object], bool]] = None
 
@@ -213,19 +214,19 @@ class _Pacer:
 
 
 def _stop_reason(scenario: Scenario, backend, recording: _Recording,
-                 stop_when: Optional[Callable[[object], bool]]) -> Optional[str]:
+                 stop_when: Optional[Callable[[object], bool]]) -> Optional[Reason]:
     """Why the run ends after this sim step (a collision, the time limit, ``stop_when``), or None."""
     if recording.collisions:
-        return "collision_stop"
+        return Reason.COLLISION_STOP
     if backend.time >= scenario.time_limit:
-        return "time_limit"
+        return Reason.TIME_LIMIT
     if stop_when is not None and stop_when(backend):
-        return "stopped"
+        return Reason.STOPPED
     return None
 
 
 def _run_loop(scenario: Scenario, backend, runner: MissionRunner, recording: _Recording,
-              options: RunOptions, pacer: _Pacer, stream: TextIO, dt: float) -> str:
+              options: RunOptions, pacer: _Pacer, stream: TextIO, dt: float) -> Reason:
     """Step the simulator by ``dt`` (s), tick the tree every ``runner.period`` of sim time,
     until the tree is done or :func:`_stop_reason` ends the run; returns the reason."""
     steps_per_tick = max(1, int(round(runner.period / dt)))
@@ -249,7 +250,7 @@ def _run_loop(scenario: Scenario, backend, runner: MissionRunner, recording: _Re
 
 
 def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Recording, grid,
-             reason: str, wall_time: float, cpu_time: float, camera: str):
+             reason: Reason, wall_time: float, cpu_time: float, camera: str):
     """The judge's verdict on the recorded run and the summary dict (SPEC section 3 + extras)."""
     from mission.judge import judge_run
 
@@ -261,10 +262,10 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
     path_length = float(steps[steps < 0.5].sum())
     relocalized = sum(1 for e in recording.events if e.get("type") == "relocalized")
     kidnaps = recording.kidnaps
-    goal_reached = reason == "goal_reached"
+    goal_reached = reason == Reason.GOAL_REACHED
     summary = {
         "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
-        "reason": reason,
+        "reason": Reason(reason).value,
         "sim_time_s": round(backend.time, 3),
         "wall_time_s": round(wall_time, 3),
         "path_length_m": round(path_length, 3),
@@ -295,8 +296,11 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     seed = scenario.seed if options.seed is None else int(options.seed)
     scenario = dataclasses.replace(scenario, seed=seed)
     grid = load_grid(scenario)
-    params = dataclasses.replace(options.params or SimParams(), localization=options.localization,
-                                 camera_mode=options.camera)
+    params = options.params or SimParams()
+    if options.localization is not None:
+        params = dataclasses.replace(params, localization=options.localization)
+    if options.camera is not None:
+        params = dataclasses.replace(params, camera_mode=options.camera)
     backend = SimBackend(scenario, grid, params, seed)
     recorder = None
     if options.out_dir is not None:
@@ -320,7 +324,7 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
         stream.flush()
 
     verdict, summary = _summary(scenario, backend, runner, recording, grid, reason, wall_time, cpu_time,
-                                options.camera)
+                                params.camera_mode)
     if recorder is not None:
         for event in verdict.events:
             recorder.record_event(event)
