@@ -7,9 +7,10 @@ Exit status: 0 goal reached, 1 mission failed / interrupted, 2 bad input or ROS 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any, Optional
+
+from mission.ros.env import add_environment_arguments, import_ros_entry, prepare_environment
 
 NODE_NAME = "cone_mission"
 
@@ -30,10 +31,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="ROS namespace of the node (a namespaced TurtleBot4, e.g. /robot1)")
     parser.add_argument("--use-sim-time", action="store_true",
                         help="follow /clock (simulation), as the ROS parameter use_sim_time")
-    parser.add_argument("--localhost", action="store_true",
-                        help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
-    parser.add_argument("--domain-id", type=int, metavar="N",
-                        help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
     parser.add_argument("--out", metavar="DIR", help="write events.jsonl and ticks.jsonl here")
     parser.add_argument("--time-limit", type=float, metavar="S",
                         help="end the mission after S seconds of ROS time (reason time_limit)")
@@ -45,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--show-tree", action="store_true",
                         help="print the tree whenever the active branch changes")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
+    add_environment_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -82,8 +80,6 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import os
-
     from behaviours.config import load_config
     from planning.errors import InputError
 
@@ -96,15 +92,9 @@ def run(args: argparse.Namespace) -> int:
         config_path = str(Path(args.params).parent / config_path)
     config = load_config(config_path)
 
-    if args.localhost or os.environ.get("CI"):
-        from mission.ros.env import add_interface_prefix, apply_localhost
-
-        apply_localhost(args.domain_id)
-        add_interface_prefix()
-    try:
-        from mission.ros.cli import run_robot
-    except ImportError as err:
-        print(f"cone-mission robot: error: ROS 2 not importable ({err}): source your ROS 2 "
-              "installation (see the README, 'On the robot')", file=sys.stderr)
+    prepare_environment(args)
+    run_robot = import_ros_entry("robot", "mission.ros.cli", "run_robot",
+                                 "source your ROS 2 installation (see the README, 'On the robot')")
+    if run_robot is None:
         return 2
     return run_robot(args, config)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mission.ros.env import add_environment_arguments, import_ros_entry, prepare_environment
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -35,21 +37,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-lead", type=float, default=0.25, metavar="S",
                         help="with --lockstep: sim seconds the world may run ahead of the last tick "
                              "(default 0.25)")
-    parser.add_argument("--localhost", action="store_true",
-                        help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
-    parser.add_argument("--domain-id", type=int, metavar="N",
-                        help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
     parser.add_argument("--wait-for-clock", type=float, default=60.0, metavar="S",
                         help="wall seconds to stay paused at t = 0 until a /clock subscriber appears")
     parser.add_argument("--wall-timeout", type=float, metavar="S", help="give up after S wall seconds")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_environment_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
     import json
-    import os
 
     from mission.scenario import default_scenario, load_scenario
 
@@ -60,17 +58,12 @@ def run(args: argparse.Namespace) -> int:
         from planning.errors import InputError
 
         raise InputError(f"must be positive, got {args.rtf}", field="--rtf")
-    if args.localhost or os.environ.get("CI"):
-        from mission.ros.env import add_interface_prefix, apply_localhost
-
-        apply_localhost(args.domain_id)
-        add_interface_prefix()
-    try:
-        from mission.ros.cli import run_sim_ros
-        import mission.ros.sim_node  # noqa: F401  (nav2_msgs, tf2_msgs)
-    except ImportError as err:
-        print(f"cone-mission sim-ros: error: ROS 2 not importable ({err}): install the ROS 2 "
-              "wheels and build the test interfaces (README: development without a robot)", file=sys.stderr)
+    prepare_environment(args)
+    hint = "install the ROS 2 wheels and build the test interfaces (README: development without a robot)"
+    if import_ros_entry("sim-ros", "mission.ros.sim_node", "SimRosServer", hint) is None:
+        return 2  # (nav2_msgs, tf2_msgs: checked before the node starts)
+    run_sim_ros = import_ros_entry("sim-ros", "mission.ros.cli", "run_sim_ros", hint)
+    if run_sim_ros is None:
         return 2
     summary = run_sim_ros(args, scenario)
     if args.json:

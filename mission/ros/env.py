@@ -224,6 +224,35 @@ def _preload(lib: Path) -> None:
             return
 
 
+def add_environment_arguments(parser) -> None:
+    """The ROS environment options shared by ``cone-mission robot`` and ``sim-ros``."""
+    parser.add_argument("--localhost", action="store_true",
+                        help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
+    parser.add_argument("--domain-id", type=int, metavar="N",
+                        help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
+
+
+def prepare_environment(args) -> None:
+    """The one ROS environment set-up of the ROS commands, before rclpy is imported: with
+    ``--localhost`` (or CI set) DDS on loopback in the given domain, and the test-only
+    interface packages on the paths (where built)."""
+    if getattr(args, "localhost", False) or os.environ.get("CI"):
+        apply_localhost(getattr(args, "domain_id", None))
+        add_interface_prefix()
+
+
+def import_ros_entry(command: str, module: str, name: str, hint: str):
+    """``module.name`` imported after the ROS environment is set, or None when ROS is not
+    importable (the one-line reason printed on stderr, naming ``command`` and ``hint``)."""
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(module), name)
+    except ImportError as err:
+        print(f"cone-mission {command}: error: ROS 2 not importable ({err}): {hint}", file=sys.stderr)
+        return None
+
+
 def shell_exports(values: dict[str, str]) -> str:
     """``export K='V'`` lines for a shell."""
     return "\n".join(f"export {k}='{v}'" for k, v in values.items())

@@ -27,10 +27,11 @@ from typing import Any, Callable, Deque, Dict, List, Optional, Tuple
 import numpy as np
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 from visualization_msgs.msg import Marker, MarkerArray
 
+from mission.ros import qos
+from mission.ros.messages import seconds
 from perception.camera import CameraModel
 from perception.observation import GateObservation
 from planning.geometry import Pose2D
@@ -60,7 +61,7 @@ DEFAULT_PERCEPTION_PARAMETERS: Dict[str, Any] = {
 
 
 def stamp_seconds(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
+    return seconds(header.stamp)
 
 
 class ApproxTimePairer:
@@ -185,8 +186,8 @@ class RosPerception:
         self.bad_frames = 0
         self.rgb_depth_delay: List[float] = []
         if message_filters is not None:
-            rgb = message_filters.Subscriber(node, Image, p["perception.rgb_topic"], qos_profile=qos_profile_sensor_data)
-            depth = message_filters.Subscriber(node, Image, p["perception.depth_topic"], qos_profile=qos_profile_sensor_data)
+            rgb = message_filters.Subscriber(node, Image, p["perception.rgb_topic"], qos_profile=qos.SENSOR)
+            depth = message_filters.Subscriber(node, Image, p["perception.depth_topic"], qos_profile=qos.SENSOR)
             self._sync = message_filters.ApproximateTimeSynchronizer(
                 [rgb, depth], int(p["perception.sync_queue"]), float(p["perception.sync_slop_s"]))
             self._sync.registerCallback(self._on_pair)
@@ -194,15 +195,15 @@ class RosPerception:
             self._sync = ApproxTimePairer(p["perception.sync_slop_s"], p["perception.sync_queue"], self._on_pair)
             node.create_subscription(Image, p["perception.rgb_topic"],
                                      lambda m: self._sync.add(0, m, stamp_seconds(m.header)),
-                                     qos_profile_sensor_data, callback_group=robot.io_group)
+                                     qos.SENSOR, callback_group=robot.io_group)
             node.create_subscription(Image, p["perception.depth_topic"],
                                      lambda m: self._sync.add(1, m, stamp_seconds(m.header)),
-                                     qos_profile_sensor_data, callback_group=robot.io_group)
+                                     qos.SENSOR, callback_group=robot.io_group)
         node.create_subscription(CameraInfo, p["perception.camera_info_topic"], self._on_info,
-                                 qos_profile_sensor_data, callback_group=robot.io_group)
-        self._markers = node.create_publisher(MarkerArray, "cone_mission/gates", 1) \
+                                 qos.SENSOR, callback_group=robot.io_group)
+        self._markers = node.create_publisher(MarkerArray, "cone_mission/gates", qos.STATE) \
             if p["perception.publish_markers"] else None
-        self._annotated = node.create_publisher(Image, "cone_mission/annotated_image", 1) \
+        self._annotated = node.create_publisher(Image, "cone_mission/annotated_image", qos.STATE) \
             if p["perception.publish_annotated"] else None
         node.create_timer(0.02, self._process_latest, callback_group=self.group)
         period = float(p["perception.stats_period_s"])

@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 
 from behaviours.config import MissionConfig
 from behaviours.robot import CallStatus, ServiceCall
+from mission.ros import qos
 from mission.ros.adapter import RosRobot
 from mission.runner import MissionRunner, Outcome, Reason
 
@@ -70,7 +71,7 @@ class RosMission:
         self._t0: Optional[float] = None
         self.outcome = Outcome(False, False, Reason.RUNNING)
         self.done = threading.Event()
-        self._tree_pub = self.node.create_publisher(String, "cone_mission/tree", 1)
+        self._tree_pub = self.node.create_publisher(String, "cone_mission/tree", qos.STATE)
         self._group = MutuallyExclusiveCallbackGroup()
         self.node.create_service(Trigger, "cone_mission/get_tree_dot", self._on_dot,
                                  callback_group=robot.io_group)

@@ -43,19 +43,21 @@ import numpy as np
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.task import Future
 
-from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped, Twist
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import OccupancyGrid as RosOccupancyGrid
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 from std_srvs.srv import Empty
 
+from localization import se2
 from behaviours.robot import CallStatus, GoalStatus, PlanningConstraints
+from mission.ros import qos
+from mission.ros.messages import (clock_msg, cloud_xy, covariance_std, kidnap_status, kidnap_type,
+                                  laser_scan, pose2d_of, pose_with_covariance, time_msg,
+                                  transform_stamped)
 from mission.ros.perception import array_to_image
-from mission.ros.tf_buffer import quaternion_of_yaw, yaw_of_quaternion
 from planning.geometry import Pose2D
 from planning.rules import Cone
 
@@ -64,33 +66,14 @@ from nav2_msgs.srv import ClearEntireCostmap
 from tf2_msgs.msg import TFMessage
 
 try:
-    from irobot_create_msgs.msg import DockStatus, KidnapStatus
-except ImportError:  # the adapter's fallback: std_msgs/Bool on kidnap_status
+    from irobot_create_msgs.msg import DockStatus
+except ImportError:
     DockStatus = None
-    KidnapStatus = None
-from std_msgs.msg import Bool
 
 log = logging.getLogger("cone_mission.sim_ros")
 
 CAMERA_FRAME = "oakd_rgb_camera_frame"
 LASER_FRAME = "laser"
-
-
-def to_time_msg(t: float) -> TimeMsg:
-    msg = TimeMsg()
-    msg.sec = int(math.floor(t))
-    msg.nanosec = min(999_999_999, int(round((t - math.floor(t)) * 1e9)))
-    return msg
-
-
-def _compose(a: Pose2D, b: Pose2D) -> Pose2D:
-    p = a.transform_point(b.x, b.y)
-    return Pose2D(p.x, p.y, a.yaw + b.yaw)
-
-
-def _inverse(a: Pose2D) -> Pose2D:
-    c, s = math.cos(a.yaw), math.sin(a.yaw)
-    return Pose2D(-(c * a.x + s * a.y), -(-s * a.x + c * a.y), -a.yaw)
 
 
 class SimRosServer:
@@ -134,30 +117,26 @@ class SimRosServer:
         self._rng = np.random.default_rng(render_rng_seed)
         group = ReentrantCallbackGroup()
         n = node
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        static = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.clock_pub = n.create_publisher(Clock, "/clock", 10)
-        self.tf_pub = n.create_publisher(TFMessage, "/tf", 100)
-        self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", static)
-        self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", latched)
-        self.map_pub = n.create_publisher(RosOccupancyGrid, "map", latched)
-        self.scan_pub = n.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
-        self.kidnap_pub = n.create_publisher(KidnapStatus or Bool, "kidnap_status", qos_profile_sensor_data)
-        self.dock_pub = n.create_publisher(DockStatus, "dock_status", qos_profile_sensor_data) \
+        self.clock_pub = n.create_publisher(Clock, "/clock", qos.COMMAND)
+        self.tf_pub = n.create_publisher(TFMessage, "/tf", qos.TF)
+        self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC)
+        self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", qos.LATCHED)
+        self.map_pub = n.create_publisher(RosOccupancyGrid, "map", qos.LATCHED)
+        self.scan_pub = n.create_publisher(LaserScan, "scan", qos.SENSOR)
+        self.kidnap_pub = n.create_publisher(kidnap_type(), "kidnap_status", qos.SENSOR)
+        self.dock_pub = n.create_publisher(DockStatus, "dock_status", qos.SENSOR) \
             if DockStatus is not None else None
-        self.rgb_pub = n.create_publisher(Image, "/oakd/rgb/preview/image_raw", qos_profile_sensor_data)
-        self.depth_pub = n.create_publisher(Image, "/oakd/stereo/image_raw", qos_profile_sensor_data)
-        self.info_pub = n.create_publisher(CameraInfo, "/oakd/rgb/preview/camera_info", qos_profile_sensor_data)
-        n.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10, callback_group=group)
-        n.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, 10,
-                              callback_group=group)
-        n.create_subscription(PointCloud2, "/cone_mission/constraints", self._on_constraints, 10,
-                              callback_group=group)
+        self.rgb_pub = n.create_publisher(Image, "/oakd/rgb/preview/image_raw", qos.SENSOR)
+        self.depth_pub = n.create_publisher(Image, "/oakd/stereo/image_raw", qos.SENSOR)
+        self.info_pub = n.create_publisher(CameraInfo, "/oakd/rgb/preview/camera_info", qos.SENSOR)
+        n.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, qos.COMMAND, callback_group=group)
+        n.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose,
+                              qos.COMMAND, callback_group=group)
+        n.create_subscription(PointCloud2, "/cone_mission/constraints", self._on_constraints,
+                              qos.COMMAND, callback_group=group)
         from std_msgs.msg import String
 
-        n.create_subscription(String, "/cone_mission/tree", self._on_tick, 10, callback_group=group)
+        n.create_subscription(String, "/cone_mission/tree", self._on_tick, qos.STATE, callback_group=group)
         n.create_service(ClearEntireCostmap, "local_costmap/clear_entirely_local_costmap",
                          self._on_clear, callback_group=group)
         n.create_service(Empty, "reinitialize_global_localization", self._on_reinit, callback_group=group)
@@ -185,13 +164,10 @@ class SimRosServer:
             self.backend.drive(float(msg.linear.x), float(msg.angular.z))
 
     def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
-        p, o = msg.pose.pose.position, msg.pose.pose.orientation
-        cov = list(msg.pose.covariance)
-        std_xy = math.sqrt(max(cov[0], cov[7], 1e-6)) if len(cov) == 36 else 0.25
-        std_yaw = math.sqrt(max(cov[35], 1e-6)) if len(cov) == 36 else 0.25
+        std_xy, std_yaw = covariance_std(msg)
         with self.lock:
-            self.backend.request_relocalization(Pose2D(p.x, p.y, yaw_of_quaternion((o.x, o.y, o.z, o.w))),
-                                                std_xy, std_yaw)
+            self.backend.request_relocalization(pose2d_of(msg.pose.pose), max(std_xy, 1e-3),
+                                                max(std_yaw, 1e-3))
 
     def _on_tick(self, msg) -> None:
         """The mission ticked (it publishes its tree each tick): remember the sim time."""
@@ -217,11 +193,7 @@ class SimRosServer:
 
     def _on_constraints(self, msg: PointCloud2) -> None:
         """The mission's constraint cloud -> the simulated Nav2's obstacles (as Nav2 marks it)."""
-        if msg.point_step < 8 or msg.width * msg.height == 0:
-            pts = np.zeros((0, 2))
-        else:
-            raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
-            pts = np.ascontiguousarray(raw[:, :8]).view("<f4").reshape(-1, 2).astype(float)
+        pts = cloud_xy(msg)
         key = np.round(pts, 3).tobytes()
         if key == self._constraint_key:
             return
@@ -252,9 +224,7 @@ class SimRosServer:
 
     # ------------------------------------------------------------------ navigation
     def _on_accepted(self, handle) -> None:
-        g = handle.request.pose.pose
-        goal = Pose2D(g.position.x, g.position.y,
-                      yaw_of_quaternion((g.orientation.x, g.orientation.y, g.orientation.z, g.orientation.w)))
+        goal = pose2d_of(handle.request.pose.pose)
         with self.lock:
             self._sim_goal[id(handle)] = self.backend.navigate_to(goal)  # preempts the sim's old goal
             self._active_handle = handle
@@ -296,17 +266,6 @@ class SimRosServer:
             time.sleep(0.02)
 
     # ------------------------------------------------------------------ outputs
-    def _tf(self, parent: str, child: str, t: float, pose: Pose2D, z: float = 0.0) -> TransformStamped:
-        ts = TransformStamped()
-        ts.header.frame_id = parent
-        ts.header.stamp = to_time_msg(t)
-        ts.child_frame_id = child
-        ts.transform.translation.x, ts.transform.translation.y, ts.transform.translation.z = \
-            float(pose.x), float(pose.y), float(z)
-        r = ts.transform.rotation
-        r.x, r.y, r.z, r.w = quaternion_of_yaw(pose.yaw)
-        return ts
-
     def _camera_model(self):
         cam = getattr(self.backend.camera, "model", None)
         if cam is None:
@@ -319,8 +278,8 @@ class SimRosServer:
         cam = self._camera_model()
         scan_mount = getattr(self.backend.params.lidar, "mount_x", 0.0)
         self.tf_static_pub.publish(TFMessage(transforms=[
-            self._tf("base_link", LASER_FRAME, 0.0, Pose2D(scan_mount, 0.0, 0.0), 0.19),
-            self._tf("base_link", CAMERA_FRAME, 0.0, Pose2D(cam.mount_x, cam.mount_y, 0.0), cam.mount_z),
+            transform_stamped("base_link", LASER_FRAME, 0.0, Pose2D(scan_mount, 0.0, 0.0), 0.19),
+            transform_stamped("base_link", CAMERA_FRAME, 0.0, Pose2D(cam.mount_x, cam.mount_y, 0.0), cam.mount_z),
         ]))
         g = self.grid
         msg = RosOccupancyGrid()
@@ -335,56 +294,33 @@ class SimRosServer:
 
     def _publish(self, t: float) -> None:
         b = self.backend
-        clock = Clock()
-        clock.clock = to_time_msg(t)
-        self.clock_pub.publish(clock)
+        self.clock_pub.publish(clock_msg(t))
         est = b.pose_estimate()
         if t >= self._next["tf"] - 1e-9:
             self._next["tf"] = t + 0.05
             odom = b.odom_pose() if callable(b.odom_pose) else b.odom_pose
-            tfs = [self._tf("odom", "base_link", t, odom)]
+            tfs = [transform_stamped("odom", "base_link", t, odom)]
             if est is not None:
-                tfs.append(self._tf("map", "odom", t, _compose(est.pose, _inverse(odom))))
+                tfs.append(transform_stamped("map", "odom", t, se2.compose(est.pose, se2.inverse(odom))))
             self.tf_pub.publish(TFMessage(transforms=tfs))
         if est is not None and t >= self._next["amcl"] - 1e-9:
             self._next["amcl"] = t + 0.5
-            msg = PoseWithCovarianceStamped()
-            msg.header.frame_id = "map"
-            msg.header.stamp = to_time_msg(est.stamp if est.stamp > 0 else t)
-            msg.pose.pose.position.x, msg.pose.pose.position.y = float(est.pose.x), float(est.pose.y)
-            o = msg.pose.pose.orientation
-            o.x, o.y, o.z, o.w = quaternion_of_yaw(est.pose.yaw)
             std = max(0.02, (1.0 - float(est.health)) * 0.5)
-            cov = [0.0] * 36
-            cov[0] = cov[7] = cov[35] = std * std
-            msg.pose.covariance = cov
-            self.amcl_pub.publish(msg)
+            self.amcl_pub.publish(pose_with_covariance(
+                "map", time_msg(est.stamp if est.stamp > 0 else t), est.pose, std, std))
         if t >= self._next["kidnap"] - 1e-9:
             self._next["kidnap"] = t + 0.1
-            if KidnapStatus is not None:
-                k = KidnapStatus()
-                k.header.stamp = to_time_msg(t)
-                k.is_kidnapped = bool(b.kidnapped())
-            else:
-                k = Bool(data=bool(b.kidnapped()))
-            self.kidnap_pub.publish(k)
+            self.kidnap_pub.publish(kidnap_status(b.kidnapped(), t))
             if self.dock_pub is not None:
                 d = DockStatus()
-                d.header.stamp = to_time_msg(t)
+                d.header.stamp = time_msg(t)
                 d.is_docked = False
                 self.dock_pub.publish(d)
         scan = getattr(b, "last_scan", None)
         if scan is not None and scan.stamp != self._last_scan_stamp:
             self._last_scan_stamp = scan.stamp
-            msg = LaserScan()
-            msg.header.frame_id = LASER_FRAME
-            msg.header.stamp = to_time_msg(scan.stamp)
-            msg.angle_min = float(scan.angle_min)
-            msg.angle_increment = float(scan.angle_increment)
-            msg.angle_max = float(scan.angle_min + scan.angle_increment * (len(scan.ranges) - 1))
-            msg.range_min, msg.range_max = float(scan.range_min), float(scan.range_max)
-            msg.ranges = [float(r) for r in np.asarray(scan.ranges, dtype=float)]
-            self.scan_pub.publish(msg)
+            self.scan_pub.publish(laser_scan(LASER_FRAME, scan.stamp, scan.ranges, scan.angle_min,
+                                             scan.angle_increment, scan.range_min, scan.range_max))
         if self._renderer is not None:
             rate = float(getattr(b.params.camera, "rate_hz", 10.0))
             if t >= self._next["camera"] - 1e-9:
@@ -438,7 +374,7 @@ class SimRosServer:
         except Exception as err:  # noqa: BLE001 - a bad frame is skipped, not fatal
             log.warning("render failed: %s", err)
             return
-        stamp = to_time_msg(t)
+        stamp = time_msg(t)
         rgb_msg = array_to_image(rgb, "bgr8")
         rgb_msg.header.stamp, rgb_msg.header.frame_id = stamp, CAMERA_FRAME
         depth_msg = array_to_image(np.ascontiguousarray(depth.astype(np.uint16)), "16UC1")

@@ -17,10 +17,8 @@ from typing import List, Optional
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped, Twist, TwistStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist, TwistStamped
 from irobot_create_msgs.msg import KidnapStatus
 from nav2_msgs.action import NavigateToPose
 from nav2_msgs.srv import ClearEntireCostmap
@@ -29,14 +27,10 @@ from sensor_msgs.msg import LaserScan, PointCloud2
 from std_srvs.srv import Empty
 from tf2_msgs.msg import TFMessage
 
-from mission.ros.tf_buffer import quaternion_of_yaw
-
-
-def stamp(t: float) -> TimeMsg:
-    msg = TimeMsg()
-    msg.sec = int(t)
-    msg.nanosec = int(round((t - int(t)) * 1e9))
-    return msg
+from mission.ros import qos
+from mission.ros.messages import (clock_msg, kidnap_status, laser_scan, pose_with_covariance,
+                                  time_msg, transform_stamped, twist_of)
+from planning.geometry import Pose2D
 
 
 class FakeNav2:
@@ -69,23 +63,20 @@ class FakeNav2:
                          callback_group=group)
         self.cmd_vel: List[tuple] = []
         n.create_subscription(TwistStamped if stamped_cmd_vel else Twist, "cmd_vel",
-                              self._on_cmd, 50, callback_group=group)
+                              self._on_cmd, qos.COMMAND, callback_group=group)
         self.initialposes: List[PoseWithCovarianceStamped] = []
         n.create_subscription(PoseWithCovarianceStamped, "initialpose",
-                              lambda m: self.initialposes.append(m), 10, callback_group=group)
+                              lambda m: self.initialposes.append(m), qos.COMMAND,
+                              callback_group=group)
         self.clouds: List[PointCloud2] = []
         n.create_subscription(PointCloud2, "cone_mission/constraints",
-                              lambda m: self.clouds.append(m), 10, callback_group=group)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        static = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.clock_pub = n.create_publisher(Clock, "/clock", 10)
-        self.tf_pub = n.create_publisher(TFMessage, "/tf", 100)
-        self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", static)
-        self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", latched)
-        self.kidnap_pub = n.create_publisher(KidnapStatus, "kidnap_status", qos_profile_sensor_data)
-        self.scan_pub = n.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
+                              lambda m: self.clouds.append(m), qos.COMMAND, callback_group=group)
+        self.clock_pub = n.create_publisher(Clock, "/clock", qos.COMMAND)
+        self.tf_pub = n.create_publisher(TFMessage, "/tf", qos.TF)
+        self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC)
+        self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", qos.LATCHED)
+        self.kidnap_pub = n.create_publisher(KidnapStatus, "kidnap_status", qos.SENSOR)
+        self.scan_pub = n.create_publisher(LaserScan, "scan", qos.SENSOR)
 
     # -- action server -------------------------------------------------------------
     def _on_goal(self, request) -> GoalResponse:
@@ -145,62 +136,30 @@ class FakeNav2:
         return response
 
     def _on_cmd(self, msg) -> None:
-        twist = msg.twist if isinstance(msg, TwistStamped) else msg
+        twist = twist_of(msg)
         self.cmd_vel.append((twist.linear.x, twist.angular.z, type(msg).__name__))
 
     def publish_clock(self, t: float) -> None:
-        msg = Clock()
-        msg.clock = stamp(t)
-        self.clock_pub.publish(msg)
+        self.clock_pub.publish(clock_msg(t))
 
     def publish_tf(self, parent: str, child: str, t: float, x: float, y: float, yaw: float,
                    static: bool = False) -> None:
-        ts = TransformStamped()
-        ts.header.frame_id = parent
-        ts.header.stamp = stamp(t)
-        ts.child_frame_id = child
-        ts.transform.translation.x = float(x)
-        ts.transform.translation.y = float(y)
-        q = quaternion_of_yaw(yaw)
-        r = ts.transform.rotation
-        r.x, r.y, r.z, r.w = q
+        ts = transform_stamped(parent, child, t, Pose2D(x, y, yaw))
         (self.tf_static_pub if static else self.tf_pub).publish(TFMessage(transforms=[ts]))
 
     def publish_amcl(self, t: float, x: float, y: float, yaw: float, std_xy: float,
                      std_yaw: float) -> None:
-        msg = PoseWithCovarianceStamped()
-        msg.header.frame_id = "map"
-        msg.header.stamp = stamp(t)
-        msg.pose.pose.position.x = float(x)
-        msg.pose.pose.position.y = float(y)
-        o = msg.pose.pose.orientation
-        o.x, o.y, o.z, o.w = quaternion_of_yaw(yaw)
-        cov = [0.0] * 36
-        cov[0] = cov[7] = std_xy ** 2
-        cov[35] = std_yaw ** 2
-        msg.pose.covariance = cov
-        self.amcl_pub.publish(msg)
+        self.amcl_pub.publish(pose_with_covariance("map", time_msg(t), Pose2D(x, y, yaw), std_xy, std_yaw))
 
     def publish_kidnap(self, lifted: bool, t: float = 0.0) -> None:
-        msg = KidnapStatus()
-        msg.header.stamp = stamp(t)
-        msg.is_kidnapped = bool(lifted)
-        self.kidnap_pub.publish(msg)
+        self.kidnap_pub.publish(kidnap_status(lifted, t))
 
     def publish_scan(self, ranges, frame: str = "rplidar_link", t: float = 0.0,
                      range_min: float = 0.15, range_max: float = 12.0) -> None:
         import math
 
-        msg = LaserScan()
-        msg.header.frame_id = frame
-        msg.header.stamp = stamp(t)
-        msg.angle_min = -math.pi
-        msg.angle_increment = 2 * math.pi / len(ranges)
-        msg.angle_max = msg.angle_min + msg.angle_increment * (len(ranges) - 1)
-        msg.range_min = range_min
-        msg.range_max = range_max
-        msg.ranges = [float(r) for r in ranges]
-        self.scan_pub.publish(msg)
+        step = 2 * math.pi / len(ranges)
+        self.scan_pub.publish(laser_scan(frame, t, ranges, -math.pi, step, range_min, range_max))
 
     def stop(self) -> None:
         """End running goals (before the executor and node are shut down)."""

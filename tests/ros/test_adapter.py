@@ -38,10 +38,10 @@ class Stack:
 
     def connected(self, timeout=20.0) -> bool:
         r = self.robot
-        ok = wait_until(lambda: r._nav.server_is_ready() and r._cmd_pub.get_subscription_count() > 0,
+        ok = wait_until(lambda: r.navigation.server_is_ready() and r._cmd_pub.get_subscription_count() > 0,
                         timeout)
         if not ok:  # say what was missing
-            print("DISCOVERY", r._nav.server_is_ready(), r._cmd_pub.get_subscription_count(),
+            print("DISCOVERY", r.navigation.server_is_ready(), r._cmd_pub.get_subscription_count(),
                   r.node.get_node_names(), self.fake.node.get_node_names())
         return ok
 

@@ -20,7 +20,8 @@ from mission.ros.perception import (ApproxTimePairer, RosPerception, array_to_im
                                     image_to_array)
 from perception.camera import CameraModel  # noqa: E402
 from perception.synthetic import SceneCone, render_scene  # noqa: E402
-from tests.ros.fakes import FakeNav2, stamp  # noqa: E402
+from mission.ros.messages import time_msg  # noqa: E402
+from tests.ros.fakes import FakeNav2  # noqa: E402
 from tests.ros.support import SpunContext, wait_until  # noqa: E402
 
 
@@ -84,7 +85,7 @@ def test_rendered_gate_becomes_a_map_observation(tmp_path):
         def publish_and_check():
             t = 10.0
             h = Image().header
-            h.stamp = stamp(t)
+            h.stamp = time_msg(t)
             h.frame_id = "oakd_rgb_camera_frame"
             rgb_pub.publish(array_to_image(rgb, "bgr8", h))
             depth_pub.publish(array_to_image(depth, "16UC1", h))

@@ -1,0 +1,49 @@
+"""The adapter's ROS parameters (``ros/params/mission.yaml``) and their declaration on a node."""
+from __future__ import annotations
+
+from typing import Any, Dict, Mapping, Optional
+
+#: Parameters of the adapter (ROS parameters of the node, ``ros/params/mission.yaml``).
+DEFAULT_PARAMETERS: Dict[str, Any] = {
+    "map_frame": "map",
+    "base_frame": "base_link",
+    "navigate_action": "navigate_to_pose",
+    "cmd_vel_topic": "cmd_vel",
+    "cmd_vel_stamped": False,
+    "clear_costmap_service": "local_costmap/clear_entirely_local_costmap",
+    "reinitialize_service": "reinitialize_global_localization",
+    "initialpose_topic": "initialpose",
+    "amcl_pose_topic": "amcl_pose",
+    "kidnap_topic": "kidnap_status",
+    "dock_status_topic": "dock_status",
+    "undock_action": "undock",
+    "scan_topic": "scan",
+    "map_topic": "map",
+    "constraints_topic": "cone_mission/constraints",
+    "constraints_rate_hz": 2.0,
+    "constraint_z": 0.19,             # m: in the lidar's voxel row, so scan raytracing clears stale points
+    "constraint_spacing": 0.05,       # m
+    "flank_max_m": 3.0,
+    "door_margin_m": 0.4,             # m: a passed gate closes this far beyond its line (hysteresis)
+    "service_timeout_s": 5.0,         # ROS-clock s to wait for a server and its answer
+    "goal_accept_timeout_s": 5.0,     # ROS-clock s for Nav2 to accept a goal
+    "pose_max_age_s": 1.0,            # s: without TF, an older amcl_pose counts as not localized
+    "pump_rate_hz": 20.0,
+    "health": "scan_map",             # scan_map (localization/health.py: /scan vs /map) | covariance
+}
+
+
+def declare_parameters(node, defaults: Mapping[str, Any],
+                       overrides: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+    """Declare ``defaults`` on ``node`` (where not declared yet) and return their values, with
+    ``overrides`` (names must be among ``defaults``: ValueError otherwise) applied on top."""
+    values: Dict[str, Any] = {}
+    for name, default in defaults.items():
+        if not node.has_parameter(name):
+            node.declare_parameter(name, default)
+        values[name] = node.get_parameter(name).value
+    for name, value in (overrides or {}).items():
+        if name not in defaults:
+            raise ValueError(f"unknown adapter parameter {name!r}")
+        values[name] = value
+    return values
