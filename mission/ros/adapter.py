@@ -8,8 +8,12 @@ Owns, all on one rclpy node (topic names relative, so a robot namespace applies)
   status, a new goal preempts the running one. Nothing ever blocks: goals, cancels and service
   calls (:mod:`mission.ros.calls`) are asynchronous, finished by done-callbacks and a pump timer
   that applies timeouts on the ROS clock.
-- ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``): only while no
-  goal is active; a zero command on cancel, on :meth:`close` and via :meth:`emergency_stop`.
+- the mission's own motions through Nav2's safety chain, never straight to ``cmd_vel``:
+  :meth:`drive` on ``cmd_vel_nav`` (the velocity smoother's input; TwistStamped, or Twist with
+  ``cmd_vel_stamped: false``) only while no goal is active, a zero command on cancel, on
+  :meth:`close` and via :meth:`emergency_stop`; and the :class:`behaviours.robot.Manoeuvres`
+  (spin, back up, drive on heading, wait) as the behavior server's actions
+  (:mod:`mission.ros.behaviors`).
 - ``local_costmap/clear_entirely_local_costmap`` (nav2_msgs/srv/ClearEntireCostmap),
   ``reinitialize_global_localization`` (std_srvs/Empty) and ``initialpose``
   (geometry_msgs/PoseWithCovarianceStamped), returning :class:`behaviours.robot.ServiceCall`.
@@ -54,7 +58,7 @@ from std_srvs.srv import Empty
 
 from behaviours.robot import (GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                               ServiceCall)
-from mission.ros import qos
+from mission.ros import behaviors, qos
 from mission.ros.calls import CallQueue
 from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
 from mission.ros.health import ScanMapHealth, ScanView, covariance_only, scan_map_available
@@ -135,6 +139,7 @@ class RosRobot:
         self._setup_navigation()
         self._setup_velocity()
         self._setup_services()
+        self._setup_behaviors()
         self._setup_pose()
         self._setup_create3()
         self._setup_scan_and_map()
@@ -152,7 +157,7 @@ class RosRobot:
         self.navigation = NavigationClient(
             self.node, self._p["navigate_action"], self._p["map_frame"], self.io_group,
             self.now, self._stamp, accept_timeout_s=float(self._p["goal_accept_timeout_s"]),
-            lost_timeout_s=float(self._p["goal_accept_timeout_s"]))
+            lost_timeout_s=float(self._p["goal_lost_timeout_s"]))
 
     def _setup_velocity(self) -> None:
         self._stamped = bool(self._p["cmd_vel_stamped"])
@@ -169,6 +174,12 @@ class RosRobot:
         self._initialpose_pub = n.create_publisher(PoseWithCovarianceStamped,
                                                    self._p["initialpose_topic"], qos.COMMAND)
         self.calls = CallQueue(self.now, float(self._p["service_timeout_s"]))
+
+    def _setup_behaviors(self) -> None:
+        self.behaviors = None
+        if behaviors.available():
+            names = {k: self._p[f"{k}_action"] for k in ("spin", "backup", "drive_on_heading", "wait")}
+            self.behaviors = behaviors.BehaviorClient(self.node, names, self.io_group, self.calls)
 
     def _setup_pose(self) -> None:
         self.tf = TfListener(self.node, self.io_group)
@@ -251,13 +262,48 @@ class RosRobot:
         self._publish_velocity(v, w)
 
     def stop(self) -> None:
+        """Zero velocity; a running manoeuvre (behavior server action) is canceled."""
+        if self.behaviors is not None:
+            self.behaviors.cancel_all()
         self._publish_velocity(0.0, 0.0)
 
     def emergency_stop(self) -> None:
-        """Zero velocity and cancel every goal not done (on an exception in the mission)."""
+        """Zero velocity, cancel every goal not done and every manoeuvre (on an exception in
+        the mission, on SIGINT/SIGTERM)."""
         for gid in self.navigation.open_goals():
             self.navigation.cancel(gid)
-        self._publish_velocity(0.0, 0.0)
+        self.stop()
+
+    # ================================================================== manoeuvres
+    def spin(self, angle_rad: float, time_allowance_s: float = 10.0) -> ServiceCall:
+        """Turn in place by ``angle_rad`` (behavior server Spin)."""
+        return self._manoeuvre("spin", lambda b: b.spin(angle_rad, time_allowance_s))
+
+    def back_up(self, distance_m: float, speed_m_s: float = 0.1,
+                time_allowance_s: float = 10.0) -> ServiceCall:
+        """Straight backwards by ``distance_m`` (behavior server BackUp)."""
+        return self._manoeuvre("backup", lambda b: b.back_up(distance_m, speed_m_s, time_allowance_s))
+
+    def drive_on_heading(self, distance_m: float, speed_m_s: float = 0.1,
+                         time_allowance_s: float = 10.0) -> ServiceCall:
+        """Straight on by ``distance_m`` (behavior server DriveOnHeading)."""
+        return self._manoeuvre("drive_on_heading",
+                               lambda b: b.drive_on_heading(distance_m, speed_m_s, time_allowance_s))
+
+    def wait(self, duration_s: float) -> ServiceCall:
+        """Stand still for ``duration_s`` (behavior server Wait)."""
+        return self._manoeuvre("wait", lambda b: b.wait(duration_s))
+
+    def _manoeuvre(self, name: str, start: Callable[[Any], ServiceCall]) -> ServiceCall:
+        if self.behaviors is None:
+            call = ServiceCall(name, started=self.now())
+            call.fail("nav2_msgs has no behavior actions")
+            return call
+        if self.navigation.any_open():
+            call = ServiceCall(name, started=self.now())
+            call.fail("refused while a Nav2 goal is active")
+            return call
+        return start(self.behaviors)
 
     def _publish_velocity(self, v: float, w: float) -> None:
         if self._closed:

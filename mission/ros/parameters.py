@@ -8,8 +8,14 @@ DEFAULT_PARAMETERS: Dict[str, Any] = {
     "map_frame": "map",
     "base_frame": "base_link",
     "navigate_action": "navigate_to_pose",
-    "cmd_vel_topic": "cmd_vel",
-    "cmd_vel_stamped": False,
+    # the mission's own velocity commands go into Nav2's chain, never straight to cmd_vel: the
+    # velocity smoother's input (Jazzy navigation_launch.py), then the collision monitor
+    "cmd_vel_topic": "cmd_vel_nav",
+    "cmd_vel_stamped": True,          # TwistStamped (TurtleBot4 Jazzy: enable_stamped_cmd_vel)
+    "spin_action": "spin",            # behavior server actions (nav2_msgs Spin, BackUp, ...)
+    "backup_action": "backup",
+    "drive_on_heading_action": "drive_on_heading",
+    "wait_action": "wait",
     "clear_costmap_service": "local_costmap/clear_entirely_local_costmap",
     "reinitialize_service": "reinitialize_global_localization",
     "initialpose_topic": "initialpose",
@@ -27,6 +33,7 @@ DEFAULT_PARAMETERS: Dict[str, Any] = {
     "door_margin_m": 0.4,             # m: a passed gate closes this far beyond its line (hysteresis)
     "service_timeout_s": 5.0,         # ROS-clock s to wait for a server and its answer
     "goal_accept_timeout_s": 5.0,     # ROS-clock s for Nav2 to accept a goal
+    "goal_lost_timeout_s": 10.0,      # ROS-clock s: an accepted goal whose server is gone fails
     "pose_max_age_s": 1.0,            # s: without TF, an older amcl_pose counts as not localized
     "pump_rate_hz": 20.0,
     "health": "scan_map",             # scan_map (localization/health.py: /scan vs /map) | covariance

@@ -5,8 +5,13 @@
   ``distance_remaining``; the outcome of the running goal is set by the test (:attr:`mode`).
 - ``local_costmap/clear_entirely_local_costmap`` (optional, with an answer delay) and
   ``reinitialize_global_localization`` services, counting calls.
-- records ``cmd_vel`` (Twist or TwistStamped), ``initialpose`` and the constraint cloud;
-  publishes ``/clock``, ``/tf``, ``/tf_static``, ``amcl_pose``, ``kidnap_status``, ``scan``.
+- the behavior server's ``spin``, ``backup``, ``drive_on_heading``, ``wait`` actions, scripted
+  by :attr:`behavior_mode`, recording their goals; ``bt_navigator/get_state`` and
+  ``amcl/get_state`` (lifecycle_msgs/GetState, active).
+- records the velocity smoother's input ``cmd_vel_nav`` (TwistStamped, or Twist), and
+  ``cmd_vel`` (the collision monitor's output, which the mission must never use), ``initialpose``
+  and the constraint cloud; publishes ``/clock``, ``/tf``, ``/tf_static``, ``amcl_pose``,
+  ``kidnap_status``, ``scan``.
 """
 from __future__ import annotations
 
@@ -20,7 +25,9 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 
 from geometry_msgs.msg import PoseWithCovarianceStamped, Twist, TwistStamped
 from irobot_create_msgs.msg import KidnapStatus
-from nav2_msgs.action import NavigateToPose
+from lifecycle_msgs.msg import State
+from lifecycle_msgs.srv import GetState
+from nav2_msgs.action import BackUp, DriveOnHeading, NavigateToPose, Spin, Wait
 from nav2_msgs.srv import ClearEntireCostmap
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan, PointCloud2
@@ -37,7 +44,7 @@ class FakeNav2:
     """mode: 'run' (keep executing), 'succeed' or 'abort' (ends the running goal)."""
 
     def __init__(self, context, with_clear_service: bool = True, clear_delay_s: float = 0.0,
-                 stamped_cmd_vel: bool = False, action_name: str = "navigate_to_pose"):
+                 stamped_cmd_vel: bool = True, action_name: str = "navigate_to_pose"):
         self.node = rclpy.create_node("fake_nav2", context=context)
         n = self.node
         group = ReentrantCallbackGroup()
@@ -61,9 +68,26 @@ class FakeNav2:
         self.reinit_calls = 0
         n.create_service(Empty, "reinitialize_global_localization", self._on_reinit,
                          callback_group=group)
-        self.cmd_vel: List[tuple] = []
-        n.create_subscription(TwistStamped if stamped_cmd_vel else Twist, "cmd_vel",
-                              self._on_cmd, qos.COMMAND, callback_group=group)
+        self.cmd_vel: List[tuple] = []          # on cmd_vel_nav: (v, w, type name)
+        twist_type = TwistStamped if stamped_cmd_vel else Twist
+        n.create_subscription(twist_type, "cmd_vel_nav", self._on_cmd, qos.COMMAND, callback_group=group)
+        self.raw_cmd_vel: List[tuple] = []      # on cmd_vel (must stay empty)
+        n.create_subscription(twist_type, "cmd_vel",
+                              lambda m: self.raw_cmd_vel.append((twist_of(m).linear.x, twist_of(m).angular.z)),
+                              qos.COMMAND, callback_group=group)
+        self.behavior_mode = "succeed"          # succeed | abort | run (until canceled)
+        self.behavior_goals: List[tuple] = []   # (action name, goal)
+        self.behavior_outcomes: List[str] = []
+        self._behavior_servers = [
+            ActionServer(n, kind, name, execute_callback=lambda h, name=name: self._execute_behavior(name, h),
+                         cancel_callback=lambda h: CancelResponse.ACCEPT, callback_group=group)
+            for kind, name in ((Spin, "spin"), (BackUp, "backup"), (DriveOnHeading, "drive_on_heading"),
+                               (Wait, "wait"))]
+        self.active_lifecycle = {"bt_navigator": True, "amcl": True}
+        for name in self.active_lifecycle:
+            n.create_service(GetState, f"{name}/get_state",
+                             lambda req, res, name=name: self._on_get_state(name, res),
+                             callback_group=group)
         self.initialposes: List[PoseWithCovarianceStamped] = []
         n.create_subscription(PoseWithCovarianceStamped, "initialpose",
                               lambda m: self.initialposes.append(m), qos.COMMAND,
@@ -123,6 +147,36 @@ class FakeNav2:
             fb.distance_remaining = float(self.distance)
             handle.publish_feedback(fb)
             time.sleep(0.02)
+
+    def _execute_behavior(self, name: str, handle):
+        self.behavior_goals.append((name, handle.request))
+        kind = {"spin": Spin, "backup": BackUp, "drive_on_heading": DriveOnHeading, "wait": Wait}[name]
+        result = kind.Result()
+        while True:
+            if self.stopping:
+                handle.abort()
+                return result
+            if handle.is_cancel_requested:
+                handle.canceled()
+                self.behavior_outcomes.append(f"{name}:canceled")
+                return result
+            if self.behavior_mode == "succeed":
+                handle.succeed()
+                self.behavior_outcomes.append(f"{name}:succeeded")
+                return result
+            if self.behavior_mode == "abort":
+                result.error_code = 703 if name == "spin" else 714 if name == "backup" else 0
+                result.error_msg = "scripted collision ahead"
+                handle.abort()
+                self.behavior_outcomes.append(f"{name}:aborted")
+                return result
+            time.sleep(0.02)
+
+    def _on_get_state(self, name: str, response):
+        active = self.active_lifecycle.get(name, False)
+        response.current_state.id = State.PRIMARY_STATE_ACTIVE if active else State.PRIMARY_STATE_INACTIVE
+        response.current_state.label = "active" if active else "inactive"
+        return response
 
     # -- services / topics -----------------------------------------------------------
     def _on_clear(self, request, response):

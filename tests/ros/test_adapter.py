@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from behaviours.robot import CallStatus, GoalStatus, PlanningConstraints, Robot  # noqa: E402
+from behaviours.robot import CallStatus, GoalStatus, Manoeuvres, PlanningConstraints, Robot  # noqa: E402
 from mission.ros.adapter import RosRobot  # noqa: E402
 from planning.geometry import Pose2D  # noqa: E402
 from planning.rules import Cone, make_gate  # noqa: E402
@@ -232,7 +232,8 @@ def test_drive_then_zero_on_close(make_stack):
     r, fake = s.robot, s.fake
     r.drive(0.2, -0.5)
     assert wait_until(lambda: fake.cmd_vel and fake.cmd_vel[-1][:2] == pytest.approx((0.2, -0.5)))
-    assert fake.cmd_vel[-1][2] == "Twist"
+    assert fake.cmd_vel[-1][2] == "TwistStamped"  # into the velocity smoother, stamped (Jazzy TB4)
+    assert fake.raw_cmd_vel == []  # never straight to the collision monitor's output
     r.close()
     assert wait_until(lambda: fake.cmd_vel[-1][:2] == (0.0, 0.0))
     n = len(fake.cmd_vel)
@@ -253,13 +254,13 @@ def test_drive_refused_while_goal_active(make_stack):
     assert r.drive_refused == 1
 
 
-def test_twist_stamped_selectable(make_stack):
-    s = make_stack(fake_kwargs={"stamped_cmd_vel": True}, overrides={"cmd_vel_stamped": True})
+def test_plain_twist_selectable(make_stack):
+    s = make_stack(fake_kwargs={"stamped_cmd_vel": False}, overrides={"cmd_vel_stamped": False})
     assert s.connected()
     s.robot.drive(0.1, 0.2)
     assert wait_until(lambda: bool(s.fake.cmd_vel))
     v, w, kind = s.fake.cmd_vel[-1]
-    assert (v, w) == pytest.approx((0.1, 0.2)) and kind == "TwistStamped"
+    assert (v, w) == pytest.approx((0.1, 0.2)) and kind == "Twist"
 
 
 def test_pose_from_tf_with_amcl_covariance(make_stack):
@@ -314,3 +315,53 @@ def test_constraints_published_as_cloud(make_stack):
     opening = (np.abs(pts[:, 0] - 2.0) < 1e-3) & (np.abs(pts[:, 1]) < 0.3)
     assert not opening.any()
     assert (pts[:, 1] > 2.0).any() and (pts[:, 1] < -2.0).any()
+
+
+def test_manoeuvres_run_as_behavior_server_actions(make_stack):
+    s = make_stack()
+    r, fake = s.robot, s.fake
+    assert isinstance(r, Manoeuvres)
+    assert wait_until(lambda: r.behaviors.server_is_ready("spin") and r.behaviors.server_is_ready("wait"))
+    calls = [r.spin(math.pi / 2, 8.0), r.back_up(0.3, 0.1, 6.0), r.drive_on_heading(-0.2, 0.1, 5.0),
+             r.wait(1.5)]
+    assert wait_until(lambda: all(c.done for c in calls))
+    assert [c.status for c in calls] == [CallStatus.SUCCEEDED] * 4, [c.error for c in calls]
+    goals = dict(fake.behavior_goals)
+    assert goals["spin"].target_yaw == pytest.approx(math.pi / 2)
+    assert goals["spin"].time_allowance.sec == 8
+    assert goals["backup"].target.x == pytest.approx(-0.3) and goals["backup"].speed == pytest.approx(-0.1)
+    assert goals["drive_on_heading"].target.x == pytest.approx(-0.2)
+    assert goals["drive_on_heading"].speed == pytest.approx(-0.1)
+    assert goals["wait"].time.sec == 1 and goals["wait"].time.nanosec == 500_000_000
+    assert fake.raw_cmd_vel == []  # nothing straight on the collision monitor's output
+
+
+def test_manoeuvre_failure_and_stop_cancels(make_stack):
+    s = make_stack()
+    r, fake = s.robot, s.fake
+    assert wait_until(lambda: r.behaviors.server_is_ready("backup"))
+    fake.behavior_mode = "abort"
+    failed = r.back_up(0.3)
+    assert wait_until(lambda: failed.done)
+    assert failed.status is CallStatus.FAILED and "714" in failed.error
+    fake.behavior_mode = "run"
+    running = r.spin(1.0)
+    assert wait_until(lambda: len(fake.behavior_goals) == 2)
+    assert wait_until(lambda: bool(r.behaviors._running))
+    r.stop()
+    assert wait_until(lambda: running.done)
+    assert running.status is CallStatus.FAILED and "canceled" in running.error
+    assert "spin:canceled" in fake.behavior_outcomes
+
+
+def test_manoeuvre_refused_during_a_goal_and_without_server(make_stack):
+    s = make_stack(overrides={"wait_action": "no_such_wait", "service_timeout_s": 0.5})
+    r, fake = s.robot, s.fake
+    assert s.connected()
+    call = r.wait(0.2)  # no server under that name: fails after the allowance + margin
+    gid = r.navigate_to(Pose2D(1.0, 0.0, 0.0))
+    assert wait_until(lambda: r.goal_state(gid).status is GoalStatus.ACTIVE)
+    refused = r.spin(1.0)
+    assert refused.status is CallStatus.FAILED and "goal" in refused.error
+    assert wait_until(lambda: call.done, timeout=15.0)
+    assert call.status is CallStatus.FAILED and call.error == "not available"

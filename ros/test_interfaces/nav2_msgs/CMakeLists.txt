@@ -8,7 +8,11 @@ find_package(geometry_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(action_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "action/BackUp.action"
+  "action/DriveOnHeading.action"
   "action/NavigateToPose.action"
+  "action/Spin.action"
+  "action/Wait.action"
   "srv/ClearEntireCostmap.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs std_msgs action_msgs)
 ament_export_dependencies(rosidl_default_runtime)
