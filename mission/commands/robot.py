@@ -2,7 +2,9 @@
 
 ROS is imported only inside :func:`run` (through :mod:`mission.ros.cli`), so
 ``cone-mission --help`` works without ROS.
-Exit status: 0 goal reached, 1 mission failed / interrupted, 2 bad input or ROS missing.
+Exit status: 0 goal reached, 1 mission failed, 2 bad input, ROS missing or the world never
+came at start (map, AMCL, TF, Nav2, scan, camera pair: named on stderr), 130 / 143 after
+SIGINT / SIGTERM (goal canceled, zero velocity sent, summary printed).
 """
 from __future__ import annotations
 
@@ -37,7 +39,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--wall-timeout", type=float, metavar="S",
                         help="give up after S seconds of wall time (tests)")
     parser.add_argument("--no-initial-pose", action="store_true",
-                        help="do not publish the config's start pose on initialpose")
+                        help="do not publish the config's start pose on initialpose (AMCL localizes "
+                             "on its own)")
+    parser.add_argument("--no-camera", action="store_true",
+                        help="navigation only: no perception and no wait for the camera pair "
+                             "(no gate can be seen)")
+    parser.add_argument("--wait-timeout", type=float, metavar="S",
+                        help="wall seconds to wait at start for the map, AMCL, TF, Nav2, the scan "
+                             "and the camera pair (default: the wait_timeout_s parameter, 120)")
     parser.add_argument("--no-undock", action="store_true", help="do not undock at start")
     parser.add_argument("--show-tree", action="store_true",
                         help="print the tree whenever the active branch changes")

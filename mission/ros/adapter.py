@@ -410,6 +410,17 @@ class RosRobot:
             localized = False  # a stale amcl_pose without TF: not to be trusted
         return PoseEstimate(pose, float(health), bool(localized), float(stamp))
 
+    def has_map(self) -> bool:
+        with self._lock:
+            return self._grid is not None
+
+    def amcl_pose(self) -> Optional[Pose2D]:
+        """The latest amcl_pose (map frame), None before AMCL published one."""
+        with self._lock:
+            amcl = self._amcl
+        found = pose_of(None, amcl)
+        return None if found is None else found[0]
+
     def _on_kidnap(self, msg) -> None:
         with self._lock:
             self._kidnapped = is_kidnapped(msg)

@@ -36,6 +36,11 @@ DEFAULT_PARAMETERS: Dict[str, Any] = {
     "goal_lost_timeout_s": 10.0,      # ROS-clock s: an accepted goal whose server is gone fails
     "pose_max_age_s": 1.0,            # s: without TF, an older amcl_pose counts as not localized
     "pump_rate_hz": 20.0,
+    "wait_timeout_s": 120.0,          # wall s: start-up wait for map, AMCL, TF, Nav2, scan, camera
+    "wait_log_period_s": 3.0,         # wall s between the "waiting for ..." lines
+    "initialpose_resend_s": 2.0,      # wall s: initialpose again until amcl_pose agrees
+    "lifecycle_nodes": ["amcl", "bt_navigator"],  # <node>/get_state must say active
+    "kidnap_check_s": 5.0,            # ROS s after the first tick: no kidnap_status -> warning
     "health": "scan_map",             # scan_map (localization/health.py: /scan vs /map) | covariance
 }
 

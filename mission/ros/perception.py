@@ -1,7 +1,8 @@
 """Perception on ROS 2, inside the mission process: OAK-D RGB + depth -> gate observations.
 
-Owns: the subscriptions to ``/oakd/rgb/preview/image_raw`` and ``/oakd/stereo/image_raw``
-(sensor_msgs/Image) and ``/oakd/rgb/preview/camera_info``; their pairing (message_filters'
+Owns: the subscriptions to ``oakd/rgb/preview/image_raw`` and ``oakd/stereo/image_raw``
+(sensor_msgs/Image) and ``oakd/rgb/preview/camera_info`` (relative: the robot's namespace);
+what arrived on them (:meth:`RosPerception.camera_problem`, for the start-up check); their pairing (message_filters'
 ApproximateTimeSynchronizer where installed, else :class:`ApproxTimePairer` with the same
 slop/queue semantics; the seed's slop 0.5 s, queue 10); the perception library's pipeline
 (:class:`perception.manager.PerceptionManager`: detector, colour, gates, drop-when-busy);
@@ -45,9 +46,9 @@ log = logging.getLogger("cone_mission.perception")
 
 DEFAULT_PERCEPTION_PARAMETERS: Dict[str, Any] = {
     "perception.enabled": True,
-    "perception.rgb_topic": "/oakd/rgb/preview/image_raw",
-    "perception.depth_topic": "/oakd/stereo/image_raw",
-    "perception.camera_info_topic": "/oakd/rgb/preview/camera_info",
+    "perception.rgb_topic": "oakd/rgb/preview/image_raw",       # relative: the robot's namespace
+    "perception.depth_topic": "oakd/stereo/image_raw",
+    "perception.camera_info_topic": "oakd/rgb/preview/camera_info",
     "perception.camera_frame": "oakd_rgb_camera_frame",   # x forward, y left, z up (not optical)
     "perception.sync_slop_s": 0.5,                         # seed
     "perception.sync_queue": 10,                           # seed
@@ -185,19 +186,23 @@ class RosPerception:
         self.no_tf = 0
         self.bad_frames = 0
         self.rgb_depth_delay: List[float] = []
+        self.sizes: Dict[str, Optional[Tuple[int, int]]] = {"rgb": None, "depth": None, "info": None}
+        self.pairs = 0
         if message_filters is not None:
             rgb = message_filters.Subscriber(node, Image, p["perception.rgb_topic"], qos_profile=qos.SENSOR)
             depth = message_filters.Subscriber(node, Image, p["perception.depth_topic"], qos_profile=qos.SENSOR)
+            rgb.registerCallback(lambda m: self._saw("rgb", m))
+            depth.registerCallback(lambda m: self._saw("depth", m))
             self._sync = message_filters.ApproximateTimeSynchronizer(
                 [rgb, depth], int(p["perception.sync_queue"]), float(p["perception.sync_slop_s"]))
             self._sync.registerCallback(self._on_pair)
         else:
             self._sync = ApproxTimePairer(p["perception.sync_slop_s"], p["perception.sync_queue"], self._on_pair)
             node.create_subscription(Image, p["perception.rgb_topic"],
-                                     lambda m: self._sync.add(0, m, stamp_seconds(m.header)),
+                                     lambda m: self._sync.add(0, self._saw("rgb", m), stamp_seconds(m.header)),
                                      qos.SENSOR, callback_group=robot.io_group)
             node.create_subscription(Image, p["perception.depth_topic"],
-                                     lambda m: self._sync.add(1, m, stamp_seconds(m.header)),
+                                     lambda m: self._sync.add(1, self._saw("depth", m), stamp_seconds(m.header)),
                                      qos.SENSOR, callback_group=robot.io_group)
         node.create_subscription(CameraInfo, p["perception.camera_info_topic"], self._on_info,
                                  qos.SENSOR, callback_group=robot.io_group)
@@ -212,7 +217,31 @@ class RosPerception:
         robot.add_gate_source(self)
 
     # -- input -------------------------------------------------------------------------------
+    def _saw(self, stream: str, msg):
+        self.sizes[stream] = (int(msg.width), int(msg.height))
+        return msg
+
+    def topics(self) -> Tuple[str, str, str]:
+        """The camera topics: RGB, depth, camera_info (as subscribed, relative or absolute)."""
+        p = self.p
+        return p["perception.rgb_topic"], p["perception.depth_topic"], p["perception.camera_info_topic"]
+
+    def camera_problem(self) -> str:
+        """What is wrong with the camera input ('' once RGB, depth and camera_info arrived, the
+        camera_info matches the RGB size and an RGB + depth pair was matched in time)."""
+        rgb_t, depth_t, info_t = self.topics()
+        missing = [t for t, k in ((rgb_t, "rgb"), (depth_t, "depth"), (info_t, "info")) if self.sizes[k] is None]
+        if missing:
+            return "no " + ", ".join(missing)
+        if self.sizes["info"] != self.sizes["rgb"]:
+            return (f"{info_t} is {self.sizes['info'][0]}x{self.sizes['info'][1]} but {rgb_t} is "
+                    f"{self.sizes['rgb'][0]}x{self.sizes['rgb'][1]}")
+        if self.pairs == 0:
+            return f"no RGB + depth pair within {self.p['perception.sync_slop_s']} s of each other"
+        return ""
+
     def _on_info(self, msg: CameraInfo) -> None:
+        self._saw("info", msg)
         try:
             cam = CameraModel.from_camera_info(list(msg.k), msg.width, msg.height,
                                                depth_width=self.manager.camera.depth_width,
@@ -224,6 +253,7 @@ class RosPerception:
             self.manager.camera = cam
 
     def _on_pair(self, rgb: Image, depth: Image) -> None:
+        self.pairs += 1
         now = self.robot.now()
         self.rgb_depth_delay.append(abs(stamp_seconds(rgb.header) - stamp_seconds(depth.header)))
         if len(self.rgb_depth_delay) > 1000:

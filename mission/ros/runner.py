@@ -8,7 +8,14 @@ docked), ticking :class:`mission.runner.MissionRunner` at ``tick_rate_hz`` of th
 per-tick record (as the simulator's ``ticks.jsonl``) and events written to a folder when given.
 
 The tick has its own callback group: a multi-threaded executor runs it beside the I/O
-callbacks and perception, so the tick never waits for them.
+callbacks and perception, so the tick never waits for them; the dot service shares the tick's
+group, so it never reads the tree while a tick changes it.
+
+Sensor state on ``cone_mission/status`` (std_msgs/String, JSON, transient local): what the
+start-up wait still misses, and ``kidnap_status`` ("ok" | "missing" | "unknown"): when no
+``kidnap_status`` message came within ``kidnap_check_s`` of ROS time after the first tick, a
+warning names the TurtleBot4 republisher setting, and the mission goes on (kidnaps are then
+found from the localization health alone, the silent-kidnap path).
 """
 from __future__ import annotations
 
@@ -40,12 +47,15 @@ class RosMission:
     set_initial_pose / undock: the start sequence steps.
     start_timeout_s: ROS-clock bound on each start step (a step that fails is logged, the
                      mission goes on).
+    armed: tick from the first timer event; False: only after :meth:`arm` (the caller waits for
+           the world first).
     """
 
     def __init__(self, robot: RosRobot, config: MissionConfig, out_dir: Optional[Path] = None,
                  time_limit_s: Optional[float] = None, set_initial_pose: bool = True,
                  undock: bool = True, start_timeout_s: float = 10.0, show_tree: bool = False,
-                 printer: Callable[[str], None] = print):
+                 printer: Callable[[str], None] = print, kidnap_check_s: float = 5.0,
+                 armed: bool = True):
         self.robot = robot
         self.node = robot.node
         self.config = config
@@ -72,9 +82,13 @@ class RosMission:
         self.outcome = Outcome(False, False, Reason.RUNNING)
         self.done = threading.Event()
         self._tree_pub = self.node.create_publisher(String, "cone_mission/tree", qos.STATE)
+        self._status_pub = self.node.create_publisher(String, "cone_mission/status", qos.LATCHED)
+        self.status = {"waiting_for": [], "kidnap_status": "unknown"}
+        self.kidnap_check_s = kidnap_check_s
+        self.armed = armed
         self._group = MutuallyExclusiveCallbackGroup()
         self.node.create_service(Trigger, "cone_mission/get_tree_dot", self._on_dot,
-                                 callback_group=robot.io_group)
+                                 callback_group=self._group)
         self._timer = self.node.create_timer(self.runner.period, self._on_timer,
                                              callback_group=self._group)
 
@@ -85,6 +99,26 @@ class RosMission:
             self._events.write(json.dumps(event, default=str) + "\n")
             self._events.flush()
         log.info("event %s", event)
+
+    def publish_status(self, **changes) -> None:
+        """Update and publish the sensor state (``cone_mission/status``)."""
+        self.status.update(changes)
+        self._status_pub.publish(String(data=json.dumps(self.status)))
+
+    def _check_kidnap_sensor(self, now: float) -> None:
+        if self.status["kidnap_status"] != "unknown" or self._t0 is None:
+            return
+        if self.robot.kidnap_msgs > 0:
+            self.publish_status(kidnap_status="ok")
+        elif now - self._t0 >= self.kidnap_check_s:
+            topic = self.robot._p["kidnap_topic"]
+            self.node.get_logger().warning(
+                f"no {topic} message in {self.kidnap_check_s:g} s: the TurtleBot4 republisher does not "
+                f"relay it by default; add \"{topic}\", \"irobot_create_msgs/msg/KidnapStatus\" to the "
+                "topics of turtlebot4_bringup config/republisher.yaml (it is commented out there). "
+                "Going on: kidnaps are found from the localization health alone")
+            self._emit({"t": now, "type": "sensor_missing", "sensor": topic})
+            self.publish_status(kidnap_status="missing")
 
     def _on_dot(self, request, response):
         import py_trees
@@ -109,8 +143,12 @@ class RosMission:
             if not self._start_steps:
                 self.started = True
 
+    def arm(self) -> None:
+        """Start ticking (the start sequence first)."""
+        self.armed = True
+
     def _on_timer(self) -> None:
-        if self.done.is_set():
+        if self.done.is_set() or not self.armed:
             return
         try:
             if not self.started:
@@ -124,6 +162,7 @@ class RosMission:
                 self._emit({"t": now, "type": "mission_end", "success": False, "reason": "time_limit"})
                 self._finish()
                 return
+            self._check_kidnap_sensor(now)
             self.outcome = self.runner.tick()
             self._publish_state()
             if self.outcome.done:
@@ -142,6 +181,11 @@ class RosMission:
         if self._ticks is not None:
             self._ticks.write(json.dumps(self.runner.tick_record(), default=str) + "\n")
 
+    def halt(self) -> None:
+        """Stop ticking now (on a signal), leaving the goal and the base to the caller."""
+        self._timer.cancel()
+        self.done.set()
+
     def _finish(self) -> None:
         self.robot.stop()
         self._timer.cancel()
@@ -158,13 +202,15 @@ class RosMission:
 
 
 def spin_until_done(mission: RosMission, executor: MultiThreadedExecutor,
-                    wall_timeout_s: Optional[float] = None) -> Outcome:
-    """Spin ``executor`` until the mission ends, rclpy shuts down or ``wall_timeout_s`` passes."""
+                    wall_timeout_s: Optional[float] = None,
+                    stop: Optional[threading.Event] = None) -> Outcome:
+    """Spin ``executor`` until the mission ends, rclpy shuts down, ``stop`` is set or
+    ``wall_timeout_s`` passes."""
     import time
 
     end = None if wall_timeout_s is None else time.monotonic() + wall_timeout_s
     context = mission.node.context
-    while context.ok() and not mission.done.is_set():
+    while context.ok() and not mission.done.is_set() and not (stop is not None and stop.is_set()):
         if end is not None and time.monotonic() > end:
             break
         executor.spin_once(timeout_sec=0.1)

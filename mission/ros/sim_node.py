@@ -1,28 +1,33 @@
 """The simulator served over ROS 2: a lightweight stand-in for Nav2 + AMCL + the TurtleBot4.
 
 Owns :class:`SimRosServer`: one rclpy node over a :class:`mission.sim.backend.SimBackend` that
-offers what the adapter (:class:`mission.ros.adapter.RosRobot`) uses, paced on ``/clock``:
+behaves like a stock TurtleBot4 with Nav2 and AMCL for the adapter
+(:class:`mission.ros.adapter.RosRobot`), paced on ``/clock``. Names are relative (``/clock``
+aside), so a namespace (and the ``/tf`` remaps) applies as on a namespaced robot.
 
 - ``/clock`` (rosgraph_msgs/Clock): the sim time, advanced in steps of ``SimParams.dt`` at a
   real-time factor ``rtf`` (1 = real time; the sim waits, paused at t = 0, until a node
   subscribes to ``/clock``, i.e. a ``use_sim_time`` mission is up);
-- ``navigate_to_pose`` (nav2_msgs NavigateToPose) with Nav2's semantics: a newly accepted goal
-  preempts (aborts) the running one; cancel; feedback ``distance_remaining``; the result from
-  the simulated navigation server's goal status;
-- ``local_costmap/clear_entirely_local_costmap`` and ``reinitialize_global_localization``
-  (answered when the simulated call succeeds; a failed call is never answered, so the client
-  times out), ``initialpose`` (relocalize around the pose), ``cmd_vel`` (Twist);
-- ``/tf`` (map -> odom from the estimate, odom -> base_link from the odometry), ``/tf_static``
-  (base_link -> laser, base_link -> the camera's x-forward frame), ``amcl_pose`` (transient
-  local; covariance std = (1 - health) x 0.5 m / rad, so the adapter's default covariance
-  health reads the sim's health back), ``map`` (transient local), ``scan``,
-  ``kidnap_status`` (best effort), ``dock_status`` (never docked);
-- the camera: rendered RGB preview + aligned depth on ``/oakd/rgb/preview/image_raw`` and
-  ``/oakd/stereo/image_raw`` (+ camera_info), stamped at capture and published after the sim
-  camera's latency, rendered by ``mission.sim.render.render_rgbd`` where present, else by
-  ``perception.synthetic.render_scene`` (cones only); the mission's own perception turns them
-  into gate observations (the sim's internal geometric camera is off);
-- ``/cone_mission/constraints``: the mission's constraint cloud becomes the simulated
+- Nav2 (:mod:`mission.ros.sim_nav2`): ``navigate_to_pose``, the behaviour servers, the costmap /
+  AMCL services and the lifecycle states, the navigation part optionally late
+  (``nav2_delay_s`` of sim time, as a Nav2 still coming up);
+- ``cmd_vel_nav`` (the velocity smoother's input, TwistStamped or Twist) drives the base: it
+  stands for the smoother and the collision monitor (contact is judged on the true trajectory);
+- AMCL: ``initialpose`` relocalizes around the pose; like a stock AMCL with
+  ``set_initial_pose: false``, no ``amcl_pose`` and no map -> odom until an initial pose came
+  (unless ``amcl_needs_initial_pose`` is off); ``amcl_pose`` is transient local with covariance
+  std = (1 - health) x 0.5 m / rad, so the adapter's covariance health reads the sim's back;
+- ``tf`` (map -> odom from the estimate, odom -> base_link from the odometry), ``tf_static``
+  (base_link -> laser, base_link -> the camera's x-forward frame), ``map`` (transient local),
+  ``scan`` (best effort), ``dock_status`` (never docked); ``kidnap_status`` only with
+  ``kidnap_status=True`` (the stock TurtleBot4 republisher does not relay it);
+- the camera, only with ``camera="rendered"``: RGB preview + aligned depth on
+  ``oakd/rgb/preview/image_raw`` and ``oakd/stereo/image_raw`` (+ camera_info), stamped at
+  capture and published after the sim camera's latency, rendered by
+  ``mission.sim.render.render_rgbd`` where present, else by ``perception.synthetic.render_scene``
+  (cones only); the mission's own perception turns them into gate observations (the sim's
+  internal geometric camera is off);
+- ``cone_mission/constraints``: the mission's constraint cloud becomes the simulated
   navigation server's obstacles (each point a small cone of no rule), as Nav2's obstacle
   layer marks it.
 
@@ -37,32 +42,28 @@ import math
 import threading
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.task import Future
 
-from geometry_msgs.msg import PoseWithCovarianceStamped, Twist
+from geometry_msgs.msg import PoseWithCovarianceStamped, Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid as RosOccupancyGrid
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
-from std_srvs.srv import Empty
 
+from behaviours.robot import PlanningConstraints
 from localization import se2
-from behaviours.robot import CallStatus, GoalStatus, PlanningConstraints
 from mission.ros import qos
 from mission.ros.messages import (clock_msg, cloud_xy, covariance_std, kidnap_status, kidnap_type,
                                   laser_scan, pose2d_of, pose_with_covariance, time_msg,
-                                  transform_stamped)
+                                  transform_stamped, twist_of)
 from mission.ros.perception import array_to_image
+from mission.ros.sim_nav2 import SimNav2
 from planning.geometry import Pose2D
 from planning.rules import Cone
 
-from nav2_msgs.action import NavigateToPose
-from nav2_msgs.srv import ClearEntireCostmap
 from tf2_msgs.msg import TFMessage
 
 try:
@@ -92,7 +93,9 @@ class SimRosServer:
                  rtf: float = 1.0, camera: str = "rendered", wait_for_clock_s: float = 60.0,
                  stop_on_goal: bool = True, wall_limit_s: Optional[float] = None,
                  render_rng_seed: int = 0, lockstep: bool = False, max_lead_s: float = 0.25,
-                 lockstep_wait_s: float = 5.0):
+                 lockstep_wait_s: float = 5.0, nav2_delay_s: float = 0.0,
+                 amcl_needs_initial_pose: bool = True, kidnap_status: bool = False,
+                 stamped_cmd_vel: bool = True):
         self.backend, self.scenario, self.grid, self.node = backend, scenario, grid, node
         self.rtf = float(rtf)
         self.camera_mode = camera
@@ -101,6 +104,9 @@ class SimRosServer:
         self.linger_s = 2.0  # sim s of /clock after the goal is reached
         self.lockstep, self.max_lead_s, self.lockstep_wait_s = lockstep, max_lead_s, lockstep_wait_s
         self._last_tick_t: Optional[float] = None
+        self.nav2_delay_s = float(nav2_delay_s)
+        self.amcl_initialized = not amcl_needs_initial_pose  # stock AMCL: set_initial_pose false
+        self.publish_kidnap = kidnap_status  # stock TB4 republisher: kidnap_status not relayed
         self.lockstep_waits = 0
         self.wall_limit_s = wall_limit_s
         self.lock = threading.RLock()
@@ -117,7 +123,7 @@ class SimRosServer:
         self._rng = np.random.default_rng(render_rng_seed)
         group = ReentrantCallbackGroup()
         n = node
-        self.clock_pub = n.create_publisher(Clock, "/clock", qos.COMMAND)
+        self.clock_pub = n.create_publisher(Clock, "/clock", qos.COMMAND)  # global, as in a TB4 sim
         self.tf_pub = n.create_publisher(TFMessage, "/tf", qos.TF)
         self.tf_static_pub = n.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC)
         self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", qos.LATCHED)
@@ -126,28 +132,24 @@ class SimRosServer:
         self.kidnap_pub = n.create_publisher(kidnap_type(), "kidnap_status", qos.SENSOR)
         self.dock_pub = n.create_publisher(DockStatus, "dock_status", qos.SENSOR) \
             if DockStatus is not None else None
-        self.rgb_pub = n.create_publisher(Image, "/oakd/rgb/preview/image_raw", qos.SENSOR)
-        self.depth_pub = n.create_publisher(Image, "/oakd/stereo/image_raw", qos.SENSOR)
-        self.info_pub = n.create_publisher(CameraInfo, "/oakd/rgb/preview/camera_info", qos.SENSOR)
-        n.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, qos.COMMAND, callback_group=group)
+        if camera == "rendered":
+            self.rgb_pub = n.create_publisher(Image, "oakd/rgb/preview/image_raw", qos.SENSOR)
+            self.depth_pub = n.create_publisher(Image, "oakd/stereo/image_raw", qos.SENSOR)
+            self.info_pub = n.create_publisher(CameraInfo, "oakd/rgb/preview/camera_info", qos.SENSOR)
+        # the velocity smoother's input stands for the whole chain (smoother, collision monitor)
+        n.create_subscription(TwistStamped if stamped_cmd_vel else Twist, "cmd_vel_nav",
+                              self._on_cmd_vel, qos.COMMAND, callback_group=group)
         n.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose,
                               qos.COMMAND, callback_group=group)
-        n.create_subscription(PointCloud2, "/cone_mission/constraints", self._on_constraints,
+        n.create_subscription(PointCloud2, "cone_mission/constraints", self._on_constraints,
                               qos.COMMAND, callback_group=group)
         from std_msgs.msg import String
 
-        n.create_subscription(String, "/cone_mission/tree", self._on_tick, qos.STATE, callback_group=group)
-        n.create_service(ClearEntireCostmap, "local_costmap/clear_entirely_local_costmap",
-                         self._on_clear, callback_group=group)
-        n.create_service(Empty, "reinitialize_global_localization", self._on_reinit, callback_group=group)
-        self._active_handle = None
-        self._sim_goal: Dict[Any, int] = {}
+        n.create_subscription(String, "cone_mission/tree", self._on_tick, qos.STATE, callback_group=group)
         self.goal_results: List[Tuple[float, str, Pose2D]] = []
-        self._server = ActionServer(n, NavigateToPose, "navigate_to_pose",
-                                    execute_callback=self._execute, goal_callback=lambda r: GoalResponse.ACCEPT,
-                                    handle_accepted_callback=self._on_accepted,
-                                    cancel_callback=lambda h: CancelResponse.ACCEPT, callback_group=group)
-        self._pending_calls: List[Tuple[Any, Future]] = []
+        self.nav2 = SimNav2(self, n, group)
+        if self.nav2_delay_s <= 0:
+            self.nav2.bring_up()
         self._camera_queue: List[Tuple[float, Image, Image, CameraInfo]] = []
         self._constraint_key: Optional[bytes] = None
         p = backend.params
@@ -159,13 +161,15 @@ class SimRosServer:
         self._thread: Optional[threading.Thread] = None
 
     # ------------------------------------------------------------------ ROS inputs
-    def _on_cmd_vel(self, msg: Twist) -> None:
+    def _on_cmd_vel(self, msg) -> None:
+        twist = twist_of(msg)
         with self.lock:
-            self.backend.drive(float(msg.linear.x), float(msg.angular.z))
+            self.backend.drive(float(twist.linear.x), float(twist.angular.z))
 
     def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
         std_xy, std_yaw = covariance_std(msg)
         with self.lock:
+            self.amcl_initialized = True
             self.backend.request_relocalization(pose2d_of(msg.pose.pose), max(std_xy, 1e-3),
                                                 max(std_yaw, 1e-3))
 
@@ -185,7 +189,7 @@ class SimRosServer:
                 last = self._last_tick_t
             if last is None or t - last <= self.max_lead_s:
                 break  # (before its first tick the mission runs its start sequence: no waiting)
-            if self.node.count_publishers("/cone_mission/tree") == 0:
+            if self.node.count_publishers("cone_mission/tree") == 0:
                 break  # the mission is gone
             waited = True
             time.sleep(0.002)
@@ -201,69 +205,6 @@ class SimRosServer:
         cones = tuple(Cone(float(x), float(y), "green") for x, y in pts)
         with self.lock:
             self.backend.set_planning_constraints(PlanningConstraints(cones=cones))
-
-    async def _on_clear(self, request, response):
-        with self.lock:
-            call = self.backend.clear_local_costmap()
-        if await self._wait_call(call):
-            return response
-        return await Future()  # a failed call is never answered: the client times out
-
-    async def _on_reinit(self, request, response):
-        with self.lock:
-            call = self.backend.request_relocalization(None)
-        if await self._wait_call(call):
-            return response
-        return await Future()
-
-    def _wait_call(self, call) -> Future:
-        fut = Future()
-        with self.lock:
-            self._pending_calls.append((call, fut))
-        return fut
-
-    # ------------------------------------------------------------------ navigation
-    def _on_accepted(self, handle) -> None:
-        goal = pose2d_of(handle.request.pose.pose)
-        with self.lock:
-            self._sim_goal[id(handle)] = self.backend.navigate_to(goal)  # preempts the sim's old goal
-            self._active_handle = handle
-        handle.execute()
-
-    def _execute(self, handle):
-        result = NavigateToPose.Result()
-        gid = self._sim_goal.get(id(handle))
-        g = handle.request.pose.pose.position
-        goal_xy = Pose2D(g.x, g.y)
-        while True:
-            with self.lock:
-                preempted = self._active_handle is not handle
-                state = self.backend.goal_state(gid) if gid is not None else None
-            if self.stop_event.is_set() or preempted:
-                handle.abort()  # Nav2 aborts a preempted goal
-                return result
-            if handle.is_cancel_requested:
-                with self.lock:
-                    self.backend.cancel_goal(gid)
-                handle.canceled()
-                return result
-            if state is not None and state.status.done:
-                with self.lock:
-                    self.goal_results.append((self.backend.time, state.status.value, goal_xy))
-                if state.status is GoalStatus.SUCCEEDED:
-                    handle.succeed()
-                    if self.stop_on_goal and goal_xy.distance_to(self.scenario.goal) < 0.1:
-                        self.reason = self.reason or "goal_reached"
-                else:
-                    result.error_code = 9000
-                    result.error_msg = f"simulated navigation: {state.status.value}"
-                    handle.abort()
-                return result
-            if state is not None and state.distance_remaining is not None:
-                fb = NavigateToPose.Feedback()
-                fb.distance_remaining = float(state.distance_remaining)
-                handle.publish_feedback(fb)
-            time.sleep(0.02)
 
     # ------------------------------------------------------------------ outputs
     def _camera_model(self):
@@ -300,17 +241,18 @@ class SimRosServer:
             self._next["tf"] = t + 0.05
             odom = b.odom_pose() if callable(b.odom_pose) else b.odom_pose
             tfs = [transform_stamped("odom", "base_link", t, odom)]
-            if est is not None:
+            if est is not None and self.amcl_initialized:
                 tfs.append(transform_stamped("map", "odom", t, se2.compose(est.pose, se2.inverse(odom))))
             self.tf_pub.publish(TFMessage(transforms=tfs))
-        if est is not None and t >= self._next["amcl"] - 1e-9:
+        if est is not None and self.amcl_initialized and t >= self._next["amcl"] - 1e-9:
             self._next["amcl"] = t + 0.5
             std = max(0.02, (1.0 - float(est.health)) * 0.5)
             self.amcl_pub.publish(pose_with_covariance(
                 "map", time_msg(est.stamp if est.stamp > 0 else t), est.pose, std, std))
         if t >= self._next["kidnap"] - 1e-9:
             self._next["kidnap"] = t + 0.1
-            self.kidnap_pub.publish(kidnap_status(b.kidnapped(), t))
+            if self.publish_kidnap:
+                self.kidnap_pub.publish(kidnap_status(b.kidnapped(), t))
             if self.dock_pub is not None:
                 d = DockStatus()
                 d.header.stamp = time_msg(t)
@@ -430,11 +372,9 @@ class SimRosServer:
                     if event.get("type") == "collision":
                         collisions += 1
                     self._emit(event)
-                for call, fut in list(self._pending_calls):
-                    if call.done:
-                        self._pending_calls.remove((call, fut))
-                        if call.status is CallStatus.SUCCEEDED:
-                            fut.set_result(True)
+                self.nav2.resolve_calls()
+                if not self.nav2.up and t >= self.nav2_delay_s:
+                    self.nav2.bring_up()
                 self._publish(t)
             if self.reason == "goal_reached":
                 # keep /clock running a little: the mission's tree ticks on sim time and must

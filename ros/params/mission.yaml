@@ -9,8 +9,13 @@
     map_frame: "map"
     base_frame: "base_link"
     navigate_action: "navigate_to_pose"
-    cmd_vel_topic: "cmd_vel"
-    cmd_vel_stamped: false
+    # the mission's own motions enter Nav2's chain (velocity smoother, collision monitor), never cmd_vel
+    cmd_vel_topic: "cmd_vel_nav"
+    cmd_vel_stamped: true  # TwistStamped: the TurtleBot4 Jazzy nav2.yaml sets enable_stamped_cmd_vel
+    spin_action: "spin"  # behavior server actions for the manoeuvres
+    backup_action: "backup"
+    drive_on_heading_action: "drive_on_heading"
+    wait_action: "wait"
     clear_costmap_service: "local_costmap/clear_entirely_local_costmap"
     reinitialize_service: "reinitialize_global_localization"
     initialpose_topic: "initialpose"
@@ -28,14 +33,20 @@
     door_margin_m: 0.4  # m: a passed gate closes this far beyond its line (hysteresis)
     service_timeout_s: 5.0  # ROS-clock s to wait for a server and its answer
     goal_accept_timeout_s: 5.0  # ROS-clock s for Nav2 to accept a goal
+    goal_lost_timeout_s: 10.0  # ROS-clock s: an accepted goal whose server is gone fails
     pose_max_age_s: 1.0  # an amcl_pose older than this is not used as the pose
     pump_rate_hz: 20.0
+    wait_timeout_s: 120.0  # wall s: start-up wait for map, AMCL, TF, Nav2, scan, camera pair
+    wait_log_period_s: 3.0  # wall s between the "waiting for ..." lines
+    initialpose_resend_s: 2.0  # wall s: initialpose again until amcl_pose agrees with it
+    lifecycle_nodes: ["amcl", "bt_navigator"]  # <node>/get_state must report active
+    kidnap_check_s: 5.0  # ROS s after the first tick: no kidnap_status -> warning (republisher)
     health: "scan_map"  # scan_map (localization/health.py: /scan vs /map) | covariance
     perception:
       enabled: true
-      rgb_topic: "/oakd/rgb/preview/image_raw"
-      depth_topic: "/oakd/stereo/image_raw"
-      camera_info_topic: "/oakd/rgb/preview/camera_info"
+      rgb_topic: "oakd/rgb/preview/image_raw"  # relative: under the robot's namespace
+      depth_topic: "oakd/stereo/image_raw"
+      camera_info_topic: "oakd/rgb/preview/camera_info"
       camera_frame: "oakd_rgb_camera_frame"  # x forward, y left, z up (not optical)
       sync_slop_s: 0.5  # seed
       sync_queue: 10  # seed

@@ -5,9 +5,10 @@
   ``distance_remaining``; the outcome of the running goal is set by the test (:attr:`mode`).
 - ``local_costmap/clear_entirely_local_costmap`` (optional, with an answer delay) and
   ``reinitialize_global_localization`` services, counting calls.
-- the behavior server's ``spin``, ``backup``, ``drive_on_heading``, ``wait`` actions, scripted
-  by :attr:`behavior_mode`, recording their goals; ``bt_navigator/get_state`` and
-  ``amcl/get_state`` (lifecycle_msgs/GetState, active).
+- with ``with_behaviors``: the behavior server's ``spin``, ``backup``, ``drive_on_heading``,
+  ``wait`` actions, scripted by :attr:`behavior_mode`, recording their goals; with
+  ``with_lifecycle``: ``bt_navigator/get_state`` and ``amcl/get_state`` (lifecycle_msgs/GetState,
+  per :attr:`active_lifecycle`). (Off by default: fewer endpoints, faster discovery.)
 - records the velocity smoother's input ``cmd_vel_nav`` (TwistStamped, or Twist), and
   ``cmd_vel`` (the collision monitor's output, which the mission must never use), ``initialpose``
   and the constraint cloud; publishes ``/clock``, ``/tf``, ``/tf_static``, ``amcl_pose``,
@@ -29,6 +30,7 @@ from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
 from nav2_msgs.action import BackUp, DriveOnHeading, NavigateToPose, Spin, Wait
 from nav2_msgs.srv import ClearEntireCostmap
+from nav_msgs.msg import OccupancyGrid
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan, PointCloud2
 from std_srvs.srv import Empty
@@ -44,7 +46,8 @@ class FakeNav2:
     """mode: 'run' (keep executing), 'succeed' or 'abort' (ends the running goal)."""
 
     def __init__(self, context, with_clear_service: bool = True, clear_delay_s: float = 0.0,
-                 stamped_cmd_vel: bool = True, action_name: str = "navigate_to_pose"):
+                 stamped_cmd_vel: bool = True, action_name: str = "navigate_to_pose",
+                 with_behaviors: bool = False, with_lifecycle: bool = False):
         self.node = rclpy.create_node("fake_nav2", context=context)
         n = self.node
         group = ReentrantCallbackGroup()
@@ -78,13 +81,13 @@ class FakeNav2:
         self.behavior_mode = "succeed"          # succeed | abort | run (until canceled)
         self.behavior_goals: List[tuple] = []   # (action name, goal)
         self.behavior_outcomes: List[str] = []
-        self._behavior_servers = [
+        self._behavior_servers = [] if not with_behaviors else [
             ActionServer(n, kind, name, execute_callback=lambda h, name=name: self._execute_behavior(name, h),
                          cancel_callback=lambda h: CancelResponse.ACCEPT, callback_group=group)
             for kind, name in ((Spin, "spin"), (BackUp, "backup"), (DriveOnHeading, "drive_on_heading"),
                                (Wait, "wait"))]
         self.active_lifecycle = {"bt_navigator": True, "amcl": True}
-        for name in self.active_lifecycle:
+        for name in (self.active_lifecycle if with_lifecycle else ()):
             n.create_service(GetState, f"{name}/get_state",
                              lambda req, res, name=name: self._on_get_state(name, res),
                              callback_group=group)
@@ -101,6 +104,7 @@ class FakeNav2:
         self.amcl_pub = n.create_publisher(PoseWithCovarianceStamped, "amcl_pose", qos.LATCHED)
         self.kidnap_pub = n.create_publisher(KidnapStatus, "kidnap_status", qos.SENSOR)
         self.scan_pub = n.create_publisher(LaserScan, "scan", qos.SENSOR)
+        self.map_pub = n.create_publisher(OccupancyGrid, "map", qos.LATCHED)
 
     # -- action server -------------------------------------------------------------
     def _on_goal(self, request) -> GoalResponse:
@@ -204,6 +208,26 @@ class FakeNav2:
     def publish_amcl(self, t: float, x: float, y: float, yaw: float, std_xy: float,
                      std_yaw: float) -> None:
         self.amcl_pub.publish(pose_with_covariance("map", time_msg(t), Pose2D(x, y, yaw), std_xy, std_yaw))
+
+    def publish_map(self, ring_radius: float = 5.0, resolution: float = 0.05) -> None:
+        """A free map centred on the origin with a round wall of ``ring_radius`` (m) -- what a
+        scan of constant range ``ring_radius`` sees from the origin -- latched as map_server
+        publishes it."""
+        import numpy as np
+
+        half = ring_radius + 1.0
+        n = int(round(2 * half / resolution))
+        c = (np.arange(n) + 0.5) * resolution - half
+        r = np.hypot(*np.meshgrid(c, c))
+        grid = np.where(np.abs(r - ring_radius) <= resolution, 100, 0).astype(np.int8)
+        msg = OccupancyGrid()
+        msg.header.frame_id = "map"
+        msg.info.width = msg.info.height = n
+        msg.info.resolution = float(resolution)
+        msg.info.origin.position.x = msg.info.origin.position.y = -half
+        msg.info.origin.orientation.w = 1.0
+        msg.data = grid.reshape(-1).tolist()
+        self.map_pub.publish(msg)
 
     def publish_kidnap(self, lifted: bool, t: float = 0.0) -> None:
         self.kidnap_pub.publish(kidnap_status(lifted, t))

@@ -318,7 +318,7 @@ def test_constraints_published_as_cloud(make_stack):
 
 
 def test_manoeuvres_run_as_behavior_server_actions(make_stack):
-    s = make_stack()
+    s = make_stack(fake_kwargs={"with_behaviors": True})
     r, fake = s.robot, s.fake
     assert isinstance(r, Manoeuvres)
     assert wait_until(lambda: r.behaviors.server_is_ready("spin") and r.behaviors.server_is_ready("wait"))
@@ -337,7 +337,7 @@ def test_manoeuvres_run_as_behavior_server_actions(make_stack):
 
 
 def test_manoeuvre_failure_and_stop_cancels(make_stack):
-    s = make_stack()
+    s = make_stack(fake_kwargs={"with_behaviors": True})
     r, fake = s.robot, s.fake
     assert wait_until(lambda: r.behaviors.server_is_ready("backup"))
     fake.behavior_mode = "abort"
@@ -355,7 +355,8 @@ def test_manoeuvre_failure_and_stop_cancels(make_stack):
 
 
 def test_manoeuvre_refused_during_a_goal_and_without_server(make_stack):
-    s = make_stack(overrides={"wait_action": "no_such_wait", "service_timeout_s": 0.5})
+    s = make_stack(fake_kwargs={"with_behaviors": True},
+                   overrides={"wait_action": "no_such_wait", "service_timeout_s": 0.5})
     r, fake = s.robot, s.fake
     assert s.connected()
     call = r.wait(0.2)  # no server under that name: fails after the allowance + margin

@@ -125,16 +125,18 @@ def test_cli_robot_command_completes_against_fake_nav2(tmp_path):
     cfg = tmp_path / "mission.yaml"
     cfg.write_text(CONFIG)
     fake_ctx = SpunContext()
-    fake = FakeNav2(fake_ctx.context)
+    fake = FakeNav2(fake_ctx.context, with_lifecycle=True)
     fake_ctx.add(fake.node)
     fake_ctx.start()
     stop = threading.Event()
 
     def world():
         fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.0, static=True)
+        fake.publish_map()
         while not stop.wait(0.05):
             # stamped now: an old amcl_pose without TF is rightly treated as "not localized"
             fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
+            fake.publish_scan([5.0] * 90, frame="base_link")
             if fake.goals and fake.active_goal is not None:
                 fake.mode = "succeed"
 
@@ -144,7 +146,8 @@ def test_cli_robot_command_completes_against_fake_nav2(tmp_path):
         proc = subprocess.run(
             [sys.executable, "-m", "mission.cli", "robot", "--params", str(root / "ros/params/mission.yaml"),
              "--config", str(cfg), "--localhost", "--domain-id", os.environ["ROS_DOMAIN_ID"],
-             "--no-undock", "--wall-timeout", "40", "--json", "--out", str(tmp_path / "run")],
+             "--no-undock", "--no-camera", "--wait-timeout", "20", "--wall-timeout", "40", "--json",
+             "--out", str(tmp_path / "run")],
             cwd=root, capture_output=True, text=True, timeout=60)
         assert proc.returncode == 0, proc.stderr[-2000:]
         summary = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -3,7 +3,12 @@
 (judged by the simulator's run folder on the true trajectory). Two processes, paced on /clock at
 a real-time factor of 4 in lock-step with the mission's ticks (about a minute of wall time), with
 the simulator's truth localization (its MCL would double the CPU load of the two processes on
-CI's two cores; the ROS plumbing under test is the same)."""
+CI's two cores; the ROS plumbing under test is the same).
+
+The world behaves like a stock robot: both run under the namespace /robot1 (relative names, /tf
+remapped), Nav2 comes up only after 20 s of sim time (the mission waits for it, logging what is
+missing), AMCL publishes nothing until the mission's initial pose arrives, the camera pair is
+rendered, and kidnap_status is relayed (the silent path is tested in test_sim_ros_stock.py)."""
 from __future__ import annotations
 
 import json
@@ -42,14 +47,16 @@ def test_default_mission_over_ros(tmp_path):
     common = ["--localhost", "--domain-id", domain, "--json"]
     sim_log = (tmp_path / "sim.err").open("w")
     robot_log = (tmp_path / "robot.err").open("w")
+    ns = ["--namespace", "/robot1"]
     sim = subprocess.Popen([sys.executable, "-m", "mission.cli", "sim-ros", "--rtf", str(RTF), "--lockstep",
-                            "--localization", "truth",
+                            "--localization", "truth", "--camera", "rendered", "--kidnap-status",
+                            "--nav2-delay", "20"] + ns + [
                             "--out", str(tmp_path / "sim"), "--wall-timeout", "220"] + common,
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=sim_log, text=True)
     robot = subprocess.Popen([sys.executable, "-m", "mission.cli", "robot", "--use-sim-time",
                               "--params", str(ROOT / "ros/params/mission.yaml"), "--config", str(cfg),
                               "--no-undock", "--wall-timeout", "240", "--out", str(tmp_path / "robot")]
-                             + common, cwd=ROOT, stdout=subprocess.PIPE, stderr=robot_log, text=True)
+                             + ns + common, cwd=ROOT, stdout=subprocess.PIPE, stderr=robot_log, text=True)
     try:
         sim_out, _ = sim.communicate(timeout=250)
         summary = json.loads(sim_out.strip().splitlines()[-1])
@@ -77,6 +84,12 @@ def test_default_mission_over_ros(tmp_path):
     assert json.loads((tmp_path / "sim" / "summary.json").read_text())["success"]
     events = (tmp_path / "robot" / "events.jsonl").read_text()
     assert "relocalized" in events and "final_goal_reached" in events
+    assert "sensor_missing" not in events  # kidnap_status relayed here
+    log = (tmp_path / "robot.err").read_text()
+    assert "Nav2 (navigate_to_pose server)" in log  # it waited for the late Nav2, visibly
+    before = log.split("the world is there")[0]
+    assert "AMCL's pose (amcl_pose)" in before  # no pose before the mission's initial pose
+    assert "initial pose sent 0x" not in log
 
 
 def scenario_kidnaps(scenario) -> int:
