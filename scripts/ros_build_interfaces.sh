@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Build the TEST-ONLY ROS 2 interface packages (ros/test_interfaces/: nav2_msgs NavigateToPose +
+# Build the TEST-ONLY ROS 2 interface packages (ros/test_interfaces/: nav2_msgs NavigateToPose,
+# Spin, BackUp, DriveOnHeading, Wait +
 # ClearEntireCostmap, irobot_create_msgs KidnapStatus/DockStatus/Undock, tf2_msgs TFMessage, field
 # by field as in Jazzy) with the pip ROS 2 Jazzy wheels into a temporary prefix, then print the
 # environment to source. Robots never use these: they have the real packages from apt.

@@ -366,3 +366,54 @@ def test_manoeuvre_refused_during_a_goal_and_without_server(make_stack):
     assert refused.status is CallStatus.FAILED and "goal" in refused.error
     assert wait_until(lambda: call.done, timeout=15.0)
     assert call.status is CallStatus.FAILED and call.error == "not available"
+
+
+def test_active_goal_fails_once_its_server_is_gone(make_stack):
+    s = make_stack(overrides={"goal_lost_timeout_s": 1.0})
+    r, fake = s.robot, s.fake
+    assert s.connected()
+    gid = r.navigate_to(Pose2D(2.0, 0.0, 0.0))
+    assert wait_until(lambda: r.goal_state(gid).status is GoalStatus.ACTIVE)
+    fake.stopping = True  # the running goal's loop ends, as bt_navigator dying mid-goal
+    fake._server.destroy()
+    assert wait_until(lambda: not r.navigation.server_is_ready(), 10.0)
+    assert wait_until(lambda: r.goal_state(gid).status.done, 10.0)
+    assert r.goal_state(gid).status is GoalStatus.FAILED
+
+
+def test_world_wait_resends_the_initial_pose_until_amcl_agrees(make_stack):
+    from mission.ros.readiness import WaitSettings, WorldWait
+
+    s = make_stack(fake_kwargs={"with_lifecycle": True})
+    r, fake = s.robot, s.fake
+    lines = []
+    start = Pose2D(1.0, 2.0, 0.5)
+    wait = WorldWait(r, WaitSettings(timeout_s=30.0, log_period_s=0.5, initialpose_resend_s=0.3,
+                                     need_camera=False), initial_pose=start, log=lines.append)
+    clock = [0.0]
+
+    def step():
+        clock[0] += 0.05
+        fake.publish_scan([5.0] * 90, frame="base_link")  # the lidar keeps publishing (best effort)
+        time.sleep(0.01)
+        return wait.step(clock[0])
+
+    assert s.connected()
+    assert not step()
+    assert any("the map (map)" in m for m in wait.missing())
+    fake.active_lifecycle["bt_navigator"] = False
+    fake.publish_map()
+    fake.publish_tf("map", "base_link", 0.0, 1.0, 2.0, 0.5, static=True)
+    fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, 0.1, 0.1)  # AMCL elsewhere: not taken yet
+    assert wait_until(lambda: (step(), wait.initialposes_sent >= 3)[1], 10.0)
+    assert "AMCL at the initial pose" in "; ".join(wait.missing())
+    assert "lifecycle active: bt_navigator" in "; ".join(wait.missing())
+    sent = fake.initialposes[-1].pose.pose.position
+    assert (sent.x, sent.y) == pytest.approx((1.0, 2.0))
+    assert fake.initialposes[-1].pose.covariance[0] == pytest.approx(0.01)  # std 0.1 m
+    fake.active_lifecycle["bt_navigator"] = True
+    fake.publish_amcl(time.time(), 1.05, 2.0, 0.45, 0.1, 0.1)  # now it agrees
+    assert wait_until(step, 10.0), wait.missing()
+    assert any(line.startswith("waiting") and "AMCL" in line for line in lines)
+    n = wait.initialposes_sent
+    assert step() and wait.initialposes_sent == n  # no more re-sends once it agrees
