@@ -131,3 +131,16 @@ def test_nav2_msgs_stand_ins_match_upstream(name):
     assert _fields(ours.read_text()) == _fields((UPSTREAM / "nav2_msgs" / name).read_text())
     cmake = (ROOT / "ros/test_interfaces/nav2_msgs/CMakeLists.txt").read_text()
     assert f'"{name}"' in cmake
+
+
+def test_mission_params_name_only_parameters_the_node_declares():
+    from mission.commands.robot import node_parameters
+    from mission.ros.parameters import DEFAULT_PARAMETERS
+
+    declared = set(DEFAULT_PARAMETERS) | {"use_sim_time", "mission_config"}
+    params = node_parameters(str(ROOT / "ros/params/mission.yaml"))
+    adapter_keys = {k for k in params if not k.startswith("perception.")}
+    assert adapter_keys - declared == set()
+    assert set(DEFAULT_PARAMETERS) - adapter_keys == set()  # every adapter parameter is documented there
+    assert params["cmd_vel_topic"] == "cmd_vel_nav" and params["cmd_vel_stamped"] is True
+    assert not any(str(v).startswith("/") for k, v in params.items() if k.endswith("_topic"))  # namespaces

@@ -108,3 +108,19 @@ def test_rendered_gate_becomes_a_map_observation(tmp_path):
         fake.stop()
         ctx.close()
         fake_ctx.close()
+
+
+def test_mission_params_name_only_perception_parameters():
+    import dataclasses
+    from pathlib import Path
+
+    from mission.commands.robot import node_parameters
+    from mission.ros.perception import DEFAULT_PERCEPTION_PARAMETERS
+    from perception.waypoint import WaypointParams
+
+    root = Path(__file__).resolve().parents[2]
+    params = node_parameters(str(root / "ros/params/mission.yaml"))
+    known = set(DEFAULT_PERCEPTION_PARAMETERS) | {
+        f"perception.waypoint.{f.name}" for f in dataclasses.fields(WaypointParams)}
+    perception_keys = {k for k in params if k.startswith("perception.")}
+    assert perception_keys and perception_keys - known == set()
