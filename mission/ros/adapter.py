@@ -223,6 +223,11 @@ class RosRobot:
             self.node.create_timer(1.0 / rate, self.publish_constraints,
                                    callback_group=self.pump_group)
 
+    @property
+    def params(self) -> Dict[str, Any]:
+        """The adapter's parameter values (see :data:`DEFAULT_PARAMETERS`); read only."""
+        return dict(self._p)
+
     # ================================================================== clock
     def now(self) -> float:
         """ROS time (s) of the node's clock; /clock when use_sim_time is set."""

@@ -96,7 +96,7 @@ def run_robot(args: argparse.Namespace, config: MissionConfig) -> int:
                              time_limit_s=args.time_limit, set_initial_pose=False,
                              undock=not args.no_undock, show_tree=args.show_tree,
                              printer=lambda s: print(s, file=sys.stderr if args.json else sys.stdout),
-                             kidnap_check_s=float(robot._p["kidnap_check_s"]), armed=False)
+                             kidnap_check_s=float(robot.params["kidnap_check_s"]), armed=False)
         executor.add_node(node)
         wait = WorldWait(robot, wait_settings(robot, args, need_camera=perception is not None),
                          initial_pose=None if args.no_initial_pose else config.start,
@@ -142,7 +142,7 @@ def run_robot(args: argparse.Namespace, config: MissionConfig) -> int:
 
 
 def wait_settings(robot: RosRobot, args: argparse.Namespace, need_camera: bool) -> WaitSettings:
-    p = robot._p
+    p = robot.params
     timeout = args.wait_timeout if getattr(args, "wait_timeout", None) is not None else p["wait_timeout_s"]
     return WaitSettings(timeout_s=float(timeout), log_period_s=float(p["wait_log_period_s"]),
                         initialpose_resend_s=float(p["initialpose_resend_s"]),

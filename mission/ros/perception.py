@@ -271,7 +271,7 @@ class RosPerception:
             return
         rgb_msg, depth_msg = pair
         stamp = stamp_seconds(rgb_msg.header)
-        cam_tf = self.robot.lookup_transform(self.robot._p["map_frame"], self.p["perception.camera_frame"], stamp)
+        cam_tf = self.robot.lookup_transform(self.robot.params["map_frame"], self.p["perception.camera_frame"], stamp)
         base_pose = None if cam_tf is None else Pose2D(cam_tf.translation[0], cam_tf.translation[1], cam_tf.yaw)
         if base_pose is None:
             self.no_tf += 1
@@ -311,7 +311,7 @@ class RosPerception:
                    "blue": (0.0, 0.3, 1.0), "green": (0.0, 0.8, 0.0)}
         arr = MarkerArray()
         mid = 0
-        frame = self.robot._p["map_frame"]
+        frame = self.robot.params["map_frame"]
         for obs in observations:
             for cone in (obs.left, obs.right):
                 m = Marker()

@@ -58,11 +58,11 @@ class WorldWait:
     initial_pose: Optional[Pose2D] = None
     perception: object = None
     log: Callable[[str], None] = print
-    _started: Optional[float] = None
-    _last_log: float = -math.inf
-    _last_sent: float = -math.inf
-    initialposes_sent: int = 0
-    _lifecycle: Dict[str, _Lifecycle] = field(default_factory=dict)
+    initialposes_sent: int = field(default=0, init=False)
+    _started: Optional[float] = field(default=None, init=False)
+    _last_log: float = field(default=-math.inf, init=False)
+    _last_sent: float = field(default=-math.inf, init=False)
+    _lifecycle: Dict[str, _Lifecycle] = field(default_factory=dict, init=False)
 
     def __post_init__(self):
         if GetState is not None:
@@ -74,7 +74,7 @@ class WorldWait:
     # -- the checks ----------------------------------------------------------------------
     def missing(self) -> List[str]:
         """What has not come yet, one phrase each (empty: the world is there)."""
-        r, p = self.robot, self.robot._p
+        r, p = self.robot, self.robot.params
         out = []
         if not r.has_map():
             out.append(f"the map ({p['map_topic']})")

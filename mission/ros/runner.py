@@ -111,7 +111,7 @@ class RosMission:
         if self.robot.kidnap_msgs > 0:
             self.publish_status(kidnap_status="ok")
         elif now - self._t0 >= self.kidnap_check_s:
-            topic = self.robot._p["kidnap_topic"]
+            topic = self.robot.params["kidnap_topic"]
             self.node.get_logger().warning(
                 f"no {topic} message in {self.kidnap_check_s:g} s: the TurtleBot4 republisher does not "
                 f"relay it by default; add \"{topic}\", \"irobot_create_msgs/msg/KidnapStatus\" to the "

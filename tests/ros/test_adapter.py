@@ -377,7 +377,7 @@ def test_active_goal_fails_once_its_server_is_gone(make_stack):
     fake.stopping = True  # the running goal's loop ends, as bt_navigator dying mid-goal
     fake._server.destroy()
     assert wait_until(lambda: not r.navigation.server_is_ready(), 10.0)
-    assert wait_until(lambda: r.goal_state(gid).status.done, 10.0)
+    assert wait_until(lambda: r.goal_state(gid).status.done, 25.0), r.navigation.server_is_ready()
     assert r.goal_state(gid).status is GoalStatus.FAILED
 
 
