@@ -100,6 +100,10 @@ def run(args: argparse.Namespace) -> int:
     if args.params and not args.config and not Path(config_path).is_absolute():
         config_path = str(Path(args.params).parent / config_path)
     config = load_config(config_path)
+    for name in ("wait_timeout", "time_limit", "wall_timeout"):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            raise InputError(f"must be positive, got {value}", field="--" + name.replace("_", "-"))
 
     prepare_environment(args)
     run_robot = import_ros_entry("robot", "mission.ros.cli", "run_robot",
