@@ -32,6 +32,7 @@ except ImportError as err:  # pragma: no cover
     pytest.skip(f"simulator not available here ({err})", allow_module_level=True)
 
 from geometry_msgs.msg import TwistStamped  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
 
 from mission.ros import qos  # noqa: E402
 from tests.ros.support import SpunContext, wait_until  # noqa: E402
@@ -100,6 +101,9 @@ def test_missing_camera_exit_2_then_no_camera_runs_then_sigint_stops_the_base(st
     node.create_subscription(TwistStamped, "cmd_vel_nav",
                              lambda m: seen.append((time.monotonic(), m.twist.linear.x, m.twist.angular.z)),
                              qos.COMMAND)
+    status = []
+    node.create_subscription(String, "cone_mission/status", lambda m: status.append(json.loads(m.data)),
+                             qos.LATCHED)
     watch.start()
     proc, log = _robot(tmp_path, cfg, "nocam", ["--no-camera", "--wait-timeout", "40"])
     try:
@@ -125,6 +129,7 @@ def test_missing_camera_exit_2_then_no_camera_runs_then_sigint_stops_the_base(st
     assert not summary["success"] and summary["ticks"] > 0
     assert "--no-camera: navigation only" in err
     assert "no kidnap_status message in" in err and "republisher.yaml" in err
+    assert any(st["kidnap_status"] == "missing" for st in status), status[-3:]  # the state, published
     assert any(t > t_signal and v == 0.0 and w == 0.0 for t, v, w in seen), seen[-5:]
     assert "Traceback" not in err and "never retrieved" not in err
     assert events.read_text().count("goal_requested") == goals_before  # no tick after the signal
