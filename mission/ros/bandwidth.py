@@ -27,10 +27,13 @@ def table(streams: Iterable[Tuple[str, int, int, int, float]]) -> str:
     return "\n".join(rows)
 
 
+HEADER = "| stream | size | rate | raw payload |\n|---|---|---|---|"
+
+
 def main() -> int:
-    print("| stream | size | rate | raw payload |\n|---|---|---|---|")
+    print(HEADER)
     print(table(SHIPPED))
-    print("\nlighter (depth at 640 x 360):\n\n| stream | size | rate | raw payload |\n|---|---|---|---|")
+    print(f"\nlighter (depth at 640 x 360):\n\n{HEADER}")
     print(table(LIGHTER))
     return 0
 

@@ -144,3 +144,13 @@ def test_mission_params_name_only_parameters_the_node_declares():
     assert set(DEFAULT_PARAMETERS) - adapter_keys == set()  # every adapter parameter is documented there
     assert params["cmd_vel_topic"] == "cmd_vel_nav" and params["cmd_vel_stamped"] is True
     assert not any(str(v).startswith("/") for k, v in params.items() if k.endswith("_topic"))  # namespaces
+
+
+def test_readme_camera_bandwidth_is_the_scripts():
+    from mission.ros import bandwidth
+
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("<!-- bandwidth:begin -->")[1].split("<!-- bandwidth:end -->")[0].strip()
+    assert block == f"{bandwidth.HEADER}\n{bandwidth.table(bandwidth.SHIPPED)}"
+    lighter = bandwidth.table(bandwidth.LIGHTER).splitlines()[-1].split("|")[-2].strip()
+    assert f"is {lighter} in all" in readme  # the lighter option's total, as printed
