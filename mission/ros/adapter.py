@@ -20,10 +20,11 @@ Owns, all on one rclpy node (topic names relative, so a robot namespace applies)
 - the pose from TF ``map -> base_link`` (tf2_ros when installed, else
   :class:`mission.ros.tf_buffer.SimpleTfBuffer` over ``/tf`` + ``/tf_static``), with
   ``amcl_pose`` (transient local) for the covariance and as fallback; health by a pluggable
-  function (default: from the covariance).
+  function (default: :class:`mission.ros.health.ScanMapHealth`, the scan against the map).
 - ``kidnap_status`` (irobot_create_msgs/KidnapStatus, best effort), or std_msgs/Bool on the
   same topic where irobot_create_msgs is absent; ``dock_status`` + ``undock`` when present.
-- ``scan`` (clearance for the manoeuvres) and ``map`` (flank search of the constraints).
+- ``scan`` (clearance for the manoeuvres) and ``map`` (flank search of the constraints); what
+  arrived is what :mod:`mission.ros.readiness` waits for at start.
 - ``cone_mission/constraints`` (sensor_msgs/PointCloud2, map frame): the planning constraints
   as points for Nav2's obstacle/voxel layer (see :mod:`mission.ros.constraints`), republished
   at ``constraints_rate_hz`` because the door closure depends on the robot's side.
