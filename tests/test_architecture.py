@@ -226,7 +226,7 @@ MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 80
 RUNNER_FILES = ("mission/runner.py", "mission/sim/run.py")
 # being split in issue 12: the lead empties these when those branches are merged
-LONG_FILES_ALLOWED = ("mission/ros/adapter.py",)
+LONG_FILES_ALLOWED: tuple = ()
 LONG_FUNCTIONS_ALLOWED: tuple = ()
 
 
