@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mission.ros.env import add_environment_arguments, import_ros_entry, prepare_environment
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -24,8 +26,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", metavar="DIR", help="write the run folder here (as `cone-mission sim`)")
     parser.add_argument("--rtf", type=float, default=1.0, metavar="F",
                         help="real-time factor: sim seconds per wall second (default 1)")
-    parser.add_argument("--camera", choices=("rendered", "none"), default="rendered",
-                        help="publish rendered RGB + depth images (default) or no camera")
+    parser.add_argument("--camera", choices=("rendered", "none"), default="none",
+                        help="publish rendered RGB + depth images, or no camera (default)")
+    parser.add_argument("--namespace", default="", metavar="NS",
+                        help="ROS namespace of the simulated robot (e.g. /robot1; /tf remapped into it)")
+    parser.add_argument("--nav2-delay", type=float, default=0.0, metavar="S",
+                        help="bring navigate_to_pose and the behaviour servers up only after S sim "
+                             "seconds (a Nav2 still starting)")
+    parser.add_argument("--amcl-localized", action="store_true",
+                        help="AMCL publishes its pose from the start (default: like a stock AMCL, "
+                             "only after an initialpose)")
+    parser.add_argument("--kidnap-status", action="store_true",
+                        help="publish kidnap_status (a stock TurtleBot4 republisher does not)")
+    parser.add_argument("--twist", choices=("stamped", "plain"), default="stamped",
+                        help="message type on cmd_vel_nav: TwistStamped (Jazzy TurtleBot4, default) "
+                             "or Twist")
     parser.add_argument("--localization", default=None,
                         help="the simulator's localization mode (mission.sim.backend.LOCALIZERS; "
                              "default: the simulator's)")
@@ -35,21 +50,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-lead", type=float, default=0.25, metavar="S",
                         help="with --lockstep: sim seconds the world may run ahead of the last tick "
                              "(default 0.25)")
-    parser.add_argument("--localhost", action="store_true",
-                        help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
-    parser.add_argument("--domain-id", type=int, metavar="N",
-                        help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
     parser.add_argument("--wait-for-clock", type=float, default=60.0, metavar="S",
                         help="wall seconds to stay paused at t = 0 until a /clock subscriber appears")
     parser.add_argument("--wall-timeout", type=float, metavar="S", help="give up after S wall seconds")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_environment_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
     import json
-    import os
 
     from mission.scenario import default_scenario, load_scenario
 
@@ -60,17 +71,16 @@ def run(args: argparse.Namespace) -> int:
         from planning.errors import InputError
 
         raise InputError(f"must be positive, got {args.rtf}", field="--rtf")
-    if args.localhost or os.environ.get("CI"):
-        from mission.ros.env import add_interface_prefix, apply_localhost
+    if args.nav2_delay < 0:
+        from planning.errors import InputError
 
-        apply_localhost(args.domain_id)
-        add_interface_prefix()
-    try:
-        from mission.ros.cli import run_sim_ros
-        import mission.ros.sim_node  # noqa: F401  (nav2_msgs, tf2_msgs)
-    except ImportError as err:
-        print(f"cone-mission sim-ros: error: ROS 2 not importable ({err}): install the ROS 2 "
-              "wheels and build the test interfaces (README: development without a robot)", file=sys.stderr)
+        raise InputError(f"must not be negative, got {args.nav2_delay}", field="--nav2-delay")
+    prepare_environment(args)
+    hint = "install the ROS 2 wheels and build the test interfaces (README: development without a robot)"
+    if import_ros_entry("sim-ros", "mission.ros.sim_node", "SimRosServer", hint) is None:
+        return 2  # (nav2_msgs, tf2_msgs: checked before the node starts)
+    run_sim_ros = import_ros_entry("sim-ros", "mission.ros.cli", "run_sim_ros", hint)
+    if run_sim_ros is None:
         return 2
     summary = run_sim_ros(args, scenario)
     if args.json:
