@@ -1,7 +1,8 @@
 """``cone-mission``: the command line. Subcommands live in mission/commands/.
 
-Exit status: 0 success, 1 mission/run failure, 2 bad input (one line on stderr, no
-traceback).
+Exit status: 0 success, 1 mission/run failure, 2 bad input or a bad environment (a missing
+file, a read-only folder: one line on stderr, no traceback), 3 (``judge``) an incomplete
+run, 130 / 143 interrupted by SIGINT / SIGTERM.
 """
 from __future__ import annotations
 
@@ -14,8 +15,15 @@ from typing import Optional, Sequence
 import mission.commands as commands
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line (``prog: error: ...``), exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="cone-mission",
         description="TurtleBot4 cone-gate mission: behaviour tree, simulator, perception.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -43,6 +51,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         sys.stderr.close()
         return 0
+    except OSError as err:  # a bad environment: read-only folder, full disk, missing file
+        where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        print(f"cone-mission {args.command}: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("cone-mission: interrupted", file=sys.stderr)
         return 130

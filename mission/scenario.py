@@ -86,6 +86,8 @@ class Scenario:
     time_limit: float = 900.0
     seed: int = 0
     source: Optional[Path] = None  # the YAML file it came from
+    #: line (1-based) of each field in the source file: "start", "cones[2]", "kidnaps[0].to", ...
+    lines: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
 
 
 # ----------------------------------------------------------------------------------------
@@ -369,7 +371,23 @@ def parse_scenario(text: str, source: Optional[Union[str, Path]] = None,
     seed = reader.integer(snode, "seed", minimum=0) if snode is not None else 0
     return Scenario(start=start, goal=goal, map_path=map_path, cones=cones, obstacles=obstacles,
                     kidnaps=kidnaps, time_limit=time_limit, seed=seed,
-                    source=Path(file).resolve() if file else None)
+                    source=Path(file).resolve() if file else None, lines=_field_lines(fields, get))
+
+
+def _field_lines(fields: dict, get) -> dict[str, int]:
+    """Line numbers of the fields the geometry checks name (mission.scenario_check)."""
+    lines: dict[str, int] = {}
+    for key in ("start", "goal"):
+        lines[key] = fields[key][1].start_mark.line + 1
+    for key in ("cones", "kidnaps"):
+        node = get(key)
+        for i, item in enumerate(node.value if isinstance(node, yaml.SequenceNode) else ()):
+            lines[f"{key}[{i}]"] = item.start_mark.line + 1
+            if key == "kidnaps" and isinstance(item, yaml.MappingNode):
+                for knode, vnode in item.value:
+                    if isinstance(knode, yaml.ScalarNode) and knode.value == "to":
+                        lines[f"kidnaps[{i}].to"] = vnode.start_mark.line + 1
+    return lines
 
 
 def load_scenario(path: Union[str, Path], check_map: bool = True) -> Scenario:
