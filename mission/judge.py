@@ -23,9 +23,17 @@ Contact: the robot disc (radius 0.17 m) overlapping an occupied map cell (a squa
 ``obstacles.csv``, else computed from the scenario). Contacts are counted as episodes: runs of
 consecutive samples in contact with anything. A step longer than 0.5 m is a kidnap's
 teleport: no motion, so nothing is passed or crossed along it.
+
+A run folder is **incomplete** (SPEC section 1) when its summary.json is missing or says
+``reason: interrupted``, or its trajectory has no sample: the judge then says so instead of
+calling it clean (``cone-mission judge`` exits 3). The run's ``summary.json`` records the
+checksum of the map it ran on (``map_sha256``, :func:`map_checksum`); a folder judged against
+a map that differs from it is refused (a bad folder), since walls of another map would be
+counted.
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
@@ -65,15 +73,18 @@ class Verdict:
     passes: int = 0
     gates_reversed: int = 0
     gates: list[Gate] = field(default_factory=list)
+    incomplete: Optional[str] = None  # why the run is incomplete (interrupted, empty), or None
 
     @property
     def clean(self) -> bool:
-        """No rule violation and no contact."""
-        return self.collisions == 0 and self.cone_violations == 0
+        """A complete run with no rule violation and no contact."""
+        return self.incomplete is None and self.collisions == 0 and self.cone_violations == 0
 
     def to_dict(self) -> dict:
         return {
             "clean": self.clean,
+            "complete": self.incomplete is None,
+            "incomplete": self.incomplete,
             "collisions": self.collisions,
             "cone_violations": self.cone_violations,
             "gates_passed": self.gates_passed,
@@ -364,37 +375,89 @@ def judge_run(trajectory: np.ndarray, scenario: Scenario, grid: Any,
     )
 
 
-def read_csv_table(path: Path, header: str, required: bool = True) -> Optional[np.ndarray]:
-    """Read a run folder CSV with the given exact header into a float array (rows, cols)."""
+def _bad_row(body: str, ncol: int, first_line: int = 2) -> Optional[tuple[int, str]]:
+    """The first row of ``body`` (CSV text after the header) that is not ``ncol`` numbers:
+    (line number in the file, what is wrong), or None."""
+    for number, row in enumerate(body.splitlines(), start=first_line):
+        if not row.strip():
+            continue
+        cells = row.split(",")
+        if len(cells) != ncol:
+            return number, (f"expected {ncol} comma-separated values, got {len(cells)}"
+                            + (" (a truncated row?)" if len(cells) < ncol else ""))
+        for cell in cells:
+            try:
+                float(cell)
+            except ValueError:
+                return number, f"{cell.strip()[:20]!r} is not a number"
+    return None
+
+
+def read_csv_table(path: Path, header: str, required: bool = True,
+                   drop_partial_last: bool = False) -> Optional[np.ndarray]:
+    """Read a run folder CSV with the given exact header into a float array (rows, cols).
+
+    ``drop_partial_last``: a last line without its newline (a run killed while writing it)
+    is dropped instead of being an error. Errors name the file and the line.
+    """
     ncol = len(header.split(","))
     if not path.is_file():
         if required:
             raise InputError("missing file", file=str(path))
         return None
-    with open(path, "r", encoding="utf-8") as fh:
-        first = fh.readline().strip()
-        if first != header:
-            raise InputError(f"bad header {first!r} (expected {header!r})", file=str(path), line=1,
-                             field="header")
-        body = fh.read()
+    try:
+        with open(path, "r", encoding="utf-8") as fh:
+            first = fh.readline().strip()
+            body = fh.read()
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", file=str(path)) from None
+    if first != header:
+        raise InputError(f"bad header {first!r} (expected {header!r})", file=str(path), line=1,
+                         field="header")
+    if drop_partial_last and body and not body.endswith("\n"):
+        body = body[:body.rfind("\n") + 1]
     if not body.strip():
         return np.zeros((0, ncol))
-    try:
-        data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
-    except ValueError as err:
-        raise InputError(f"bad row: {str(err).splitlines()[0]}", file=str(path)) from None
-    if data.shape[1] != ncol:
-        raise InputError(f"expected {ncol} columns, got {data.shape[1]}", file=str(path))
+    bad = _bad_row(body, ncol)
+    if bad is not None:
+        raise InputError(bad[1], file=str(path), line=bad[0])
+    data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
     if not np.all(np.isfinite(data)):
         row = int(np.nonzero(~np.all(np.isfinite(data), axis=1))[0][0])
         raise InputError("non-finite value", file=str(path), line=row + 2)
     return data
 
 
-def judge_folder(run_dir: Union[str, Path], sides: Mapping[str, Side] = DEFAULT_SIDES) -> Verdict:
-    """Judge a run folder (SPEC section 3): scenario.yaml, trajectory.csv, obstacles.csv.
+def map_checksum(grid: Any) -> str:
+    """SHA-256 (hex) of a map as loaded: resolution, origin, size and every cell's occupancy
+    (planning.maps.OccupancyGrid), so the same map gives the same checksum wherever it lies."""
+    h = hashlib.sha256()
+    h.update(f"{float(grid.resolution)!r},{float(grid.origin[0])!r},{float(grid.origin[1])!r},"
+             f"{grid.width},{grid.height};".encode())
+    h.update(np.ascontiguousarray(np.asarray(grid.occupancy, dtype=np.int8)).tobytes())
+    return h.hexdigest()
 
-    Raises a ValueError with ``one_line()`` (InputError, ScenarioError, MapError) on a bad folder.
+
+def _read_summary(run_dir: Path) -> Optional[dict]:
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as err:
+        raise InputError(f"not valid JSON ({str(err).splitlines()[0]})", file=str(path)) from None
+    if not isinstance(data, dict):
+        raise InputError("expected a JSON object", file=str(path))
+    return data
+
+
+def judge_folder(run_dir: Union[str, Path], sides: Mapping[str, Side] = DEFAULT_SIDES) -> Verdict:
+    """Judge a run folder (SPEC section 3): scenario.yaml, trajectory.csv, obstacles.csv, and
+    summary.json to tell an incomplete run (missing summary, ``reason: interrupted``, no
+    trajectory sample: ``Verdict.incomplete`` says why) and to check the map's checksum.
+
+    Raises a ValueError with ``one_line()`` (InputError, ScenarioError, MapError) on a bad
+    folder, also when the map differs from the one the run was recorded on.
     """
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -402,13 +465,32 @@ def judge_folder(run_dir: Union[str, Path], sides: Mapping[str, Side] = DEFAULT_
     scenario = load_scenario(run_dir / "scenario.yaml") if (run_dir / "scenario.yaml").is_file() else None
     if scenario is None:
         raise InputError("missing file", file=str(run_dir / "scenario.yaml"))
+    summary = _read_summary(run_dir)
+    incomplete = None
+    if summary is None:
+        incomplete = "no summary.json: the run did not finish"
+    elif summary.get("reason") == "interrupted":
+        incomplete = "the run was interrupted (summary.json: reason interrupted)"
     from planning.maps import load_map
-    grid = load_map(scenario.map_path if scenario.map_path is not None else bundled_map_path())
-    traj = read_csv_table(run_dir / "trajectory.csv", TRAJECTORY_HEADER)
-    obstacles = read_csv_table(run_dir / "obstacles.csv", OBSTACLES_HEADER, required=False)
+    map_path = scenario.map_path if scenario.map_path is not None else bundled_map_path()
+    grid = load_map(map_path)
+    recorded = (summary or {}).get("map_sha256")
+    if recorded is not None and recorded != map_checksum(grid):
+        raise InputError(f"the map differs from the one the run was recorded on (summary.json "
+                         f"map_sha256 {str(recorded)[:12]}..., this map {map_checksum(grid)[:12]}...): "
+                         f"judging against it would count another map's walls", file=str(map_path),
+                         field="map")
+    traj = read_csv_table(run_dir / "trajectory.csv", TRAJECTORY_HEADER,
+                          drop_partial_last=incomplete is not None)
+    obstacles = read_csv_table(run_dir / "obstacles.csv", OBSTACLES_HEADER, required=False,
+                               drop_partial_last=incomplete is not None)
     if obstacles is None:
         obstacles = None if any(o.moving for o in scenario.obstacles) else np.zeros((0, 5))
-    return judge_run(traj, scenario, grid, obstacles, sides=sides)
+    if incomplete is None and len(traj) == 0:
+        incomplete = "trajectory.csv has no sample (header only)"
+    verdict = judge_run(traj, scenario, grid, obstacles, sides=sides)
+    verdict.incomplete = incomplete
+    return verdict
 
 
 def format_verdict(verdict: Verdict, run_dir: Optional[str] = None, max_events: int = 30) -> str:
@@ -433,7 +515,13 @@ def format_verdict(verdict: Verdict, run_dir: Optional[str] = None, max_events: 
                          f"at ({e['x']:.2f}, {e['y']:.2f})")
     if len(notable) > max_events:
         lines.append(f"  ... {len(notable) - max_events} more")
-    lines.append("verdict: " + ("CLEAN (no violation, no contact)" if verdict.clean else "NOT CLEAN"))
+    if verdict.incomplete is not None:
+        lines.append(f"verdict: INCOMPLETE ({verdict.incomplete}); "
+                     + ("no violation or contact in what was recorded"
+                        if verdict.collisions == 0 and verdict.cone_violations == 0
+                        else "violations or contact in what was recorded"))
+    else:
+        lines.append("verdict: " + ("CLEAN (no violation, no contact)" if verdict.clean else "NOT CLEAN"))
     return "\n".join(lines)
 
 
