@@ -182,13 +182,21 @@ def _finite(value: Any, file: Optional[str], line: Optional[int], fld: str) -> f
     return number
 
 
+def _read_text(path: Path) -> str:
+    """A config file's text (UTF-8); a ConfigError when it cannot be read or decoded."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"cannot read: {err.strerror or err}", str(path)) from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"not a UTF-8 text file (byte {err.start}: {err.reason}); save it as UTF-8",
+                          str(path)) from None
+
+
 def load_path_config(path: str | Path) -> tuple[Pose2D, Pose2D]:
     """Read the seed's path_config.txt: the first pose line is the start, the second the goal."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ConfigError(f"cannot read: {err.strerror or err}", str(path)) from None
+    text = _read_text(path)
     poses = []
     for number, raw in enumerate(text.splitlines(), start=1):
         if not raw.strip() or raw.lstrip().startswith("#"):
@@ -296,10 +304,7 @@ def load_config(path: str | Path) -> MissionConfig:
     if path.suffix == ".txt":
         start, goal = load_path_config(path)
         return MissionConfig(start=start, goal=goal, source=file)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ConfigError(f"cannot read: {err.strerror or err}", file) from None
+    text = _read_text(path)
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)

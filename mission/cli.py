@@ -37,7 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # --help (0) or a usage error (2, already printed on one line)
+        return int(done.code or 0) if not isinstance(done.code, str) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

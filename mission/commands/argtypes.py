@@ -1,4 +1,5 @@
-"""argparse types for the command line's options: a bad value is one line and exit 2.
+"""argparse types for the command line's options, and checks of output paths: a bad value is
+one line and exit 2.
 
 Each type raises ``argparse.ArgumentTypeError`` with the reason; the parser
 (mission.cli.OneLineParser) prints ``cone-mission CMD: error: argument --x: reason``.
@@ -37,10 +38,10 @@ def positive_int(text: str) -> int:
 
 
 def domain_id(text: str) -> int:
-    """A ROS_DOMAIN_ID: 0..232 (DDS's usable range)."""
+    """A ROS_DOMAIN_ID in 0-101 or 215-232 (the ranges mission.ros.env accepts on Linux)."""
     value = int(_number(text, int))
-    if not 0 <= value <= 232:
-        raise argparse.ArgumentTypeError(f"must be in 0..232, got {value}")
+    if not (0 <= value <= 101 or 215 <= value <= 232):
+        raise argparse.ArgumentTypeError(f"must be in 0-101 or 215-232, got {value}")
     return value
 
 
@@ -71,3 +72,26 @@ def rate(text: str) -> float:
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"must be in 0..1, got {text}")
     return value
+
+
+def writable_folder(path, option: str):
+    """Create folder ``path`` (and its parents) if needed and check that files can be written
+    in it; an InputError naming the option otherwise (exists as a file, read-only, ...)."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from planning.errors import InputError
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError("exists and is not a folder", file=str(path), field=option)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise InputError(f"cannot write here ({err.strerror or err})", file=str(path), field=option) from None
+    return path
+

@@ -12,6 +12,8 @@ import importlib
 import os
 import sys
 
+from mission.commands.argtypes import non_negative_int, positive_int, rate, writable_folder
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
@@ -21,14 +23,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "moving obstacles, kidnaps), run them in parallel processes and print success rate, "
                     "rule violations, collisions, kidnaps recovered, times and failures by reason.")
     p.add_argument("--map", metavar="MAP", default=None, help="Nav2 map YAML (default: the bundled map)")
-    p.add_argument("--scenarios", "-n", metavar="N", type=int, default=50, help="number of scenarios (50)")
-    p.add_argument("--seed", metavar="S", type=int, default=1, help="generator seed (1); run i uses S*1000+i")
-    p.add_argument("--jobs", "-j", metavar="J", type=int, default=None,
+    p.add_argument("--scenarios", "-n", metavar="N", type=positive_int, default=50, help="number of scenarios (50)")
+    p.add_argument("--seed", metavar="S", type=non_negative_int, default=1,
+                   help="generator seed (1); run i uses S*1000+i")
+    p.add_argument("--jobs", "-j", metavar="J", type=positive_int, default=None,
                    help=f"worker processes (default: the number of cores, {os.cpu_count()})")
     p.add_argument("--json", action="store_true", help="print the results as JSON (progress stays on stderr)")
     p.add_argument("--out", metavar="DIR", default=None, help="keep every run folder under DIR/run_NNN")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--min-success", metavar="RATE", type=float, default=None,
+    p.add_argument("--min-success", metavar="RATE", type=rate, default=None,
                    help="exit 1 when the success rate is below RATE (0..1)")
     p.add_argument("--runner", metavar="MODULE:FUNCTION", default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=run)
@@ -55,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("must be >= 0", field="--seed")
     if args.map is not None and not os.path.isfile(args.map):
         raise InputError("map file not found", file=args.map, field="--map")
+    if args.out is not None:
+        writable_folder(args.out, "--out")
     runner = _load_runner(args.runner) if args.runner else None
     result = run_bench(args.map, args.scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
                        progress=not args.quiet)

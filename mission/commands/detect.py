@@ -7,7 +7,12 @@ forward, y left, z up; metres; directions in degrees). ``--out DIR`` writes the 
 overlay as DIR/<stem>_overlay.png. ``--json`` prints one JSON object per image:
 ``{"image": path, "detections": [{"bbox": [x1, y1, x2, y2], "color": "red", "score": 0.9}, ...]}``
 plus ``"gates"`` and ``"waypoint"`` when a depth image is given. Images that are not the
-camera model's 400 x 400 use the same optics scaled to their size. Bad input -> exit 2.
+camera model's 400 x 400 use the same optics scaled to their size. A depth image must be
+aligned to its RGB image: the OAK-D's 1280 x 720 stereo depth aligned to the preview, or
+exactly the RGB image's size (pixel for pixel); any other size is an error, never resized
+silently. In a batch every image is tried: each bad one is reported (one line on stderr; an
+``{"image": path, "error": ...}`` object with ``--json``) and the others still run; the exit
+status is then 2.
 """
 from __future__ import annotations
 
@@ -20,6 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mission.commands.argtypes import writable_folder
 from planning.errors import InputError
 
 
@@ -73,6 +79,19 @@ def read_depth(path: str) -> np.ndarray:
     return depth
 
 
+def check_depth_size(rgb: np.ndarray, depth: np.ndarray, depth_path: str, camera) -> None:
+    """The depth image must be the camera's aligned depth size or the RGB image's size."""
+    from perception.errors import ImageError
+    h, w = rgb.shape[:2]
+    dh, dw = depth.shape[:2]
+    allowed = {(camera.depth_width, camera.depth_height), (w, h)}
+    if (dw, dh) not in allowed:
+        raise ImageError(f"depth image is {dw}x{dh} but its RGB image is {w}x{h}: an aligned depth image is "
+                         f"{camera.depth_width}x{camera.depth_height} (the stereo depth aligned to the preview) "
+                         f"or {w}x{h} (pixel for pixel); not resized, since another size would put the depth "
+                         f"of the wrong place under each cone", file=depth_path, field="depth")
+
+
 def gate_json(gate) -> dict:
     r = lambda v: round(float(v), 4)  # noqa: E731
     cone = lambda c: {"xyz": [r(c.x), r(c.y), r(c.z)], "color": c.colour, "virtual": bool(c.virtual)}  # noqa: E731
@@ -83,11 +102,8 @@ def gate_json(gate) -> dict:
 
 
 def run(args) -> int:
-    from perception.camera import CameraModel
     from perception.detectors import make_detector
-    from perception.manager import apply_colour
     from perception.overlay import draw_overlay
-    from perception.waypoint import compute_gates
 
     depths = args.depth or []
     if depths and len(depths) != len(args.images):
@@ -96,23 +112,20 @@ def run(args) -> int:
     detector = make_detector(args.detector)
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None:
-        try:
-            out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise InputError(f"cannot create output folder ({err.strerror})", file=str(out_dir), field="--out") from None
+        writable_folder(out_dir, "--out")
     used_names: set = set()
+    failed = 0
     for i, path in enumerate(args.images):
-        rgb = read_rgb(path)
-        depth = read_depth(depths[i]) if depths else None
-        dets = apply_colour(rgb, detector.detect(rgb), args.colour)
-        gates = None
-        if depth is not None:
-            h, w = rgb.shape[:2]
-            camera = CameraModel()
-            if (w, h) != (camera.width, camera.height):
-                camera = camera.scaled_to(w, h)
-            camera = replace(camera, depth_width=depth.shape[1], depth_height=depth.shape[0])
-            gates = compute_gates(dets, camera, depth)
+        try:
+            rgb, dets, gates = detect_one(path, depths[i] if depths else None, detector, args.colour)
+        except ValueError as err:  # a bad image: report it and go on with the others
+            if not hasattr(err, "one_line"):
+                raise
+            failed += 1
+            print(f"cone-mission detect: error: {err.one_line()}", file=sys.stderr, flush=True)
+            if args.json:
+                print(json.dumps({"image": path, "error": err.one_line()}), flush=True)
+            continue
         if out_dir is not None:
             name = f"{Path(path).stem}_overlay.png"
             k = 1
@@ -120,7 +133,8 @@ def run(args) -> int:
                 k += 1
                 name = f"{Path(path).stem}_{k}_overlay.png"
             used_names.add(name)
-            cv2.imwrite(str(out_dir / name), draw_overlay(rgb, dets, gates or ()))
+            if not cv2.imwrite(str(out_dir / name), draw_overlay(rgb, dets, gates or ())):
+                raise InputError("cannot write the overlay", file=str(out_dir / name), field="--out")
         if args.json:
             obj = {"image": path, "detections": [d.to_json() for d in dets]}
             if gates is not None:
@@ -141,4 +155,25 @@ def run(args) -> int:
                           f"{g.target[1]:.2f}, {g.target[2]:.2f}) m, distance {g.distance:.2f} m, "
                           f"direction {math.degrees(g.direction):.1f} deg{', REVERSED (one-way door)' if g.reversed else ''}")
             sys.stdout.flush()
-    return 0
+    return 2 if failed else 0
+
+
+def detect_one(path: str, depth_path, detector, colour: str):
+    """One image (and its depth image): (rgb, detections, gates or None). Raises ImageError."""
+    from perception.camera import CameraModel
+    from perception.manager import apply_colour
+    from perception.waypoint import compute_gates
+
+    rgb = read_rgb(path)
+    depth = read_depth(depth_path) if depth_path else None
+    gates = None
+    if depth is not None:
+        h, w = rgb.shape[:2]
+        base = CameraModel()
+        check_depth_size(rgb, depth, depth_path, base)
+        camera = base.scaled_to(w, h) if (w, h) != (base.width, base.height) else base
+        camera = replace(camera, depth_width=depth.shape[1], depth_height=depth.shape[0])
+    dets = apply_colour(rgb, detector.detect(rgb), colour)
+    if depth is not None:
+        gates = compute_gates(dets, camera, depth)
+    return rgb, dets, gates

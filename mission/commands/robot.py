@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import Any, Optional
 
+from mission.commands.argtypes import domain_id, positive_float
+
 NODE_NAME = "cone_mission"
 
 
@@ -32,12 +34,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="follow /clock (simulation), as the ROS parameter use_sim_time")
     parser.add_argument("--localhost", action="store_true",
                         help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
-    parser.add_argument("--domain-id", type=int, metavar="N",
+    parser.add_argument("--domain-id", type=domain_id, metavar="N",
                         help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
     parser.add_argument("--out", metavar="DIR", help="write events.jsonl and ticks.jsonl here")
-    parser.add_argument("--time-limit", type=float, metavar="S",
+    parser.add_argument("--time-limit", type=positive_float, metavar="S",
                         help="end the mission after S seconds of ROS time (reason time_limit)")
-    parser.add_argument("--wall-timeout", type=float, metavar="S",
+    parser.add_argument("--wall-timeout", type=positive_float, metavar="S",
                         help="give up after S seconds of wall time (tests)")
     parser.add_argument("--no-initial-pose", action="store_true",
                         help="do not publish the config's start pose on initialpose")
@@ -57,9 +59,11 @@ def node_parameters(path: Optional[str], node_name: str = NODE_NAME) -> dict[str
     from planning.errors import InputError
 
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except OSError as err:
         raise InputError(f"cannot read: {err.strerror or err}", path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", path) from None
     except yaml.YAMLError:
         raise InputError("invalid YAML", path) from None
     if not isinstance(data, dict):

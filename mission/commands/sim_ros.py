@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mission.commands.argtypes import domain_id, non_negative_float, non_negative_int, positive_float
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -20,9 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "rendered OAK-D images; then run `cone-mission robot --use-sim-time` against it.")
     parser.add_argument("scenario", nargs="?", metavar="SCENARIO",
                         help="scenario YAML (default: the bundled default mission)")
-    parser.add_argument("--seed", type=int, help="override the scenario's seed")
+    parser.add_argument("--seed", type=non_negative_int, help="override the scenario's seed")
     parser.add_argument("--out", metavar="DIR", help="write the run folder here (as `cone-mission sim`)")
-    parser.add_argument("--rtf", type=float, default=1.0, metavar="F",
+    parser.add_argument("--rtf", type=positive_float, default=1.0, metavar="F",
                         help="real-time factor: sim seconds per wall second (default 1)")
     parser.add_argument("--camera", choices=("rendered", "none"), default="rendered",
                         help="publish rendered RGB + depth images (default) or no camera")
@@ -32,16 +34,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--lockstep", action="store_true",
                         help="never run more than --max-lead of sim time ahead of the mission's last "
                              "tick (its /cone_mission/tree message): robust on a loaded machine")
-    parser.add_argument("--max-lead", type=float, default=0.25, metavar="S",
+    parser.add_argument("--max-lead", type=positive_float, default=0.25, metavar="S",
                         help="with --lockstep: sim seconds the world may run ahead of the last tick "
                              "(default 0.25)")
     parser.add_argument("--localhost", action="store_true",
                         help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
-    parser.add_argument("--domain-id", type=int, metavar="N",
+    parser.add_argument("--domain-id", type=domain_id, metavar="N",
                         help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
-    parser.add_argument("--wait-for-clock", type=float, default=60.0, metavar="S",
+    parser.add_argument("--wait-for-clock", type=non_negative_float, default=60.0, metavar="S",
                         help="wall seconds to stay paused at t = 0 until a /clock subscriber appears")
-    parser.add_argument("--wall-timeout", type=float, metavar="S", help="give up after S wall seconds")
+    parser.add_argument("--wall-timeout", type=positive_float, metavar="S", help="give up after S wall seconds")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     parser.set_defaults(func=run)
 

@@ -19,6 +19,7 @@ from py_trees.common import Status
 
 from behaviours.config import MissionConfig, load_config
 from behaviours.robot import NullRobot
+from mission.commands.argtypes import finite_float
 from planning.errors import InputError
 from planning.geometry import Pose2D
 
@@ -41,19 +42,24 @@ def load_tick(run_dir: Path, at: float) -> dict:
     if not path.is_file():
         raise InputError("no ticks.jsonl in the run folder", str(run_dir))
     chosen: Optional[dict] = None
-    with path.open() as handle:
-        for number, line in enumerate(handle, start=1):
-            if not line.strip():
-                continue
-            try:
-                record = json.loads(line)
-                t = float(record["t"])
-            except (ValueError, KeyError, TypeError):
-                raise InputError("not a tick record", str(path), number) from None
-            if chosen is None or t <= at:
-                chosen = record
-            if t > at:
-                break
+    try:
+        with path.open(encoding="utf-8") as handle:
+            for number, line in enumerate(handle, start=1):
+                if not line.strip():
+                    continue
+                try:
+                    record = json.loads(line)
+                    t = float(record["t"])
+                except (ValueError, KeyError, TypeError):
+                    if not line.endswith("\n"):
+                        break  # the half-written last record of a run that was killed
+                    raise InputError("not a tick record", str(path), number) from None
+                if chosen is None or t <= at:
+                    chosen = record
+                if t > at:
+                    break
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", str(path)) from None
     if chosen is None:
         raise InputError("no tick records", str(path))
     return chosen
@@ -99,7 +105,22 @@ def render(root: py_trees.behaviour.Behaviour, fmt: str, with_status: bool = Fal
     return done.stdout
 
 
+def write_output(path: str, output: bytes | str) -> None:
+    """Write the rendering to ``path``; a missing or read-only folder is an InputError."""
+    try:
+        with open(path, "wb" if isinstance(output, bytes) else "w",
+                  **({} if isinstance(output, bytes) else {"encoding": "utf-8"})) as handle:
+            handle.write(output)
+    except OSError as err:
+        raise InputError(f"cannot write ({err.strerror or err})", file=path, field="--output") from None
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.at is not None and args.run is None:
+        raise InputError("--at needs --run DIR (a time of which run?)", field="--at")
+    if args.run is not None and args.config is not None:
+        raise InputError("--config and --run exclude each other: with --run the tree is drawn as the "
+                         "run recorded it", field="--config")
     config = load_config(args.config) if args.config else MissionConfig(start=Pose2D(0, 0), goal=Pose2D(0, 0))
     root = build_for_display(config)
     with_status = False
@@ -111,9 +132,7 @@ def run(args: argparse.Namespace) -> int:
               f"{record.get('active_branch') or '-'}", file=sys.stderr)
     output = render(root, args.format, with_status)
     if args.output:
-        mode = "wb" if isinstance(output, bytes) else "w"
-        with open(args.output, mode) as handle:
-            handle.write(output)
+        write_output(args.output, output)
     elif isinstance(output, bytes):
         sys.stdout.buffer.write(output)
     else:
@@ -129,5 +148,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
     parser.add_argument("--config", metavar="FILE", help="mission YAML or the seed's path_config.txt")
     parser.add_argument("--run", metavar="DIR", help="a run folder: draw the tree state from its ticks.jsonl")
-    parser.add_argument("--at", metavar="T", type=float, help="with --run: sim time in s (default: the end)")
+    parser.add_argument("--at", metavar="T", type=finite_float, help="with --run: sim time in s (default: the end)")
     parser.set_defaults(func=run)
