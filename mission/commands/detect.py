@@ -64,8 +64,11 @@ def read_depth(path: str) -> np.ndarray:
     if path.endswith(".npy"):
         try:
             depth = np.load(path, allow_pickle=False)
-        except (ValueError, OSError) as err:
-            raise ImageError(f"cannot read .npy ({err})", file=path, field="depth") from None
+        except (ValueError, OSError, EOFError) as err:
+            raise ImageError(f"cannot read .npy ({str(err).splitlines()[0] if str(err) else type(err).__name__})",
+                             file=path, field="depth") from None
+        if not isinstance(depth, np.ndarray):  # an .npz archive
+            raise ImageError("expected one .npy array, got an archive of arrays", file=path, field="depth")
         if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
             raise ImageError(f"expected a 2D float array of metres, got {depth.dtype} {depth.shape}",
                              file=path, field="depth")
