@@ -15,6 +15,7 @@ from typing import Any, Optional, Union
 
 import yaml
 
+from mission.faults import Faults, faults_yaml, parse_faults
 from planning.errors import InputError
 from planning.geometry import Pose2D, wrap_angle
 from planning.rules import COLOURS, Cone
@@ -86,6 +87,7 @@ class Scenario:
     time_limit: float = 900.0
     seed: int = 0
     source: Optional[Path] = None  # the YAML file it came from
+    faults: Faults = field(default_factory=Faults)  # injected by the simulator (mission/faults.py)
     #: line (1-based) of each field in the source file: "start", "cones[2]", "kidnaps[0].to", ...
     lines: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
 
@@ -100,7 +102,7 @@ DIRECTIONS_DEG: dict[str, float] = {
     "SOUTH": 180.0, "SOUTH_EAST": 225.0, "EAST": 270.0, "NORTH_EAST": 315.0,
 }
 
-TOP_KEYS = ("map", "start", "goal", "cones", "obstacles", "kidnaps", "time_limit", "seed")
+TOP_KEYS = ("map", "start", "goal", "cones", "obstacles", "kidnaps", "time_limit", "seed", "faults")
 OBSTACLE_KEYS = ("box", "circle", "path", "speed")
 KIDNAP_KEYS = ("at", "to", "sensed", "lift_s")
 DEFAULT_MISSION_PATH = Path(__file__).resolve().parent / "data" / "default_mission.yaml"
@@ -369,8 +371,10 @@ def parse_scenario(text: str, source: Optional[Union[str, Path]] = None,
     time_limit = reader.number(tnode, "time_limit", positive=True) if tnode is not None else 900.0
     snode = get("seed")
     seed = reader.integer(snode, "seed", minimum=0) if snode is not None else 0
+    fnode = get("faults")
+    faults = parse_faults(reader, fnode) if fnode is not None else Faults()
     return Scenario(start=start, goal=goal, map_path=map_path, cones=cones, obstacles=obstacles,
-                    kidnaps=kidnaps, time_limit=time_limit, seed=seed,
+                    kidnaps=kidnaps, time_limit=time_limit, seed=seed, faults=faults,
                     source=Path(file).resolve() if file else None, lines=_field_lines(fields, get))
 
 
@@ -462,4 +466,6 @@ def scenario_to_yaml(scenario: Scenario, map_abs: bool = True) -> str:
                          f"sensed: {'true' if k.sensed else 'false'}, lift_s: {_num(k.lift_s)}}}")
     lines.append(f"time_limit: {_num(scenario.time_limit)}")
     lines.append(f"seed: {int(scenario.seed)}")
+    if faults_yaml(scenario.faults):
+        lines.append(faults_yaml(scenario.faults))
     return "\n".join(lines) + "\n"

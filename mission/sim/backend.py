@@ -35,6 +35,7 @@ from localization.scan import Scan
 from localization.se2 import between
 from mission.scenario import Kidnap, Scenario
 from mission.sim.camera import GeometricCamera
+from mission.sim.faults import FaultInjector
 from mission.sim.kinematics import DiffDrive, Odometry, integrate
 from mission.sim.lidar import Lidar
 from mission.sim.localizer import Localizer, TruthLocalizer
@@ -115,6 +116,10 @@ class SimBackend:
             raise ValueError(f"unknown camera mode {cam_mode!r}; known: {sorted(CAMERAS)}")
         self.camera = CAMERAS[cam_mode](self, camera_model, rng_cam)
         self.nav = NavigationServer(grid, params.nav, params.base, params.base.radius)
+        # the scenario's faults (own Generator: a fault-free run draws nothing from it)
+        self.faults = FaultInjector(getattr(scenario, "faults", None), np.random.default_rng(ss.spawn(1)[0]))
+        if self.faults.active:
+            self.camera.fault_hook = self.faults
         self._events: list[dict] = []
         self._cmd = (0.0, 0.0)
         self._cmd_t = 0.0
@@ -163,6 +168,9 @@ class SimBackend:
         self._sense(odom_delta=odom_delta)
 
     def _command(self, t: float, est: Optional[Pose2D]) -> tuple[float, float]:
+        if self.faults.active:
+            for gid in self.faults.aborts_due(t):
+                self.nav.abort(gid, t, "aborted (injected fault)")
         if self.nav.busy:
             if est is None:
                 return 0.0, 0.0
@@ -253,7 +261,10 @@ class SimBackend:
         if p.lidar_enabled and t >= self._next_lidar - 1e-9:
             self._next_lidar += 1.0 / p.lidar.rate_hz
             scan = self.lidar.scan(self.world, self.true_pose, t)
-            self.last_scan = scan
+            if self.faults.active and self.faults.scan_lost(t):
+                scan = None  # a lidar outage: no scan for localization, costmap or the tree
+            else:
+                self.last_scan = scan
         if not first:
             self.localizer.update(odom_delta or Pose2D(0.0, 0.0, 0.0), scan, t)
         est = self._estimate_pose()
@@ -284,6 +295,8 @@ class SimBackend:
         if self._fail_next.get(name, 0) > 0:
             self._fail_next[name] -= 1
             c.call.fail("injected failure")
+        elif self.faults.active and self.faults.call_fails(name, self.time):
+            c.call.fail("failed (injected fault)")
         else:
             try:
                 ok = c.action()
@@ -299,8 +312,13 @@ class SimBackend:
                              "error": c.call.error})
 
     def _estimate_pose(self) -> Optional[Pose2D]:
-        e = self.localizer.estimate()
+        e = self._pose_estimate()
         return None if e is None else e.pose
+
+    def _pose_estimate(self) -> Optional[PoseEstimate]:
+        """The localizer's estimate as the robot gets it (late or missing under faults)."""
+        e = self.localizer.estimate()
+        return self.faults.pose(self.time, e) if self.faults.active else e
 
     # ================================================================ observers ====
     @property
@@ -330,6 +348,9 @@ class SimBackend:
         drain = getattr(self.localizer, "drain_events", None)
         if drain is not None:
             self._events.extend(drain())
+        if self.faults.events:
+            self._events.extend(self.faults.events)
+            self.faults.events.clear()
         out, self._events = self._events, []
         return out
 
@@ -344,7 +365,12 @@ class SimBackend:
 
     def navigate_to(self, goal: Pose2D) -> int:
         self._cmd = (0.0, 0.0)
-        gid = self.nav.navigate_to(goal, self.time)
+        if self.faults.active and self.faults.reject_goal(self.time):
+            gid = self.nav.reject(goal, self.time, "rejected (injected fault)")
+        else:
+            gid = self.nav.navigate_to(goal, self.time)
+            if self.faults.active:
+                self.faults.schedule_abort(gid, self.time)
         self._events.extend(self.nav.events)
         self.nav.events.clear()
         return gid
@@ -374,6 +400,8 @@ class SimBackend:
     def clear_local_costmap(self) -> ServiceCall:
         call = ServiceCall("clear_costmap", self.time)
         self._events.append({"t": self.time, "type": "clear_costmap_request"})
+        if self.faults.active and self.faults.call_times_out("clear_costmap", self.time):
+            return call  # never answered: stays PENDING
 
         def action() -> bool:
             self.nav.clear_local()
@@ -397,7 +425,7 @@ class SimBackend:
         return call
 
     def pose_estimate(self) -> Optional[PoseEstimate]:
-        return self.localizer.estimate()
+        return self._pose_estimate()
 
     def kidnapped(self) -> bool:
         return self._lifted is not None

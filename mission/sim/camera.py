@@ -63,6 +63,8 @@ class GeometricCamera:
         self.last_detections: list[Detection] = []
         m = self.model
         self._half_fov = math.atan2(max(m.cx, m.width - m.cx), m.fx) + 0.1
+        #: mission.sim.faults.FaultInjector (or None): corrupts each frame's detections
+        self.fault_hook = None
 
     # -- geometry -------------------------------------------------------------------------
     def camera_pose(self, base: Pose2D) -> Pose2D:
@@ -135,6 +137,8 @@ class GeometricCamera:
             self.stats.dropped_busy += 1
             return
         dets = self.detect(world, true_base)
+        if self.fault_hook is not None:
+            dets = self.fault_hook.camera_detections(dets, t, self)
         self.last_detections = dets
         self.stats.detections += len(dets)
         result = pipe.process_detections(dets, stamp=t, now=t, base_pose=est_base)

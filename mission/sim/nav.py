@@ -129,6 +129,23 @@ class NavigationServer:
         if g is not None and not g.status.done:
             self._finish(g, GoalStatus.CANCELED, "canceled", t)
 
+    def reject(self, goal: Pose2D, t: float, reason: str = "rejected") -> int:
+        """A goal the server does not accept: it fails at once; the running goal goes on."""
+        gid = self._next_id
+        self._next_id += 1
+        g = _Goal(gid, goal, t)
+        self.goals[gid] = g
+        self.events.append({"t": t, "type": "goal_sent", "goal_id": gid,
+                            "goal": [round(goal.x, 4), round(goal.y, 4), round(goal.yaw, 4)]})
+        self._finish(g, GoalStatus.FAILED, reason, t)
+        return gid
+
+    def abort(self, gid: int, t: float, reason: str = "aborted") -> None:
+        """The server gives up on goal ``gid`` (FAILED), if it is still running."""
+        g = self.goals.get(gid)
+        if g is not None and not g.status.done:
+            self._finish(g, GoalStatus.FAILED, reason, t)
+
     def goal_state(self, gid: int) -> GoalState:
         g = self.goals.get(gid)
         if g is None:

@@ -93,6 +93,11 @@ class RenderedCamera(GeometricCamera):
                 LOG.warning("rendered camera: frame at t=%.2f s skipped (%s: %s)", t, type(err).__name__, err)
             return
         self.stats.rendered += 1
+        if self.fault_hook is not None:
+            frame = self.fault_hook.camera_images(bgr, depth, t)
+            if frame is None:
+                return
+            bgr, depth = frame
         self.last_frame = (bgr, depth)
         result = pipe.process(bgr, depth, stamp=t, now=t, base_pose=est_base)
         if result is None:
