@@ -167,9 +167,17 @@ class RunRecorder:
                 tr["confirmed"] = False
 
     def record_tick(self, tick: dict) -> None:
-        """One tree tick (``t``, ``tick``, node statuses, active branch, blackboard values)."""
+        """One tree tick (``t``, ``tick``, node statuses, active branch, blackboard values).
+        Every stream is flushed here, so a killed run loses at most one tick's records."""
         self._ticks.write(_dumps(tick) + "\n")
         self.ticks += 1
+        self.flush()
+
+    def flush(self) -> None:
+        """Hand every stream's buffered lines to the operating system."""
+        if not self._closed:
+            for fh in (self._traj, self._obs, self._events, self._ticks, self._estf):
+                fh.flush()
 
     def record_plan(self, t: float, points: Any) -> None:
         """A global plan (N, 2 map-frame points) made at sim time ``t``, for mission.png."""
@@ -199,7 +207,7 @@ class RunRecorder:
                 fh.close()
             self._closed = True
 
-    def finish(self, summary: dict, judge: Optional[bool] = None) -> dict:
+    def finish(self, summary: dict, judge: Optional[bool] = None, wall_start: Optional[float] = None) -> dict:
         """Close the streams, write summary.json (SPEC keys first, extras after) and mission.png.
 
         ``judge``: judge the run from the written trajectory.csv / obstacles.csv (mission.judge)
@@ -209,6 +217,8 @@ class RunRecorder:
         that judged already and recorded the judge's events (``source: "judge"``) is trusted.
         Missing ``path_length_m``, ``ticks``, ``seed``, ``kidnaps``, ``sim_time_s`` and
         ``wall_time_s`` are filled in. events.jsonl ends up in time order (stable).
+        ``wall_start``: ``time.perf_counter()`` at the run's start; ``wall_time_s`` is then
+        the whole run's, mission.png included (it is drawn before summary.json is written).
         Returns the summary written."""
         self.close()
         traj = read_csv_table(self.out_dir / "trajectory.csv", TRAJECTORY_HEADER)
@@ -223,13 +233,16 @@ class RunRecorder:
             marks = self._judge_events
         self._sort_events(verdict.events if verdict is not None else [])
         out = self._summary(summary, traj, verdict)
-        (self.out_dir / "summary.json").write_text(json.dumps(out, indent=2, default=_json_default) + "\n",
-                                                   encoding="utf-8")
         if self.draw:
             draw_mission(self.out_dir / "mission.png", self.scenario, self.grid, traj,
                          np.asarray(self._est, dtype=float).reshape(-1, 2), obst, self._plans,
                          self._waypoints, marks, out, clouds=self._clouds,
                          tracks=[dict(v, id=k) for k, v in sorted(self._tracks.items()) if "x" in v])
+        if wall_start is not None:
+            out["wall_time_s"] = round(time.perf_counter() - wall_start, 3)
+        tmp = self.out_dir / ".summary.json.tmp"
+        tmp.write_text(json.dumps(out, indent=2, default=_json_default) + "\n", encoding="utf-8")
+        tmp.replace(self.out_dir / "summary.json")  # never a half-written summary
         return out
 
     def _sort_events(self, judge_events: list[dict]) -> None:

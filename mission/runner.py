@@ -38,6 +38,7 @@ class Reason(str, Enum):
     LOCALIZATION_LOST = "localization_lost"
     COLLISION_STOP = "collision_stop"
     STOPPED = "stopped"                 # a stop_when predicate ended an experiment
+    INTERRUPTED = "interrupted"         # SIGINT / SIGTERM: the run stopped cleanly, its record complete
     ERROR = "error"
 
     def __str__(self) -> str:

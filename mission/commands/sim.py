@@ -4,17 +4,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from mission.commands.argtypes import non_negative_int, positive_float
+from mission.interrupts import StopOnSignal
 
 
-def check(scenario, label: str) -> int:
-    """``sim --check``: geometry (exit 2 on bad input) and a legal route (exit 1 without one)."""
-    from mission.scenario_check import check_scenario
-    from mission.sim.run import load_grid
+def check(scenario, grid, label: str) -> int:
+    """``sim --check``: the places were checked already; a legal route (exit 1 without one)."""
+    from mission.scenario_check import legal_route_problem
 
-    problem = check_scenario(scenario, load_grid(scenario))
+    problem = legal_route_problem(scenario, grid)
     if problem:
         print(f"FAILED: no_legal_path: {label}: {problem}")
         return 1
@@ -24,46 +25,70 @@ def check(scenario, label: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    with StopOnSignal() as stop:
+        return _run(args, stop, started)
+
+
+def _run(args: argparse.Namespace, stop: StopOnSignal, started: float) -> int:
+    from mission.runguard import claim_run_folder
     from mission.scenario import default_scenario, load_scenario
-    from mission.scenario_check import check_scenario
+    from mission.scenario_check import check_geometry
     from mission.sim.run import RunOptions, load_grid, run_scenario
 
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    grid = load_grid(scenario)
+    check_geometry(scenario, grid)
     label = args.scenario or "the bundled mission"
     if args.check:
-        return check(scenario, label)
-    problem = check_scenario(scenario, load_grid(scenario))
-    if problem:
-        print(f"FAILED: no_legal_path before the run started: {problem}")
-        return 1
+        return check(scenario, grid, label)
     seed = scenario.seed if args.seed is None else args.seed
     name = Path(args.scenario).stem if args.scenario else "default"
-    out = Path(args.out) if args.out else Path("runs") / f"{name}-seed{seed}"
-    quiet = args.quiet
-    summary = run_scenario(scenario, RunOptions(seed=seed, out_dir=out, quiet=quiet, realtime=args.realtime,
-                                                show_tree=args.show_tree, localization=args.localization,
-                                                stream=sys.stderr, camera=args.camera))
+    folder = claim_run_folder(Path(args.out) if args.out else None, force=args.force,
+                              default=Path("runs") / f"{name}-seed{seed}")
+    with folder:
+        print(f"run folder: {folder.target}", file=sys.stderr, flush=True)
+        summary = run_scenario(scenario, RunOptions(
+            seed=seed, out_dir=folder.write_dir, quiet=args.quiet, realtime=args.realtime,
+            show_tree=args.show_tree, localization=args.localization, stream=sys.stderr,
+            camera=args.camera, interrupted=stop, started_at=started, grid=grid, precheck=True))
+        folder.commit()
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        verdict = "SUCCESS" if summary["success"] else "FAILED"
-        print(f"{verdict}: {summary['reason']} after {summary['sim_time_s']:.1f} s sim "
-              f"({summary['wall_time_s']:.1f} s wall, x{summary['realtime_factor']:.0f}, "
-              f"{summary['cpu_time_s']:.1f} s CPU); "
-              f"gates {summary['gates_passed']}, violations {summary['cone_violations']}, "
-              f"collisions {summary['collisions']}, kidnaps {summary['kidnaps']} "
-              f"({summary['kidnaps_recovered']} recovered); run folder {out}")
+        print(verdict_line(summary, folder.target))
+    if stop.exit_status is not None:
+        return stop.exit_status
     return 0 if summary["success"] else 1
+
+
+def verdict_line(summary: dict, out: Path) -> str:
+    """The one-line verdict the command prints (stdout)."""
+    verdict = "SUCCESS" if summary["success"] else ("INTERRUPTED" if summary["reason"] == "interrupted" else "FAILED")
+    if summary["reason"] == "no_legal_path" and summary.get("no_legal_path_detail"):
+        return f"FAILED: no_legal_path before the run started: {summary['no_legal_path_detail']}; run folder {out}"
+    return (f"{verdict}: {summary['reason']} after {summary['sim_time_s']:.1f} s sim "
+            f"({summary['wall_time_s']:.1f} s wall in all, x{summary['realtime_factor']:.0f} real time in "
+            f"the loop, {summary['cpu_time_s']:.1f} s CPU); "
+            f"gates {summary['gates_passed']}, violations {summary['cone_violations']}, "
+            f"collisions {summary['collisions']}, kidnaps {summary['kidnaps']} "
+            f"({summary['kidnaps_recovered']} recovered); run folder {out}")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("sim", help="run a mission in the headless simulator",
                             description="Run the mission tree against a simulated TurtleBot4 in a scenario "
                                         "(default: the bundled mission) and write a run folder. Exit 0 on "
-                                        "success, 1 on failure, 2 on bad input.")
+                                        "success, 1 on failure, 2 on bad input, 130/143 when interrupted "
+                                        "by SIGINT/SIGTERM (the run folder is still complete, reason "
+                                        "interrupted).")
     parser.add_argument("scenario", nargs="?", help="scenario YAML (default: the bundled mission)")
     parser.add_argument("--seed", type=non_negative_int, help="random seed >= 0 (overrides the scenario's)")
-    parser.add_argument("--out", metavar="DIR", help="run folder (default runs/<scenario>-seed<N>)")
+    parser.add_argument("--out", metavar="DIR",
+                        help="run folder (default: a fresh runs/<scenario>-seed<N>[-K]); one that holds files "
+                             "is refused unless --force")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing --out folder (atomically, at the end of the run)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     parser.add_argument("--realtime", type=positive_float, default=0.0, metavar="FACTOR",
                         help="pace at FACTOR (> 0) x real time (default: as fast as possible)")

@@ -106,6 +106,13 @@ class RunOptions:
     so either run is deterministic. stream: where text goes (None: stderr).
     stop_when: called with the SimBackend after every sim step; True ends the run there with
     reason ``stopped`` (experiments that need only part of a mission; None = never).
+    interrupted: asked before every sim step; True ends the run with reason ``interrupted``
+    (a SIGINT / SIGTERM, mission.interrupts.StopOnSignal); the record is written as usual.
+    started_at: ``time.perf_counter()`` when the run began for the user (the command's start),
+    so ``wall_time_s`` counts loading too (None: when run_scenario is called).
+    grid: the scenario's map, already loaded (None: loaded here).
+    precheck: look for a legal route first (mission.scenario_check); without one the run ends
+    at once with reason ``no_legal_path`` and says why (``no_legal_path_detail``).
     """
 
     seed: Optional[int] = None
@@ -120,6 +127,10 @@ class RunOptions:
     camera: Optional[str] = None
     stream: Optional[TextIO] = None
     stop_when: Optional[Callable[[object], bool]] = None
+    interrupted: Optional[Callable[[], bool]] = None
+    started_at: Optional[float] = None
+    grid: Any = None
+    precheck: bool = False
 
 
 class _Recording:
@@ -233,6 +244,8 @@ def _run_loop(scenario: Scenario, backend, runner: MissionRunner, recording: _Re
     step = 0
     recording.record_state()
     while True:
+        if options.interrupted is not None and options.interrupted():
+            return Reason.INTERRUPTED
         if step % steps_per_tick == 0:
             outcome = runner.tick()
             recording.record_tick(runner)
@@ -250,9 +263,12 @@ def _run_loop(scenario: Scenario, backend, runner: MissionRunner, recording: _Re
 
 
 def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Recording, grid,
-             reason: Reason, wall_time: float, cpu_time: float, camera: str):
-    """The judge's verdict on the recorded run and the summary dict (SPEC section 3 + extras)."""
-    from mission.judge import judge_run
+             reason: Reason, times: dict, camera: str):
+    """The judge's verdict on the recorded run and the summary dict (SPEC section 3 + extras).
+
+    ``times``: ``wall`` (the whole run so far, loading included), ``loop`` (the loop's wall
+    time), ``cpu`` (the process's CPU time in the loop), seconds."""
+    from mission.judge import judge_run, map_checksum
 
     traj = np.asarray(recording.trajectory, dtype=float)
     obstacles = np.asarray(recording.obstacle_rows, dtype=float).reshape(-1, 5)
@@ -267,7 +283,7 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
         "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
         "reason": Reason(reason).value,
         "sim_time_s": round(backend.time, 3),
-        "wall_time_s": round(wall_time, 3),
+        "wall_time_s": round(times["wall"], 3),
         "path_length_m": round(path_length, 3),
         "collisions": int(verdict.collisions),
         "cone_violations": int(verdict.cone_violations),
@@ -276,12 +292,17 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
         "kidnaps_recovered": min(relocalized, kidnaps),
         "ticks": runner.ticks,
         "seed": scenario.seed,
-        "realtime_factor": round(backend.time / max(wall_time, 1e-9), 1),
+        "realtime_factor": round(backend.time / max(times["loop"], 1e-9), 1),
+        "loop_wall_time_s": round(times["loop"], 3),
         "final_distance_to_goal_m": round(backend.true_pose.distance_to(scenario.goal), 3),
-        "cpu_time_s": round(cpu_time, 3),
+        "cpu_time_s": round(times["cpu"], 3),
         "camera": camera,
         "camera_frames": _camera_counts(backend),
+        "map_sha256": map_checksum(grid),
     }
+    faults = getattr(backend, "faults", None)
+    if faults is not None and faults.active:
+        summary["faults"] = dict(sorted(faults.counts.items()))
     return verdict, summary
 
 
@@ -292,10 +313,11 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     from mission.sim.backend import SimBackend
     from mission.sim.params import SimParams
 
+    started = options.started_at if options.started_at is not None else time.perf_counter()
     stream = options.stream or sys.stderr
     seed = scenario.seed if options.seed is None else int(options.seed)
     scenario = dataclasses.replace(scenario, seed=seed)
-    grid = load_grid(scenario)
+    grid = options.grid if options.grid is not None else load_grid(scenario)
     params = options.params or SimParams()
     if options.localization is not None:
         params = dataclasses.replace(params, localization=options.localization)
@@ -316,17 +338,30 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     wall_start = time.perf_counter()
     cpu_start = time.process_time()
     pacer = _Pacer(options.realtime, progress, scenario.goal, wall_start)
-    reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
-    wall_time = time.perf_counter() - wall_start
-    cpu_time = time.process_time() - cpu_start
+    no_route = _no_route(scenario, grid) if options.precheck else None
+    if no_route:
+        reason = Reason.NO_LEGAL_PATH
+        recording.record_state()
+    else:
+        reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+    times = {"loop": time.perf_counter() - wall_start, "cpu": time.process_time() - cpu_start}
     if progress is not None and not options.quiet and hasattr(stream, "isatty") and stream.isatty():
         stream.write("\n")
         stream.flush()
 
-    verdict, summary = _summary(scenario, backend, runner, recording, grid, reason, wall_time, cpu_time,
-                                params.camera_mode)
+    times["wall"] = time.perf_counter() - started
+    verdict, summary = _summary(scenario, backend, runner, recording, grid, reason, times, params.camera_mode)
+    if no_route:
+        summary["no_legal_path_detail"] = no_route
     if recorder is not None:
         for event in verdict.events:
             recorder.record_event(event)
-        recorder.finish(summary)
+        summary = recorder.finish(summary, wall_start=started)
     return summary
+
+
+def _no_route(scenario: Scenario, grid) -> Optional[str]:
+    """Why no legal route reaches the goal (mission.scenario_check), or None when one does."""
+    from mission.scenario_check import legal_route_problem
+
+    return legal_route_problem(scenario, grid)
