@@ -72,7 +72,7 @@ def _job(args: tuple) -> dict:
             shutil.rmtree(tmp, ignore_errors=True)
     row["wall_time_s"] = round(time.perf_counter() - t0, 3)
     for key in ("success", "reason", "sim_time_s", "cone_violations", "collisions", "kidnaps",
-                "kidnaps_recovered", "gates_passed", "error"):
+                "kidnaps_recovered", "gates_passed", "error", "faults"):
         if key in summary:
             row[key] = summary[key]
     row["success"] = bool(row.get("success", False))

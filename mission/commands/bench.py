@@ -14,6 +14,22 @@ import sys
 
 from mission.commands.argtypes import non_negative_int, positive_int, rate, writable_folder
 
+FAULT_CLASS_NAMES = ("none", "detector_dropout_20", "detector_dropout_50", "false_detections", "depth_holes",
+                     "nav_goal_rejected", "nav_goal_aborted", "clear_costmap_timeout", "relocalization_fails",
+                     "lidar_dropout", "pose_late", "pose_missing")
+
+
+def fault_classes(text: str) -> list[str]:
+    """``all`` or a comma-separated list of fault class names."""
+    if text == "all":
+        return list(FAULT_CLASS_NAMES)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in FAULT_CLASS_NAMES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown fault class {', '.join(unknown) or repr(text)} "
+                                         f"(known: all, {', '.join(FAULT_CLASS_NAMES)})")
+    return names
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
@@ -23,7 +39,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "moving obstacles, kidnaps), run them in parallel processes and print success rate, "
                     "rule violations, collisions, kidnaps recovered, times and failures by reason.")
     p.add_argument("--map", metavar="MAP", default=None, help="Nav2 map YAML (default: the bundled map)")
-    p.add_argument("--scenarios", "-n", metavar="N", type=positive_int, default=50, help="number of scenarios (50)")
+    p.add_argument("--scenarios", "-n", metavar="N", type=positive_int, default=None,
+                   help="number of scenarios (50; 30 with --faults)")
+    p.add_argument("--faults", metavar="CLASS,...", nargs="?", const="all", default=None, type=fault_classes,
+                   help="the fault matrix: run the batch once per fault class (all, or the named ones: "
+                        f"{', '.join(FAULT_CLASS_NAMES)}) and print fault x outcome")
     p.add_argument("--seed", metavar="S", type=non_negative_int, default=1,
                    help="generator seed (1); run i uses S*1000+i")
     p.add_argument("--jobs", "-j", metavar="J", type=positive_int, default=None,
@@ -50,21 +70,29 @@ def run(args: argparse.Namespace) -> int:
     from mission.bench import format_table, run_bench
     from planning.errors import InputError
 
-    if args.scenarios < 1:
-        raise InputError("must be >= 1", field="--scenarios")
-    if args.jobs is not None and args.jobs < 1:
-        raise InputError("must be >= 1", field="--jobs")
-    if args.seed < 0:
-        raise InputError("must be >= 0", field="--seed")
     if args.map is not None and not os.path.isfile(args.map):
         raise InputError("map file not found", file=args.map, field="--map")
     if args.out is not None:
         writable_folder(args.out, "--out")
     runner = _load_runner(args.runner) if args.runner else None
-    result = run_bench(args.map, args.scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
+    if args.faults is not None:
+        return _fault_matrix(args, runner)
+    scenarios = 50 if args.scenarios is None else args.scenarios
+    result = run_bench(args.map, scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
                        progress=not args.quiet)
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:
         return 1
+    return 0
+
+
+def _fault_matrix(args: argparse.Namespace, runner) -> int:
+    from mission.bench.batch import default_runner
+    from mission.bench.faults import matrix_json, format_matrix, run_fault_matrix
+
+    results = run_fault_matrix(args.faults, args.map, 30 if args.scenarios is None else args.scenarios, args.seed,
+                               args.jobs, progress=not args.quiet, runner=runner or default_runner)
+    print(matrix_json(results) if args.json else format_matrix(results))
+    sys.stdout.flush()
     return 0
