@@ -8,6 +8,7 @@ the success rate is below ``--min-success``, 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -78,8 +79,9 @@ def run(args: argparse.Namespace) -> int:
     if args.faults is not None:
         return _fault_matrix(args, runner)
     scenarios = 50 if args.scenarios is None else args.scenarios
-    result = run_bench(args.map, scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
-                       progress=not args.quiet)
+    with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):  # stdout: the JSON alone
+        result = run_bench(args.map, scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
+                           progress=not args.quiet)
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:
@@ -91,8 +93,9 @@ def _fault_matrix(args: argparse.Namespace, runner) -> int:
     from mission.bench.batch import default_runner
     from mission.bench.faults import matrix_json, format_matrix, run_fault_matrix
 
-    results = run_fault_matrix(args.faults, args.map, 30 if args.scenarios is None else args.scenarios, args.seed,
-                               args.jobs, progress=not args.quiet, runner=runner or default_runner)
+    with contextlib.redirect_stdout(sys.stderr):  # stdout: the matrix alone
+        results = run_fault_matrix(args.faults, args.map, 30 if args.scenarios is None else args.scenarios,
+                                   args.seed, args.jobs, progress=not args.quiet, runner=runner or default_runner)
     print(matrix_json(results) if args.json else format_matrix(results))
     sys.stdout.flush()
     return 0

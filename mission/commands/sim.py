@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -46,7 +47,8 @@ def _run(args: argparse.Namespace, stop: StopOnSignal, started: float) -> int:
     name = Path(args.scenario).stem if args.scenario else "default"
     folder = claim_run_folder(Path(args.out) if args.out else None, force=args.force,
                               default=Path("runs") / f"{name}-seed{seed}")
-    with folder:
+    # with --json, stdout carries the summary alone (py_trees prints its warnings on stdout)
+    with folder, contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
         print(f"run folder: {folder.target}", file=sys.stderr, flush=True)
         summary = run_scenario(scenario, RunOptions(
             seed=seed, out_dir=folder.write_dir, quiet=args.quiet, realtime=args.realtime,

@@ -95,11 +95,13 @@ def test_config_and_scenario_files_that_are_not_utf8(tmp_path, encoding, capsys)
         one_error_line(capsys, name, "UTF-8")
 
 
-def test_sim_out_that_is_a_file(tmp_path, capsys):
+def test_sim_out_that_is_a_file_or_read_only(tmp_path, read_only_dir, capsys):
     a_file = tmp_path / "file"
     a_file.write_text("x")
     assert main(["sim", "--out", str(a_file), "--quiet"]) == 2
-    one_error_line(capsys, str(a_file))
+    one_error_line(capsys, str(a_file), "not a folder")
+    assert main(["sim", "--out", str(read_only_dir / "run"), "--quiet"]) == 2
+    one_error_line(capsys, "run", "--out")
 
 
 def test_detect_depth_of_another_size_is_an_error(tmp_path, capsys):
