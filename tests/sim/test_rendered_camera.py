@@ -296,9 +296,7 @@ def test_cli_camera_flag_reaches_the_run(monkeypatch, tmp_path, capsys):
     assert seen["camera"] == "rendered"
     assert cli.main(["sim", "--quiet", "--out", str(tmp_path)]) == 0
     assert seen["camera"] == "geometric"
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["sim", "--camera", "pinhole"])
-    assert exc.value.code == 2
+    assert cli.main(["sim", "--camera", "pinhole"]) == 2  # a usage error: one line, exit 2
     assert "invalid choice" in capsys.readouterr().err
 
 
