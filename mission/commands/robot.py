@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 from typing import Any, Optional
 
+from mission.commands.argtypes import domain_id, positive_float
 from mission.ros.env import add_environment_arguments, import_ros_entry, prepare_environment
 
 NODE_NAME = "cone_mission"
@@ -34,9 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--use-sim-time", action="store_true",
                         help="follow /clock (simulation), as the ROS parameter use_sim_time")
     parser.add_argument("--out", metavar="DIR", help="write events.jsonl and ticks.jsonl here")
-    parser.add_argument("--time-limit", type=float, metavar="S",
+    parser.add_argument("--time-limit", type=positive_float, metavar="S",
                         help="end the mission after S seconds of ROS time (reason time_limit)")
-    parser.add_argument("--wall-timeout", type=float, metavar="S",
+    parser.add_argument("--wall-timeout", type=positive_float, metavar="S",
                         help="give up after S seconds of wall time (tests)")
     parser.add_argument("--no-initial-pose", action="store_true",
                         help="do not publish the config's start pose on initialpose (AMCL localizes "
@@ -44,14 +45,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-camera", action="store_true",
                         help="navigation only: no perception and no wait for the camera pair "
                              "(no gate can be seen)")
-    parser.add_argument("--wait-timeout", type=float, metavar="S",
+    parser.add_argument("--wait-timeout", type=positive_float, metavar="S",
                         help="wall seconds to wait at start for the map, AMCL, TF, Nav2, the scan "
                              "and the camera pair (default: the wait_timeout_s parameter, 120)")
     parser.add_argument("--no-undock", action="store_true", help="do not undock at start")
     parser.add_argument("--show-tree", action="store_true",
                         help="print the tree whenever the active branch changes")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON on stdout")
-    add_environment_arguments(parser)
+    add_environment_arguments(parser, domain_type=domain_id)
     parser.set_defaults(func=run)
 
 
@@ -64,9 +65,11 @@ def node_parameters(path: Optional[str], node_name: str = NODE_NAME) -> dict[str
     from planning.errors import InputError
 
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except OSError as err:
         raise InputError(f"cannot read: {err.strerror or err}", path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", path) from None
     except yaml.YAMLError:
         raise InputError("invalid YAML", path) from None
     if not isinstance(data, dict):

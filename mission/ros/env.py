@@ -224,11 +224,12 @@ def _preload(lib: Path) -> None:
             return
 
 
-def add_environment_arguments(parser) -> None:
-    """The ROS environment options shared by ``cone-mission robot`` and ``sim-ros``."""
+def add_environment_arguments(parser, domain_type=int) -> None:
+    """The ROS environment options shared by ``cone-mission robot`` and ``sim-ros``;
+    ``domain_type`` is the argparse type that checks ``--domain-id``."""
     parser.add_argument("--localhost", action="store_true",
                         help="keep DDS on 127.0.0.1 (development, tests, CI; default when CI is set)")
-    parser.add_argument("--domain-id", type=int, metavar="N",
+    parser.add_argument("--domain-id", type=domain_type, metavar="N",
                         help="ROS_DOMAIN_ID with --localhost (default: $ROS_DOMAIN_ID or 42)")
 
 
