@@ -180,3 +180,111 @@ def path(t: float, frame_id: str, points: np.ndarray) -> bytes:
             b.header(t, frame_id)
             b.f64s(x, y, 0.0, 0.0, 0.0, math.sin(0.5 * a), math.cos(0.5 * a))
     return b.bytes()
+
+
+def occupancy_grid(t: float, frame_id: str, resolution: float, width: int, height: int,
+                   origin_x: float, origin_y: float, cells: np.ndarray) -> bytes:
+    """nav_msgs/msg/OccupancyGrid: ``cells`` int8 row-major from the origin cell (0 free,
+    100 occupied, -1 unknown), origin = the lower-left cell's corner, not rotated."""
+    data = np.ascontiguousarray(cells, dtype=np.int8).reshape(-1)
+    if data.size != width * height:
+        raise ValueError(f"an occupancy grid of {width}x{height} has {width * height} cells, got {data.size}")
+    b = CdrBuffer()
+    b.header(t, frame_id)
+    b.stamp(t)  # map_load_time
+    b.align(4)
+    b.buf += struct.pack("<fII", resolution, width, height)
+    b.f64s(origin_x, origin_y, 0.0, 0.0, 0.0, 0.0, 1.0)
+    b.u32(data.size)
+    b.buf += data.tobytes()
+    return b.bytes()
+
+
+def image(t: float, frame_id: str, pixels: np.ndarray, encoding: str) -> bytes:
+    """sensor_msgs/msg/Image of an (H, W[, C]) array (bgr8 / rgb8 uint8, 16UC1 uint16 ...),
+    little endian, rows packed."""
+    a = np.ascontiguousarray(pixels)
+    if a.dtype.byteorder == ">":
+        a = a.astype(a.dtype.newbyteorder("<"))
+    h, w = a.shape[:2]
+    b = CdrBuffer()
+    b.header(t, frame_id)
+    b.align(4)
+    b.buf += struct.pack("<II", h, w)
+    b.string(encoding)
+    b.buf += b"\x00"  # is_bigendian
+    b.u32(a.strides[0])
+    b.u32(a.nbytes)
+    b.buf += a.tobytes()
+    return b.bytes()
+
+
+def camera_info(t: float, frame_id: str, width: int, height: int, fx: float, fy: float,
+                cx: float, cy: float) -> bytes:
+    """sensor_msgs/msg/CameraInfo of a pinhole camera without distortion (plumb_bob, d = 0)."""
+    b = CdrBuffer()
+    b.header(t, frame_id)
+    b.align(4)
+    b.buf += struct.pack("<II", height, width)
+    b.string("plumb_bob")
+    b.u32(5)
+    b.f64s(0.0, 0.0, 0.0, 0.0, 0.0)
+    b.f64s(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0)
+    b.f64s(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    b.f64s(fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0)
+    b.align(4)
+    b.buf += struct.pack("<6I", 0, 0, 0, 0, 0, 0)  # binning, roi offsets and size
+    b.buf += b"\x00"  # roi.do_rectify
+    return b.bytes()
+
+
+# visualization_msgs/Marker types and actions
+ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP = 0, 1, 2, 3, 4
+TEXT_VIEW_FACING = 9
+ADD, DELETE, DELETEALL = 0, 2, 3
+
+
+def _marker(b: CdrBuffer, m: dict) -> None:
+    b.header(m.get("t", 0.0), m.get("frame_id", "map"))
+    b.string(m.get("ns", ""))
+    b.align(4)
+    b.buf += struct.pack("<iii", m.get("id", 0), m.get("type", CUBE), m.get("action", ADD))
+    x, y, z = m.get("position", (0.0, 0.0, 0.0))
+    qx, qy, qz, qw = quaternion_of_yaw(m.get("yaw", 0.0))
+    sx, sy, sz = m.get("scale", (1.0, 1.0, 1.0))
+    b.f64s(x, y, z, qx, qy, qz, qw, sx, sy, sz)
+    r, g, bl, a = m.get("color", (1.0, 1.0, 1.0, 1.0))
+    lifetime_ns = max(0, int(round(m.get("lifetime", 0.0) * 1e9)))
+    b.buf += struct.pack("<4fiI", r, g, bl, a, lifetime_ns // 1_000_000_000, lifetime_ns % 1_000_000_000)
+    b.buf += b"\x01" if m.get("frame_locked", False) else b"\x00"
+    points = m.get("points", ())
+    b.u32(len(points))
+    if len(points):
+        b.align(8)
+        pts = np.zeros((len(points), 3), dtype="<f8")
+        p = np.asarray(points, dtype=float)
+        pts[:, : p.shape[1]] = p
+        b.buf += pts.tobytes()
+    b.u32(0)           # colors
+    b.string("")       # texture_resource
+    b.header(0.0, "")  # texture: header, format, data
+    b.string("")
+    b.u32(0)
+    b.u32(0)           # uv_coordinates
+    b.string(m.get("text", ""))
+    b.string("")       # mesh_resource
+    b.string("")       # mesh_file: filename, data
+    b.u32(0)
+    b.buf += b"\x00"   # mesh_use_embedded_materials
+
+
+def marker_array(markers: Sequence[dict]) -> bytes:
+    """visualization_msgs/msg/MarkerArray of simple markers, each a dict with: t (stamp, s),
+    frame_id, ns, id, type, action, position (x, y, z), yaw (rad), scale (x, y, z), color
+    (r, g, b, a in 0..1), lifetime (s, 0 = forever), frame_locked, points ((x, y[, z]) ...,
+    for line strips) and text; missing keys take the message's defaults (scale 1, white)."""
+    b = CdrBuffer()
+    b.u32(len(markers))
+    for m in markers:
+        _marker(b, m)
+    return b.bytes()
