@@ -47,7 +47,7 @@ TREE = Topic("/cone_mission/tree", "std_msgs/msg/String", Q.RELIABLE_1, True,
              "the behaviour tree with statuses (unicode), every tick")
 EVENTS = Topic("/cone_mission/events", "std_msgs/msg/String", Q.RELIABLE_10, True,
                "events.jsonl's records, one JSON object each")
-GATE_TRACKS = Topic("/cone_mission/gate_tracks", "visualization_msgs/msg/MarkerArray", Q.RELIABLE_1, True,
+GATE_TRACKS = Topic("/cone_mission/gate_tracks", "visualization_msgs/msg/MarkerArray", Q.RELIABLE_1, False,
                     "the mission's gate tracks (confirmed outlined, passed filled)")
 CONES = Topic("/cone_mission/sim/cones", "visualization_msgs/msg/MarkerArray", Q.LATCHED, False,
               "the scenario's cones by colour and its static obstacles (truth)")
@@ -73,6 +73,11 @@ def by_name(name: str) -> Topic:
     raise KeyError(f"no recorded topic {name!r}")
 
 
+#: topics only a robot has, recorded beside the shared ones: the mission's perception markers,
+#: its planning constraints and the velocity it commands
+ROBOT_ONLY = ("/cone_mission/gates", "/cone_mission/constraints", "/cmd_vel")
+
+
 def robot_record_topics() -> list[str]:
     """The topics a robot bag records to compare with a sim run (ros/record_topics.txt)."""
-    return [t.name for t in ALL if t.on_robot]
+    return [t.name for t in ALL if t.on_robot] + list(ROBOT_ONLY)
