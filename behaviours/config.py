@@ -312,6 +312,13 @@ def load_config(path: str | Path) -> MissionConfig:
         raise ConfigError("expected a mapping at the top level", file, 1)
     lines = _line_map(node) if node is not None else {}
     top = {"start", "goal", "tick_rate_hz", "sides", *SECTIONS}
+    scenario_keys = sorted(k for k in ("cones", "map", "obstacles", "kidnaps", "time_limit") if k in data)
+    if scenario_keys:
+        key = scenario_keys[0]
+        raise ConfigError(f"this looks like a scenario file (it has {', '.join(scenario_keys)}); a config is a "
+                          f"mission YAML (start, goal and sections {', '.join(sorted(SECTIONS))}) or the "
+                          "seed's path_config.txt; a scenario goes as the positional argument of sim",
+                          file, lines.get(key), key)
     for key in data:
         if key not in top:
             raise ConfigError(f"unknown key (known: {', '.join(sorted(top))})", file, lines.get(str(key)), str(key))

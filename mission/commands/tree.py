@@ -99,7 +99,13 @@ def render(root: py_trees.behaviour.Behaviour, fmt: str, with_status: bool = Fal
     return done.stdout
 
 
+BINARY_FORMATS = ("png",)
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.format in BINARY_FORMATS and not args.output and sys.stdout.isatty():
+        raise InputError(f"--format {args.format} is binary and stdout is a terminal: "
+                         f"give -o FILE.{args.format} (or pipe the output)")
     config = load_config(args.config) if args.config else MissionConfig(start=Pose2D(0, 0), goal=Pose2D(0, 0))
     root = build_for_display(config)
     with_status = False

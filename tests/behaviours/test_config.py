@@ -73,6 +73,8 @@ def test_yaml_config_defaults_and_overrides(tmp_path):
     ("start: [0, 0]\ngoal: [1, 1, 0]\n", 1, "start", "expected [x, y, yaw_deg]"),
     ("start: [0, 0, 0]\ngoal: [1, 1, 0]\nview_around:\n  enabled: 1\n", 4, "view_around.enabled", "true or false"),
     ("start: [0, 0, 0]\ngoal: [1, 1, 0]\nsides:\n  purple: left\n", 4, "sides.purple", "unknown colour"),
+    ("map: m.yaml\nstart: [0, 0, 0]\ngoal: [1, 1, 0]\ncones:\n  - [1, 0, red]\n", 4, "cones",
+     "looks like a scenario file"),
 ])
 def test_yaml_errors_name_file_line_and_field(tmp_path, text, line, fld, fragment):
     path = write(tmp_path, "mission.yaml", text)

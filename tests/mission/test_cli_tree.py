@@ -102,3 +102,25 @@ def test_scripted_robot_implements_the_port():
     from tests.scripted_robot import ScriptedRobot
 
     assert isinstance(ScriptedRobot(), Robot)
+
+
+def test_png_refuses_to_write_binary_to_a_terminal(monkeypatch, capsys):
+    from mission import cli as cli_main
+
+    class Tty:
+        def isatty(self):
+            return True
+
+        def write(self, text):
+            raise AssertionError("nothing may be written to the terminal")
+
+    monkeypatch.setattr(sys, "stdout", Tty())
+    assert cli_main.main(["tree", "--format", "png"]) == 2
+    err = capsys.readouterr().err
+    assert "stdout is a terminal" in err and "-o FILE.png" in err
+
+
+def test_config_given_a_scenario_says_which_file_it_expected():
+    done = cli("tree", "--config", "mission/data/default_mission.yaml")
+    assert done.returncode == 2
+    assert "looks like a scenario file" in done.stderr and "Traceback" not in done.stderr
