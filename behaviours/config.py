@@ -289,8 +289,11 @@ def _sides(data: Any, file: str, lines: dict) -> dict:
     return sides
 
 
-def load_config(path: str | Path) -> MissionConfig:
-    """Load a mission YAML, or a seed path_config.txt (by its ``.txt`` suffix)."""
+def load_config(path: str | Path, require_poses: bool = True) -> MissionConfig:
+    """Load a mission YAML, or a seed path_config.txt (by its ``.txt`` suffix).
+
+    require_poses: a YAML without ``start``/``goal`` is an error; False (the simulator, whose
+    scenario has the poses) lets them default to the origin."""
     path = Path(path)
     file = str(path)
     if path.suffix == ".txt":
@@ -323,11 +326,12 @@ def load_config(path: str | Path) -> MissionConfig:
         if key not in top:
             raise ConfigError(f"unknown key (known: {', '.join(sorted(top))})", file, lines.get(str(key)), str(key))
     for required in ("start", "goal"):
-        if required not in data:
+        if required not in data and require_poses:
             raise ConfigError("missing (the mission needs a start and a goal pose)", file, None, required)
+    origin = [0.0, 0.0, 0.0]
     kwargs: dict[str, Any] = {
-        "start": _pose_field(data["start"], file, lines.get("start"), "start"),
-        "goal": _pose_field(data["goal"], file, lines.get("goal"), "goal"),
+        "start": _pose_field(data.get("start", origin), file, lines.get("start"), "start"),
+        "goal": _pose_field(data.get("goal", origin), file, lines.get("goal"), "goal"),
         "sides": _sides(data.get("sides"), file, lines),
         "source": file,
     }

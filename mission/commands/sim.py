@@ -1,4 +1,11 @@
-"""``cone-mission sim``: run a whole mission in the headless simulator and write its run folder."""
+"""``cone-mission sim``: run a whole mission in the headless simulator and write its run folder.
+
+Options beyond the run itself: ``--config`` (mission settings: a mission YAML, whose start and
+goal the scenario replaces, or the seed's path_config.txt), ``--no-mcap`` (no run.mcap),
+``--mcap-images`` (rate of the rendered camera's images in run.mcap), ``--live [--port]``
+(serve the run to the Foxglove app on 127.0.0.1 while it goes, at real time unless
+``--realtime`` says otherwise).
+"""
 from __future__ import annotations
 
 import argparse
@@ -7,18 +14,69 @@ import sys
 from pathlib import Path
 
 
+def image_rate(text: str):
+    """``--mcap-images``: a rate in Hz (0 = none) or ``all``; None means every rendered frame."""
+    if text == "all":
+        return None
+    try:
+        hz = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in Hz or 'all', got {text!r}") from None
+    if not hz >= 0 or hz == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite rate >= 0, got {text!r}")
+    return hz
+
+
+def mission_settings(path):
+    """The mission config of ``--config`` (start/goal optional: the scenario has them), or None."""
+    if not path:
+        return None
+    from behaviours.config import load_config
+
+    return load_config(path, require_poses=False)
+
+
 def run(args: argparse.Namespace) -> int:
     from mission.scenario import default_scenario, load_scenario
     from mission.sim.run import RunOptions, run_scenario
+    from planning.errors import InputError
 
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    config = mission_settings(args.config)
     seed = scenario.seed if args.seed is None else args.seed
     name = Path(args.scenario).stem if args.scenario else "default"
     out = Path(args.out) if args.out else Path("runs") / f"{name}-seed{seed}"
     quiet = args.quiet
-    summary = run_scenario(scenario, RunOptions(seed=seed, out_dir=out, quiet=quiet, realtime=args.realtime,
-                                                show_tree=args.show_tree, localization=args.localization,
-                                                stream=sys.stderr, camera=args.camera))
+    if args.port is not None and not args.live:
+        raise InputError("--port needs --live", field="--port")
+    realtime = args.realtime
+    live = None
+    if args.live:
+        from mission.mcap.live import DEFAULT_PORT, LiveSink, LiveUnavailable, live_topics
+
+        if realtime is None:
+            realtime = 1.0
+        port = DEFAULT_PORT if args.port is None else args.port
+        if not 0 <= port <= 65535:
+            raise InputError(f"must be 0..65535, got {port}", field="--port")
+        try:
+            live = LiveSink(live_topics(args.camera), port=port)
+        except LiveUnavailable as err:
+            raise InputError(str(err), field="--live") from None
+        print(f"live view: {live.url} (Foxglove app: Open connection -> Foxglove WebSocket; "
+              f"layout ros/foxglove_layout.json)", file=sys.stderr, flush=True)
+    from mission.mcap.writer import McapUnavailable
+
+    try:
+        summary = run_scenario(scenario, RunOptions(
+            seed=seed, out_dir=out, quiet=quiet, realtime=realtime or 0.0, show_tree=args.show_tree,
+            localization=args.localization, stream=sys.stderr, camera=args.camera, config=config,
+            mcap=not args.no_mcap, live=live, mcap_image_hz=args.mcap_images))
+    except McapUnavailable as err:
+        raise InputError(str(err), field="run.mcap") from None
+    finally:
+        if live is not None:
+            live.close()
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -35,14 +93,18 @@ def run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("sim", help="run a mission in the headless simulator",
                             description="Run the mission tree against a simulated TurtleBot4 in a scenario "
-                                        "(default: the bundled mission) and write a run folder. Exit 0 on "
-                                        "success, 1 on failure, 2 on bad input.")
+                                        "(default: the bundled mission) and write a run folder (with "
+                                        "run.mcap for Foxglove and ros2 bag). Exit 0 on success, 1 on "
+                                        "failure, 2 on bad input.")
     parser.add_argument("scenario", nargs="?", help="scenario YAML (default: the bundled mission)")
     parser.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
     parser.add_argument("--out", metavar="DIR", help="run folder (default runs/<scenario>-seed<N>)")
+    parser.add_argument("--config", metavar="FILE",
+                        help="mission settings: a mission YAML (its start/goal, if any, are replaced by the "
+                             "scenario's) or the seed's path_config.txt")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    parser.add_argument("--realtime", type=float, default=0.0, metavar="FACTOR",
-                        help="pace at FACTOR x real time (default: as fast as possible)")
+    parser.add_argument("--realtime", type=float, default=None, metavar="FACTOR",
+                        help="pace at FACTOR x real time (default: as fast as possible; 1 with --live)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--show-tree", action="store_true", help="print the tree whenever the active branch changes")
     parser.add_argument("--localization", choices=("mcl", "truth"), default="mcl",
@@ -50,4 +112,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--camera", choices=("geometric", "rendered"), default="geometric",
                         help="camera: geometric (projected boxes, fast) or rendered (RGB-D images through "
                              "the robot's detector -> colour -> waypoint pipeline)")
+    parser.add_argument("--no-mcap", action="store_true", help="write no run.mcap")
+    parser.add_argument("--mcap-images", type=image_rate, default=1.0, metavar="HZ|all",
+                        help="with --camera rendered: RGB + depth images in run.mcap at HZ of sim time "
+                             "(default 1; 0 = none; all = every rendered frame)")
+    parser.add_argument("--live", action="store_true",
+                        help="serve the run to the Foxglove app over WebSocket on 127.0.0.1 while it runs")
+    parser.add_argument("--port", type=int, default=None, metavar="PORT",
+                        help="with --live: TCP port (default 8765; 0 = any free port, printed)")
     parser.set_defaults(func=run)
