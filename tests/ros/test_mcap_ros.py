@@ -15,13 +15,20 @@ from tests.ros.support import require_ros
 
 require_ros()
 
+import importlib  # noqa: E402
+
 from rclpy.serialization import deserialize_message  # noqa: E402
-from rosidl_runtime_py.utilities import get_message  # noqa: E402
 
 from mission.mcap import schemas  # noqa: E402
 from mission.mcap import topics as T  # noqa: E402
 
 SIM_S = 12.0
+
+
+def get_message(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py's lookup, which the wheels lack)."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 @pytest.fixture(scope="module")
@@ -94,4 +101,24 @@ def test_shipped_definitions_and_hashes_are_the_installed_ones():
         checked += 1
     if checked == 0:
         pytest.skip("no installed message package found through the ament index")
-    assert checked >= len(hashes) - 1  # (all of them where the index finds the package)
+    assert checked == len(hashes), f"checked {checked} of {len(hashes)}"
+
+
+def test_camera_messages_deserialize_with_rclpy(tmp_path):
+    from mcap.reader import make_reader
+
+    from mission.scenario import default_scenario
+    from mission.sim.run import run_scenario
+
+    run_scenario(default_scenario(), out_dir=tmp_path, camera="rendered", stop_when=lambda b: b.time >= 1.5)
+    seen = set()
+    with open(tmp_path / "run.mcap", "rb") as f:
+        for sch, ch, m in make_reader(f).iter_messages(topics=[t.name for t in T.CAMERA_TOPICS]):
+            msg = deserialize_message(bytes(m.data), get_message(sch.name))
+            seen.add(ch.topic)
+            if sch.name == "sensor_msgs/msg/Image":
+                assert len(msg.data) == msg.step * msg.height
+                assert msg.encoding in ("bgr8", "16UC1")
+            else:
+                assert list(msg.k)[8] == 1.0 and msg.header.frame_id == T.OPTICAL_FRAME
+    assert seen == {t.name for t in T.CAMERA_TOPICS}
