@@ -72,3 +72,28 @@ def test_bad_depth_and_arguments_exit_2(frame, tmp_path, capsys):
     assert "--depth" in capsys.readouterr().err
     assert main(["detect", str(img), "--detector", "yolo"]) == 2
     assert "detector" in capsys.readouterr().err
+
+
+def test_the_shipped_sample_pair_shows_the_first_gate(capsys, tmp_path):
+    """mission/data/samples (scripts/make_detect_sample.py): the README's detect example."""
+    from pathlib import Path
+
+    samples = Path(__file__).resolve().parents[2] / "mission" / "data" / "samples"
+    assert main(["detect", str(samples / "gate_rgb.png"), "--depth", str(samples / "gate_depth.png"),
+                 "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    colours = [d["color"] for d in obj["detections"]]
+    assert colours.count("red") >= 1 and colours.count("yellow") >= 1
+    wp = obj["waypoint"]
+    assert wp is not None and 1.4 < float(np.hypot(*wp["target"][:2])) < 2.0  # the gate is 1.8 m ahead
+    # the sample is what the script renders today (up to library rounding: the oldest OpenCV may
+    # anti-alias an edge differently)
+    import subprocess
+    import sys
+    subprocess.run([sys.executable, str(samples.parents[2] / "scripts" / "make_detect_sample.py"), str(tmp_path)],
+                   check=True, capture_output=True, timeout=120)
+    for name in ("gate_rgb.png", "gate_depth.png"):
+        a = cv2.imread(str(samples / name), cv2.IMREAD_UNCHANGED)
+        b = cv2.imread(str(tmp_path / name), cv2.IMREAD_UNCHANGED)
+        assert a.shape == b.shape, name
+        assert np.mean(np.abs(a.astype(float) - b.astype(float)) > 2) < 0.01, name
