@@ -9,6 +9,7 @@ cd "$(dirname "$0")/.."
 run() { echo; echo "### $*"; "$PY" "$@" 2>&1; }
 run benchmarks/bench_planner.py
 run benchmarks/bench_sim.py
+run benchmarks/bench_mcap.py
 run benchmarks/bench_rendered_mission.py
 run benchmarks/bench_perception.py
 run benchmarks/eval_detector.py

@@ -81,3 +81,17 @@ ROBOT_ONLY = ("/cone_mission/gates", "/cone_mission/constraints", "/cmd_vel")
 def robot_record_topics() -> list[str]:
     """The topics a robot bag records to compare with a sim run (ros/record_topics.txt)."""
     return [t.name for t in ALL if t.on_robot] + list(ROBOT_ONLY)
+
+
+def markdown_table() -> str:
+    """The README's table of recorded topics (``python -m mission.mcap.topics``)."""
+    rows = ["| topic | type | QoS | robot | what |", "|---|---|---|---|---|"]
+    for t in ALL:
+        q = t.qos
+        qos = f"{q.reliability.replace('_', ' ')}, {q.durability.replace('_', ' ')}, depth {q.depth}"
+        rows.append(f"| `{t.name}` | `{t.type}` | {qos} | {'yes' if t.on_robot else 'sim only'} | {t.doc} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

@@ -27,3 +27,9 @@ def test_layout_panels_use_recorded_topics():
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
     assert set(leaves(layout["layout"])) == panels
+
+
+def test_readme_topic_table_is_the_topic_list():
+    readme = (ROS.parent / "README.md").read_text()
+    block = readme.split("<!-- mcap-topics:begin -->")[1].split("<!-- mcap-topics:end -->")[0]
+    assert block.strip() == T.markdown_table()  # regenerate: python -m mission.mcap.topics
