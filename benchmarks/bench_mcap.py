@@ -26,11 +26,11 @@ from benchmarks._machine import cpu_name  # noqa: E402
 
 def run_once(mcap: bool, camera: str) -> tuple[float, dict, Path]:
     from mission.scenario import default_scenario
-    from mission.sim.run import run_scenario
+    from mission.sim.run import RunOptions, run_scenario
 
     out = Path(tempfile.mkdtemp(prefix="bench-mcap-"))
     c0 = time.process_time()
-    summary = run_scenario(default_scenario(), out_dir=out, camera=camera, mcap=mcap)
+    summary = run_scenario(default_scenario(), RunOptions(out_dir=out, camera=camera, mcap=mcap))
     return time.process_time() - c0, summary, out
 
 

@@ -106,6 +106,9 @@ class RunOptions:
     so either run is deterministic. stream: where text goes (None: stderr).
     stop_when: called with the SimBackend after every sim step; True ends the run there with
     reason ``stopped`` (experiments that need only part of a mission; None = never).
+    mcap: write ``run.mcap`` in the run folder (mission.mcap). live: another sink of the same
+    messages (mission.mcap.live.LiveSink; None: none). mcap_image_hz: rate of the rendered
+    camera's images in them (Hz of sim time; None = every rendered frame).
     """
 
     seed: Optional[int] = None
@@ -120,16 +123,20 @@ class RunOptions:
     camera: Optional[str] = None
     stream: Optional[TextIO] = None
     stop_when: Optional[Callable[[object], bool]] = None
+    mcap: bool = True
+    live: Any = None
+    mcap_image_hz: Optional[float] = 1.0
 
 
 class _Recording:
     """What a run keeps while it goes: the true trajectory and the moving obstacles every sim
     step (for the judge), the events, kidnap and collision counts, and, with a run folder, the
     recorder's streams, particle clouds (at a kidnap, after re-initialisation, at recovery)
-    and each new plan."""
+    and each new plan; with ``messages`` (mission.mcap.sim_record.SimRecording) the same run
+    as ROS 2 messages (run.mcap, the live view)."""
 
-    def __init__(self, backend, recorder):
-        self.backend, self.recorder = backend, recorder
+    def __init__(self, backend, recorder, messages=None):
+        self.backend, self.recorder, self.messages = backend, recorder, messages
         self.trajectory: list[tuple[float, float, float, float]] = []
         self.obstacle_rows: list[tuple[float, int, float, float, float]] = []
         self.events: list[dict] = []
@@ -143,6 +150,8 @@ class _Recording:
         self.events.append(event)
         if self.recorder is not None:
             self.recorder.record_event(event)
+        if self.messages is not None:
+            self.messages.event(event)
 
     def record_state(self) -> None:
         backend = self.backend
@@ -154,10 +163,14 @@ class _Recording:
             self.obstacle_rows.append((t, oid, ox, oy, r))
         if self.recorder is not None:
             self.recorder.record_step(t, p, backend.pose_estimate(), states)
+        if self.messages is not None:
+            self.messages.step(backend)
 
     def record_tick(self, runner: MissionRunner) -> None:
         if self.recorder is not None:
             self.recorder.record_tick(runner.tick_record())
+        if self.messages is not None:
+            self.messages.tick(self.backend.time, runner.tree_text())
 
     def after_step(self) -> None:
         """Record the state after a sim step, then the backend's events, clouds and plan."""
@@ -306,7 +319,7 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     if options.out_dir is not None:
         from mission.runfolder import RunRecorder
         recorder = RunRecorder(Path(options.out_dir), scenario, grid)
-    recording = _Recording(backend, recorder)
+    recording = _Recording(backend, recorder, _ros_messages(options, scenario, grid, backend))
     runner = MissionRunner(mission_config_for(scenario, options.config), backend, emit=recording.emit,
                            snapshot=options.show_tree, grid=grid)
     progress = options.progress
@@ -316,7 +329,12 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     wall_start = time.perf_counter()
     cpu_start = time.process_time()
     pacer = _Pacer(options.realtime, progress, scenario.goal, wall_start)
-    reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+    try:
+        reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+    except BaseException:
+        if recording.messages is not None:
+            recording.messages.close()  # a readable run.mcap up to the interruption
+        raise
     wall_time = time.perf_counter() - wall_start
     cpu_time = time.process_time() - cpu_start
     if progress is not None and not options.quiet and hasattr(stream, "isatty") and stream.isatty():
@@ -325,8 +343,32 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
 
     verdict, summary = _summary(scenario, backend, runner, recording, grid, reason, wall_time, cpu_time,
                                 params.camera_mode)
+    if recording.messages is not None:
+        for event in verdict.events:
+            recording.messages.event(event)
+        recording.messages.close()
+        if recording.messages.errors:  # a sink that failed was dropped; the run went on
+            summary["mcap_errors"] = list(recording.messages.errors)
+            stream.write("".join(f"warning: {e}\n" for e in recording.messages.errors))
     if recorder is not None:
         for event in verdict.events:
             recorder.record_event(event)
         recorder.finish(summary)
     return summary
+
+
+def _ros_messages(options: RunOptions, scenario: Scenario, grid, backend):
+    """The run as ROS 2 messages to run.mcap (with a run folder, unless ``options.mcap`` is
+    off) and the live view, started (latched topics out); None when there is neither."""
+    sinks = []
+    if options.out_dir is not None and options.mcap:
+        from mission.mcap.writer import McapSink
+        sinks.append(McapSink(Path(options.out_dir) / "run.mcap"))
+    if options.live is not None:
+        sinks.append(options.live)
+    if not sinks:
+        return None
+    from mission.mcap.sim_record import SimRecording
+    messages = SimRecording(sinks, scenario, grid, backend.params, image_hz=options.mcap_image_hz)
+    messages.start(backend)
+    return messages

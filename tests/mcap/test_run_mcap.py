@@ -13,7 +13,7 @@ from mission.mcap import schemas
 from mission.mcap import topics as T
 from mission.mcap.sim_record import CONE_RGB
 from mission.scenario import default_scenario
-from mission.sim.run import run_scenario
+from mission.sim.run import RunOptions, run_scenario
 
 SIM_S = 12.0  # the default mission sees its first gate tracks at about 8.5 s
 
@@ -22,7 +22,7 @@ SIM_S = 12.0  # the default mission sees its first gate tracks at about 8.5 s
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     scenario = default_scenario()
-    summary = run_scenario(scenario, out_dir=out, stop_when=lambda b: b.time >= SIM_S - 1e-9)
+    summary = run_scenario(scenario, RunOptions(out_dir=out, stop_when=lambda b: b.time >= SIM_S - 1e-9))
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -142,7 +142,7 @@ def test_marker_colours(run):
 
 
 def test_no_mcap_writes_none(tmp_path):
-    run_scenario(default_scenario(), out_dir=tmp_path, mcap=False, stop_when=lambda b: b.time >= 1.0)
+    run_scenario(default_scenario(), RunOptions(out_dir=tmp_path, mcap=False, stop_when=lambda b: b.time >= 1.0))
     assert (tmp_path / "trajectory.csv").is_file() and not (tmp_path / "run.mcap").exists()
 
 
@@ -157,8 +157,8 @@ def read(path, topics=None):
 
 @pytest.mark.parametrize("image_hz", [1.0, None])
 def test_rendered_camera_images_decimated_by_default(tmp_path, image_hz):
-    run_scenario(default_scenario(), out_dir=tmp_path, camera="rendered", image_hz=image_hz,
-                 stop_when=lambda b: b.time >= 2.5 - 1e-9)
+    run_scenario(default_scenario(), RunOptions(out_dir=tmp_path, camera="rendered", mcap_image_hz=image_hz,
+                                                stop_when=lambda b: b.time >= 2.5 - 1e-9))
     msgs = read(tmp_path / "run.mcap", [t.name for t in T.CAMERA_TOPICS])
     rgb = [m for topic, _, m in msgs if topic == T.RGB.name]
     depth = [m for topic, _, m in msgs if topic == T.DEPTH.name]

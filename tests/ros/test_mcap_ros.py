@@ -36,10 +36,10 @@ def recorded(tmp_path_factory):
     from mcap.reader import make_reader
 
     from mission.scenario import default_scenario
-    from mission.sim.run import run_scenario
+    from mission.sim.run import RunOptions, run_scenario
 
     out = tmp_path_factory.mktemp("mcap_ros")
-    run_scenario(default_scenario(), out_dir=out, stop_when=lambda b: b.time >= SIM_S - 1e-9)
+    run_scenario(default_scenario(), RunOptions(out_dir=out, stop_when=lambda b: b.time >= SIM_S - 1e-9))
     with open(out / "run.mcap", "rb") as f:
         return [(sch.name, ch.topic, m.log_time, bytes(m.data)) for sch, ch, m in make_reader(f).iter_messages()]
 
@@ -108,9 +108,10 @@ def test_camera_messages_deserialize_with_rclpy(tmp_path):
     from mcap.reader import make_reader
 
     from mission.scenario import default_scenario
-    from mission.sim.run import run_scenario
+    from mission.sim.run import RunOptions, run_scenario
 
-    run_scenario(default_scenario(), out_dir=tmp_path, camera="rendered", stop_when=lambda b: b.time >= 1.5)
+    run_scenario(default_scenario(), RunOptions(out_dir=tmp_path, camera="rendered",
+                                                stop_when=lambda b: b.time >= 1.5))
     seen = set()
     with open(tmp_path / "run.mcap", "rb") as f:
         for sch, ch, m in make_reader(f).iter_messages(topics=[t.name for t in T.CAMERA_TOPICS]):
