@@ -3,6 +3,7 @@
 into a :class:`BenchResult`; a progress line on stderr. Sim seconds, metres."""
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -34,10 +35,12 @@ def _worker_freespace(map_path: Optional[str]) -> tuple[Any, FreeSpace]:
     return _WORKER[key]
 
 
-def default_runner(scenario: Scenario, seed: int, out_dir: Optional[Path], quiet: bool = True) -> dict:
-    """The simulator's mission loop (mission.sim.run.run_scenario)."""
+def default_runner(scenario: Scenario, seed: int, out_dir: Optional[Path], quiet: bool = True,
+                   config=None, mcap: bool = False) -> dict:
+    """The simulator's mission loop (mission.sim.run.run_scenario) with the mission settings
+    ``config`` (a MissionConfig; None: defaults); run.mcap only with ``mcap``."""
     from mission.sim.run import RunOptions, run_scenario
-    return run_scenario(scenario, RunOptions(seed=seed, out_dir=out_dir, quiet=quiet))
+    return run_scenario(scenario, RunOptions(seed=seed, out_dir=out_dir, quiet=quiet, config=config, mcap=mcap))
 
 
 def scenario_seed(base_seed: int, index: int) -> int:
@@ -99,6 +102,7 @@ class BenchResult:
     jobs: int
     rows: list[dict]
     wall_time_s: float
+    config: Optional[str] = None  # the mission settings' file (None: defaults)
 
     def aggregate(self) -> dict:
         rows = self.rows
@@ -113,7 +117,7 @@ class BenchResult:
         ratios = [float(r["time_ratio"]) for r in ok if r.get("time_ratio") is not None]
         fails = Counter(failure_reason(r) for r in rows if not r.get("success"))
         return {
-            "map": self.map, "scenarios": n, "seed": self.seed, "jobs": self.jobs,
+            "map": self.map, "config": self.config, "scenarios": n, "seed": self.seed, "jobs": self.jobs,
             "wall_time_s": round(self.wall_time_s, 2),
             "successes": len(ok), "success_rate": round(len(ok) / n, 4) if n else 0.0,
             "cone_violations": sum(viol), "runs_with_violations": sum(1 for v in viol if v),
@@ -164,10 +168,12 @@ class _Progress:
 
 def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, seed: int = 1,
               jobs: Optional[int] = None, runner: Optional[Runner] = None,
-              out_root: Optional[Union[str, Path]] = None, progress: bool = True) -> BenchResult:
+              out_root: Optional[Union[str, Path]] = None, progress: bool = True, config=None,
+              mcap: bool = False) -> BenchResult:
     """Generate and run ``scenarios`` random scenarios on the map in ``jobs`` processes.
 
-    ``runner(scenario, seed, out_dir, quiet=True) -> summary dict`` (default: the simulator).
+    ``runner(scenario, seed, out_dir, quiet=True) -> summary dict`` (default: the simulator,
+    with the mission settings ``config`` (a MissionConfig) and run.mcap only with ``mcap``).
     ``out_root``: keep every run folder there (``run_000`` ...); else temporary folders.
     Rows come back in scenario order; the result is the same for any ``jobs``.
     """
@@ -175,7 +181,10 @@ def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, 
     map_path = str(Path(map_path).resolve()) if map_path else str(Path(default_map_path()).resolve())
     load_map(map_path)  # bad map: MapError before any process starts
     jobs = max(1, int(jobs or os.cpu_count() or 1))
-    runner = runner or default_runner
+    if runner is None:
+        runner = functools.partial(default_runner, config=config, mcap=mcap) if (config or mcap) else default_runner
+    elif config is not None or mcap:
+        raise ValueError("config and mcap apply to the default runner only")
     if out_root is not None:
         Path(out_root).mkdir(parents=True, exist_ok=True)
     tasks = [(i, map_path, int(seed), str(out_root) if out_root is not None else None, runner)
@@ -196,5 +205,6 @@ def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, 
                 rows.append(row)
                 bar.update(row)
     rows.sort(key=lambda r: r["index"])
-    return BenchResult(map_path, int(seed), jobs, rows, time.perf_counter() - t0)
+    source = getattr(config, "source", None) if config is not None else None
+    return BenchResult(map_path, int(seed), jobs, rows, time.perf_counter() - t0, config=source)
 

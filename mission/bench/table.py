@@ -18,7 +18,8 @@ def format_table(result: BenchResult) -> str:
 
     lines = [
         f"cone-mission bench: {n} scenarios on {Path(a['map']).name}, seed {a['seed']}, "
-        f"{a['jobs']} jobs, {a['wall_time_s']:.1f} s wall",
+        f"{a['jobs']} jobs, {a['wall_time_s']:.1f} s wall"
+        + (f", config {Path(a['config']).name}" if a.get("config") else ""),
         f"  {'success':<28}{a['successes']}/{n}  ({pct(a['successes'])})",
         f"  {'rule violations':<28}{a['cone_violations']}  (in {a['runs_with_violations']} runs)",
         f"  {'collisions':<28}{a['collisions']}  (in {a['runs_with_collisions']} runs)",

@@ -1,6 +1,7 @@
 """``cone-mission bench``: random scenarios on a map, run in parallel, one table.
 
-    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J] [--json] [--out DIR]
+    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J] [--config FILE] [--json]
+                       [--out DIR [--mcap]]
 
 Exit 0 when the batch ran (whatever the missions' outcomes; see ``--min-success``), 1 when
 the success rate is below ``--min-success``, 2 on bad input.
@@ -26,7 +27,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", "-j", metavar="J", type=int, default=None,
                    help=f"worker processes (default: the number of cores, {os.cpu_count()})")
     p.add_argument("--json", action="store_true", help="print the results as JSON (progress stays on stderr)")
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="mission settings for every run: a mission YAML (start/goal, if any, replaced by "
+                        "each scenario's) or the seed's path_config.txt")
     p.add_argument("--out", metavar="DIR", default=None, help="keep every run folder under DIR/run_NNN")
+    p.add_argument("--mcap", action="store_true", help="with --out: write run.mcap in each run folder (off: speed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--min-success", metavar="RATE", type=float, default=None,
                    help="exit 1 when the success rate is below RATE (0..1)")
@@ -55,9 +60,17 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("must be >= 0", field="--seed")
     if args.map is not None and not os.path.isfile(args.map):
         raise InputError("map file not found", file=args.map, field="--map")
+    if args.mcap and args.out is None:
+        raise InputError("--mcap needs --out (runs without --out keep no folder)", field="--mcap")
+    config = None
+    if args.config is not None:
+        from behaviours.config import load_config
+        config = load_config(args.config, require_poses=False)
     runner = _load_runner(args.runner) if args.runner else None
+    if runner is not None and (config is not None or args.mcap):
+        raise InputError("applies to the simulator's runner only", field="--config/--mcap")
     result = run_bench(args.map, args.scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
-                       progress=not args.quiet)
+                       progress=not args.quiet, config=config, mcap=args.mcap)
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:

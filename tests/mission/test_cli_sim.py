@@ -98,3 +98,30 @@ def test_bad_scenario_is_one_line_and_exit_2(tmp_path):
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in done.stderr
     assert str(bad) in lines[0] and "purple" in lines[0]
+
+
+def test_sim_config_sets_the_mission_and_the_scenario_keeps_its_poses(monkeypatch, tmp_path, capsys):
+    import mission.sim.run as run_mod
+    from mission import cli as cli_main
+    from mission.scenario import default_scenario
+
+    got = {}
+
+    def fake(scenario, options):
+        got["options"], got["scenario"] = options, scenario
+        return {"success": True, "reason": "goal_reached", "sim_time_s": 1.0, "wall_time_s": 1.0,
+                "realtime_factor": 1.0, "cpu_time_s": 1.0, "gates_passed": 0, "cone_violations": 0,
+                "collisions": 0, "kidnaps": 0, "kidnaps_recovered": 0}
+
+    monkeypatch.setattr(run_mod, "run_scenario", fake)
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("waypoints:\n  fusion: seed\nsides:\n  blue: left\n")
+    assert cli_main.main(["sim", "--config", str(cfg), "--out", str(tmp_path / "r"), "--no-mcap",
+                          "--mcap-images", "all"]) == 0
+    o = got["options"]
+    assert o.config.waypoints.fusion == "seed" and o.config.sides["blue"].value == "left"
+    assert o.mcap is False and o.mcap_image_hz is None and o.live is None and o.realtime == 0.0
+    assert run_mod.mission_config_for(default_scenario(), o.config).start == default_scenario().start
+    with pytest.raises(SystemExit) as exit_:  # argparse: usage and exit 2
+        cli_main.main(["sim", "--mcap-images", "fast"])
+    assert exit_.value.code == 2 and "expected a rate in Hz or 'all'" in capsys.readouterr().err

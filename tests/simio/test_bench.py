@@ -210,3 +210,23 @@ def test_failure_reasons_name_what_spoiled_a_reached_goal():
     assert failure_reason({"reason": "goal_reached", "cone_violations": 2}) == "goal_reached_with_violations"
     assert failure_reason({"reason": "goal_reached", "cone_violations": 1, "collisions": 1}) == \
         "goal_reached_with_violations_and_collisions"
+
+
+def test_bench_config_reaches_every_run_and_the_table(monkeypatch, capsys, tmp_path):
+    seen = []
+
+    def runner(scenario, seed, out_dir, quiet=True, config=None, mcap=False):
+        seen.append((config.waypoints.fusion if config else None, mcap, scenario.start == config.start))
+        return {"success": True, "reason": "goal_reached", "sim_time_s": 10.0}
+
+    monkeypatch.setattr(batch, "default_runner", runner)
+    cfg = tmp_path / "fusion.yaml"
+    cfg.write_text("waypoints:\n  fusion: seed\n")
+    assert cli_main(["bench", "-n", "2", "--seed", "4", "-j", "1", "--quiet", "--config", str(cfg)]) == 0
+    out = capsys.readouterr().out
+    assert "config fusion.yaml" in out.splitlines()[0]
+    assert seen == [("seed", False, False), ("seed", False, False)]  # (the runner puts the scenario's poses on)
+    assert cli_main(["bench", "-n", "1", "--config", str(tmp_path / "none.yaml")]) == 2
+    assert "none.yaml" in capsys.readouterr().err
+    assert cli_main(["bench", "-n", "1", "--mcap"]) == 2
+    assert "--mcap needs --out" in capsys.readouterr().err
