@@ -3,8 +3,11 @@
 :func:`draw_mission` draws the layers one function each, in order (later on top): plans,
 static and moving obstacles, gates and cones, waypoints, particle clouds, gate tracks, the
 true and estimated trajectories, kidnaps, the judge's contacts and violations, start and goal;
-then a band above the map with the title line and the legend. The image is a crop of the map
-around everything drawn, at an integer-ish scale. Map frame, metres, radians.
+then a band above the map with the title line and the legend. The image is the map's known
+part, cropped around everything drawn (+ 3 m) where that is less than half of it, at an
+integer-ish scale;
+a cropped image says so in its title line, with the part shown. Labels never overlap: each is
+put at the first free place around its point. Map frame, metres, radians.
 """
 from __future__ import annotations
 
@@ -33,6 +36,9 @@ _CONTACT_BGR = (0, 0, 255)
 _CLOUD_BGR = {"kidnap": (0, 0, 230), "reinit": (0, 165, 255), "recovered": (0, 170, 0)}
 _GATE_TRACK_BGR = (160, 120, 0)
 _MAX_SIDE_PX = 1800
+#: the image is cropped to the part around the run only when that part is less than this share
+#: of the map's known area
+CROP_BELOW = 0.5
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 
 
@@ -63,16 +69,22 @@ class _Canvas:
             free = np.ones((h, w), bool)
             bx0, bx1, by0, by1 = 0, w, 0, h
         margin = int(round(1.0 / res))
+        known_box = (bx0, bx1, by0, by1)
         if len(points):  # the part of the map around everything drawn (+ 3 m)
             pix = np.floor((points - [ox, oy]) / res).astype(int)
             pad = int(round(3.0 / res))
             cx0, cx1 = max(bx0, pix[:, 0].min() - pad), min(bx1, pix[:, 0].max() + 1 + pad)
             cy0, cy1 = max(by0, pix[:, 1].min() - pad), min(by1, pix[:, 1].max() + 1 + pad)
-            if cx1 > cx0 and cy1 > cy0:  # else everything drawn lies off the map: show it all
+            # (if everything drawn lies off the map, or its part is more than half the map: all of it)
+            if cx1 > cx0 and cy1 > cy0 and (cx1 - cx0) * (cy1 - cy0) < CROP_BELOW * (bx1 - bx0) * (by1 - by0):
                 bx0, bx1, by0, by1 = cx0, cx1, cy0, cy1
+        cropped = (bx0, bx1, by0, by1) != known_box
         bx0, by0 = max(bx0 - margin, 0), max(by0 - margin, 0)
         bx1, by1 = min(bx1 + margin, w), min(by1 + margin, h)
+        #: (x0, x1, y0, y1) m of the map shown when that is less than its known part, else None
+        self.cropped = (ox + bx0 * res, ox + bx1 * res, oy + by0 * res, oy + by1 * res) if cropped else None
         self.res, self.ox, self.oy = res, ox, oy
+        self.labels: list[tuple[int, int, int, int]] = []  # pixel boxes of the labels placed
         self.bx0, self.by0, self.ch = bx0, by0, by1 - by0
         cw = bx1 - bx0
         self.scale = float(max(1, min(8, _MAX_SIDE_PX // max(cw, self.ch, 1))))
@@ -114,9 +126,32 @@ class _Canvas:
         self.cv2.line(self.img, (u - size, v + size), (u + size, v - size), colour, thickness, self.cv2.LINE_AA)
 
     def text(self, x: float, y: float, s: str, colour, scale: float = 0.4) -> None:
+        """A label beside map point (x, y): the first of the places around it that overlaps
+        no label drawn before (right above, right below, left above, left below, then further
+        out), else stacked above the highest of them."""
         u, v = self.ipx(x, y)
-        self.cv2.putText(self.img, s, (u + 5, v - 5), self.cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1,
+        (tw, th), base = self.cv2.getTextSize(s, self.cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        h = th + base
+        box = None
+        for ring in range(4):
+            d = 5 + ring * (h + 2)
+            for du, dv in ((5, -d), (5, d + th), (-5 - tw, -d), (-5 - tw, d + th)):
+                cand = (u + du, v + dv - th, u + du + tw, v + dv + base)  # x0, y0, x1, y1
+                if not any(_overlap(cand, b) for b in self.labels):
+                    box = cand
+                    break
+            if box is not None:
+                break
+        if box is None:  # crowded: above everything placed near here
+            top = min(b[1] for b in self.labels) - 2
+            box = (u + 5, top - h, u + 5 + tw, top)
+        self.labels.append(box)
+        self.cv2.putText(self.img, s, (box[0], box[3] - base), self.cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1,
                          self.cv2.LINE_AA)
+
+
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def _split_jumps(xy: np.ndarray) -> list[np.ndarray]:
@@ -324,13 +359,16 @@ def _with_legend(img: np.ndarray, title: str) -> np.ndarray:
     width = max(img.shape[1], 900)
     per_row = max(1, width // 175)
     rows = (len(_LEGEND) + per_row - 1) // per_row
-    band_h = 30 + rows * 20 + 6
+    title_lines = title.split("\n")
+    top = 10 + 20 * len(title_lines)
+    band_h = top + rows * 20 + 6
     out = np.full((band_h + img.shape[0], width, 3), 255, np.uint8)
     out[band_h:, :img.shape[1]] = img
-    cv2.putText(out, title, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    for k, line in enumerate(title_lines):
+        cv2.putText(out, line, (8, 20 + 20 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
     for i, (label, kind, bgr, th) in enumerate(_LEGEND):
         x = 8 + (i % per_row) * 175
-        y = 30 + (i // per_row) * 20 + 10
+        y = top + (i // per_row) * 20 + 10
         _legend_symbol(out, x, y, kind, bgr, th)
         cv2.putText(out, label, (x + 28, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
     return out
@@ -366,4 +404,9 @@ def draw_mission(path: Union[str, Path], scenario: Scenario, grid: Any, traj: np
     _draw_kidnaps(cv, traj)
     _draw_judge_marks(cv, marks)
     _draw_start_goal(cv, scenario)
-    cv2.imwrite(str(path), _with_legend(cv.img, _title(scenario, summary)))
+    title = _title(scenario, summary)
+    if cv.cropped is not None:
+        x0, x1, y0, y1 = cv.cropped
+        title += (f"\nmap cropped to the part around the run: x {x0:.1f} .. {x1:.1f} m, "
+                  f"y {y0:.1f} .. {y1:.1f} m")
+    cv2.imwrite(str(path), _with_legend(cv.img, title))
