@@ -179,3 +179,15 @@ def test_rendered_camera_images_decimated_by_default(tmp_path, image_hz):
     assert k.k[0] == pytest.approx(322.03) and k.k[4] == pytest.approx(429.4)
     px = np.frombuffer(bytes(img.data), np.uint8).reshape(400, 400, 3)
     assert px.std() > 0  # a picture, not a blank frame
+
+
+def test_an_interrupted_run_leaves_a_readable_file(tmp_path):
+    def interrupt(backend):
+        if backend.time >= 2.0:
+            raise KeyboardInterrupt
+        return False
+
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(default_scenario(), RunOptions(out_dir=tmp_path, stop_when=interrupt))
+    msgs = read(tmp_path / "run.mcap", ["/clock"])
+    assert msgs and msgs[-1][1] == 2_000_000_000  # up to the step that was interrupted

@@ -31,7 +31,7 @@ def test_default_mission_succeeds_without_contact_or_violation(default_run):
     assert summary["kidnaps"] == 1 and summary["kidnaps_recovered"] == 1
     assert summary["gates_passed"] >= 3
     for name in ("summary.json", "trajectory.csv", "obstacles.csv", "events.jsonl", "ticks.jsonl",
-                 "scenario.yaml", "mission.png"):
+                 "scenario.yaml", "mission.png", "run.mcap"):
         assert (out / name).is_file(), name
     assert (out / "trajectory.csv").read_text().splitlines()[0] == "t,x,y,yaw"
 
