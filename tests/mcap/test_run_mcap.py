@@ -191,3 +191,21 @@ def test_an_interrupted_run_leaves_a_readable_file(tmp_path):
         run_scenario(default_scenario(), RunOptions(out_dir=tmp_path, stop_when=interrupt))
     msgs = read(tmp_path / "run.mcap", ["/clock"])
     assert msgs and msgs[-1][1] == 2_000_000_000  # up to the step that was interrupted
+
+
+def test_map_odom_base_link_is_the_estimate(run):
+    tf_at = {t: m for t, m in by_topic(run, "/tf")}
+    checked = 0
+    for t, est in by_topic(run, "/amcl_pose"):
+        tfs = {tf.child_frame_id: tf.transform for tf in tf_at[t].transforms}
+        mo, ob = tfs["odom"], tfs["base_link"]
+        yaw = lambda q: 2 * math.atan2(q.z, q.w)  # noqa: E731
+        a = yaw(mo.rotation)
+        x = mo.translation.x + math.cos(a) * ob.translation.x - math.sin(a) * ob.translation.y
+        y = mo.translation.y + math.sin(a) * ob.translation.x + math.cos(a) * ob.translation.y
+        p = est.pose.pose
+        assert (x, y) == pytest.approx((p.position.x, p.position.y), abs=1e-9)
+        d = (a + yaw(ob.rotation)) - yaw(p.orientation)
+        assert math.isclose(math.remainder(d, 2 * math.pi), 0.0, abs_tol=1e-9)
+        checked += 1
+    assert checked == len(by_topic(run, "/scan"))
