@@ -74,8 +74,8 @@ def by_name(name: str) -> Topic:
 
 
 #: topics only a robot has, recorded beside the shared ones: the mission's perception markers,
-#: its planning constraints and the velocity it commands
-ROBOT_ONLY = ("/cone_mission/gates", "/cone_mission/constraints", "/cmd_vel")
+#: its planning constraints, its sensor status and the velocity the base gets
+ROBOT_ONLY = ("/cone_mission/gates", "/cone_mission/constraints", "/cone_mission/status", "/cmd_vel")
 
 
 def robot_record_topics() -> list[str]:
