@@ -76,10 +76,10 @@ class SimRecording:
     """The run's messages to ``sinks`` (see module doc). Never raises into the run loop from a
     sink: a sink that fails is dropped and its error kept in :attr:`errors`."""
 
-    def __init__(self, sinks: Iterable[Sink], scenario, grid, params=None,
+    def __init__(self, sinks: Iterable[Sink], scenario, grid,
                  image_hz: Optional[float] = DEFAULT_IMAGE_HZ, obstacle_hz: float = 10.0):
         self.out = Fanout(sinks)
-        self.scenario, self.grid, self.params = scenario, grid, params
+        self.scenario, self.grid = scenario, grid
         self.image_hz = image_hz
         self.obstacle_hz = float(obstacle_hz)
         self._last_scan = None

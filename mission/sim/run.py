@@ -369,6 +369,6 @@ def _ros_messages(options: RunOptions, scenario: Scenario, grid, backend):
     if not sinks:
         return None
     from mission.mcap.sim_record import SimRecording
-    messages = SimRecording(sinks, scenario, grid, backend.params, image_hz=options.mcap_image_hz)
+    messages = SimRecording(sinks, scenario, grid, image_hz=options.mcap_image_hz)
     messages.start(backend)
     return messages
