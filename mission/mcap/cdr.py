@@ -19,6 +19,25 @@ import numpy as np
 
 HEADER = b"\x00\x01\x00\x00"
 _ZERO36 = bytes(36 * 8)
+_STAMP = struct.Struct("<iI")
+_POSE = struct.Struct("<7d")
+_STRINGS: dict[str, bytes] = {}
+
+
+def _string_bytes(s: str) -> bytes:
+    """A CDR string (uint32 length with the NUL, the bytes, the NUL); frame ids are cached."""
+    b = _STRINGS.get(s)
+    if b is None:
+        raw = s.encode("utf-8")
+        b = struct.pack("<I", len(raw) + 1) + raw + b"\x00"
+        if len(_STRINGS) < 256:
+            _STRINGS[s] = b
+    return b
+
+
+def _stamp_bytes(t: float) -> bytes:
+    ns = max(0, int(round(t * 1e9)))
+    return _STAMP.pack(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
 class CdrBuffer:
@@ -55,18 +74,16 @@ class CdrBuffer:
         self.buf += data
 
     def string(self, s: str) -> None:
-        b = s.encode("utf-8")
         self.align(4)
-        self.buf += struct.pack("<I", len(b) + 1) + b + b"\x00"
+        self.buf += _string_bytes(s)
 
     def stamp(self, t: float) -> None:
-        ns = max(0, int(round(t * 1e9)))
         self.align(4)
-        self.buf += struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+        self.buf += _stamp_bytes(t)
 
     def header(self, t: float, frame_id: str) -> None:
-        self.stamp(t)
-        self.string(frame_id)
+        self.align(4)
+        self.buf += _stamp_bytes(t) + _string_bytes(frame_id)
 
     def f32_seq(self, values: np.ndarray) -> None:
         a = np.ascontiguousarray(values, dtype="<f4")
@@ -111,9 +128,12 @@ def tf_message(transforms: Iterable[Transform]) -> bytes:
     b = CdrBuffer()
     b.u32(len(items))
     for parent, child, t, x, y, z, qx, qy, qz, qw in items:
-        b.header(t, parent)
-        b.string(child)
-        b.f64s(x, y, z, qx, qy, qz, qw)
+        b.align(4)
+        b.buf += _stamp_bytes(t) + _string_bytes(parent)
+        b.align(4)
+        b.buf += _string_bytes(child)
+        b.align(8)
+        b.buf += _POSE.pack(x, y, z, qx, qy, qz, qw)
     return b.bytes()
 
 

@@ -156,8 +156,7 @@ class Fanout:
             try:
                 fn(sink)
             except Exception as err:  # noqa: BLE001 - a recording failure is reported, not fatal
-                self.errors.append(f"{type(sink).__name__}: {type(err).__name__}: {err}")
-                self.sinks.remove(sink)
+                self._drop(sink, err)
 
     def declare(self, topic: Topic) -> None:
         if topic.name not in self._declared:
@@ -173,10 +172,19 @@ class Fanout:
             raise ValueError(f"log time must be finite, got {t}")
         ns = max(time_ns(t), self.last_ns)
         self.last_ns = ns
-        self.declare(topic)
+        if topic.name not in self._declared:
+            self.declare(topic)
         data = message if isinstance(message, bytes) else self.encoder.encode(topic.type, message)
-        self._each(lambda s: s.write(topic, ns, data))
+        for sink in self.sinks:
+            try:
+                sink.write(topic, ns, data)
+            except Exception as err:  # noqa: BLE001 - a recording failure is reported, not fatal
+                self._drop(sink, err)
         return data
+
+    def _drop(self, sink: Sink, err: Exception) -> None:
+        self.errors.append(f"{type(sink).__name__}: {type(err).__name__}: {err}")
+        self.sinks = [s for s in self.sinks if s is not sink]
 
     def close(self) -> None:
         self._each(lambda s: s.close())

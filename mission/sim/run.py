@@ -170,7 +170,7 @@ class _Recording:
         if self.recorder is not None:
             self.recorder.record_tick(runner.tick_record())
         if self.messages is not None:
-            self.messages.tick(self.backend.time, runner.tree_text())
+            self.messages.tick(self.backend.time, runner)
 
     def after_step(self) -> None:
         """Record the state after a sim step, then the backend's events, clouds and plan."""

@@ -209,3 +209,21 @@ def test_map_odom_base_link_is_the_estimate(run):
         assert math.isclose(math.remainder(d, 2 * math.pi), 0.0, abs_tol=1e-9)
         checked += 1
     assert checked == len(by_topic(run, "/scan"))
+
+
+def test_tree_text_is_the_runners_at_every_tick(tmp_path):
+    """The cached tree text equals what the runner draws, tick by tick."""
+    from mission.mcap.sim_record import SimRecording
+
+    drawn = []
+    real = SimRecording.tick
+
+    def tick(self, t, runner):
+        real(self, t, runner)
+        drawn.append(runner.tree_text())
+
+    import unittest.mock as mock
+    with mock.patch.object(SimRecording, "tick", tick):
+        run_scenario(default_scenario(), RunOptions(out_dir=tmp_path, stop_when=lambda b: b.time >= 6.0))
+    recorded = [m.data for _, _, m in read(tmp_path / "run.mcap", ["/cone_mission/tree"])]
+    assert recorded == drawn and len(set(recorded)) > 1
