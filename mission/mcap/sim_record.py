@@ -88,8 +88,6 @@ class SimRecording:
         self._next_image = 0.0
         self._next_obstacles = 0.0
         self._tracks: dict[int, dict] = {}
-        self._tree_key = None
-        self._tree_cdr = b""
         self._closed = False
 
     @property
@@ -228,18 +226,10 @@ class SimRecording:
     # ------------------------------------------------------------------ ticks and events
     def tick(self, t: float, runner) -> None:
         """The tree as it stands after a tick: ``runner.tree_text()``, the text the robot
-        publishes; drawn again only when a node's status or feedback changed (a MissionRunner
-        without a snapshot visitor: statuses and feedback are all the text shows)."""
-        if not self.out.sinks:
-            return
-        root = getattr(runner, "root", None)
-        key = None
-        if root is not None and getattr(runner, "snapshot", None) is None:
-            key = tuple((node.status, node.feedback_message) for node in root.iterate())
-        if key is None or key != self._tree_key:
-            self._tree_key = key
-            self._tree_cdr = cdr.string(runner.tree_text())
-        self.out.publish(T.TREE, t, self._tree_cdr)
+        publishes every tick. (Caching it by node statuses and feedback saves nothing: in the
+        default mission a feedback message changes on three ticks of four.)"""
+        if self.out.sinks:
+            self.out.publish(T.TREE, t, cdr.string(runner.tree_text()))
 
     def event(self, event: dict) -> None:
         """One event (events.jsonl's record); gate_track events redraw the gate tracks."""
