@@ -2,7 +2,8 @@
 
 Runs the bundled default mission with and without run.mcap (alternating, best of --repeat by
 CPU time of this process, the steadier figure on a shared machine) and prints the difference,
-the file's size and its messages per topic, with the machine it ran on.
+where it goes (CPU in the recording's per-step, per-tick and per-event calls, and in writing
+the file), the file's size and its messages per topic, with the machine it ran on.
 
     python benchmarks/bench_mcap.py [--repeat 2] [--camera geometric|rendered]
 """
@@ -24,14 +25,54 @@ if str(ROOT) not in sys.path:
 from benchmarks._machine import cpu_name  # noqa: E402
 
 
-def run_once(mcap: bool, camera: str) -> tuple[float, dict, Path]:
+class Parts:
+    """CPU seconds and calls of the recording's entry points during one run."""
+
+    NAMES = (("SimRecording", "step"), ("SimRecording", "tick"), ("SimRecording", "event"),
+             ("McapSink", "write"))
+
+    def __init__(self):
+        from mission.mcap import sim_record, writer
+        self.classes = {"SimRecording": sim_record.SimRecording, "McapSink": writer.McapSink}
+        self.acc = {f"{c}.{m}": [0.0, 0] for c, m in self.NAMES}
+        self.saved = []
+
+    def __enter__(self):
+        for c, m in self.NAMES:
+            cls = self.classes[c]
+            orig = getattr(cls, m)
+            slot = self.acc[f"{c}.{m}"]
+
+            def timed(*a, _orig=orig, _slot=slot, **k):
+                t0 = time.process_time()
+                try:
+                    return _orig(*a, **k)
+                finally:
+                    _slot[0] += time.process_time() - t0
+                    _slot[1] += 1
+            self.saved.append((cls, m, orig))
+            setattr(cls, m, timed)
+        return self
+
+    def __exit__(self, *exc):
+        for cls, m, orig in self.saved:
+            setattr(cls, m, orig)
+
+
+def run_once(mcap: bool, camera: str, parts: bool = False) -> tuple[float, dict, Path, dict]:
     from mission.scenario import default_scenario
     from mission.sim.run import RunOptions, run_scenario
 
     out = Path(tempfile.mkdtemp(prefix="bench-mcap-"))
+    if parts:
+        with Parts() as p:
+            c0 = time.process_time()
+            summary = run_scenario(default_scenario(), RunOptions(out_dir=out, camera=camera, mcap=mcap))
+            cpu = time.process_time() - c0
+        return cpu, summary, out, p.acc
     c0 = time.process_time()
     summary = run_scenario(default_scenario(), RunOptions(out_dir=out, camera=camera, mcap=mcap))
-    return time.process_time() - c0, summary, out
+    return time.process_time() - c0, summary, out, {}
 
 
 def main(argv=None) -> int:
@@ -49,7 +90,7 @@ def main(argv=None) -> int:
     keep = None
     for _ in range(max(1, args.repeat)):
         for with_mcap in (False, True):
-            cpu, summary, out = run_once(with_mcap, args.camera)
+            cpu, summary, out, _ = run_once(with_mcap, args.camera)
             if best[with_mcap] is None or cpu < best[with_mcap][0]:
                 best[with_mcap] = (cpu, summary)
                 if with_mcap:
@@ -71,6 +112,11 @@ def main(argv=None) -> int:
         for _, ch, m in make_reader(f).iter_messages():
             counts[ch.topic] = counts.get(ch.topic, 0) + 1
             raw[ch.topic] = raw.get(ch.topic, 0) + len(m.data)
+    _, _, pout, acc = run_once(True, args.camera, parts=True)
+    shutil.rmtree(pout, ignore_errors=True)
+    print("where it goes (one more run with the calls timed; the write is inside the others):")
+    for name, (cpu, n) in acc.items():
+        print(f"  {name:22s} {cpu:6.2f} s cpu  {n:6d} calls  {1e6 * cpu / max(n, 1):7.1f} us each")
     print("messages per topic (count, uncompressed MB):")
     for topic in sorted(counts, key=lambda k: -raw[k]):
         print(f"  {topic:34s} {counts[topic]:6d}  {raw[topic] / 1e6:7.2f}")
