@@ -105,6 +105,9 @@ def render(root: py_trees.behaviour.Behaviour, fmt: str, with_status: bool = Fal
     return done.stdout
 
 
+BINARY_FORMATS = ("png",)
+
+
 def write_output(path: str, output: bytes | str) -> None:
     """Write the rendering to ``path``; a missing or read-only folder is an InputError."""
     try:
@@ -116,6 +119,9 @@ def write_output(path: str, output: bytes | str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.format in BINARY_FORMATS and not args.output and sys.stdout.isatty():
+        raise InputError(f"--format {args.format} is binary and stdout is a terminal: "
+                         f"give -o FILE.{args.format} (or pipe the output)")
     if args.at is not None and args.run is None:
         raise InputError("--at needs --run DIR (a time of which run?)", field="--at")
     if args.run is not None and args.config is not None:

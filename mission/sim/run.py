@@ -113,6 +113,9 @@ class RunOptions:
     grid: the scenario's map, already loaded (None: loaded here).
     precheck: look for a legal route first (mission.scenario_check); without one the run ends
     at once with reason ``no_legal_path`` and says why (``no_legal_path_detail``).
+    mcap: write ``run.mcap`` in the run folder (mission.mcap). live: another sink of the same
+    messages (mission.mcap.live.LiveSink; None: none). mcap_image_hz: rate of the rendered
+    camera's images in them (Hz of sim time; None = every rendered frame).
     """
 
     seed: Optional[int] = None
@@ -131,16 +134,20 @@ class RunOptions:
     started_at: Optional[float] = None
     grid: Any = None
     precheck: bool = False
+    mcap: bool = True
+    live: Any = None
+    mcap_image_hz: Optional[float] = 1.0
 
 
 class _Recording:
     """What a run keeps while it goes: the true trajectory and the moving obstacles every sim
     step (for the judge), the events, kidnap and collision counts, and, with a run folder, the
     recorder's streams, particle clouds (at a kidnap, after re-initialisation, at recovery)
-    and each new plan."""
+    and each new plan; with ``messages`` (mission.mcap.sim_record.SimRecording) the same run
+    as ROS 2 messages (run.mcap, the live view)."""
 
-    def __init__(self, backend, recorder):
-        self.backend, self.recorder = backend, recorder
+    def __init__(self, backend, recorder, messages=None):
+        self.backend, self.recorder, self.messages = backend, recorder, messages
         self.trajectory: list[tuple[float, float, float, float]] = []
         self.obstacle_rows: list[tuple[float, int, float, float, float]] = []
         self.events: list[dict] = []
@@ -154,6 +161,8 @@ class _Recording:
         self.events.append(event)
         if self.recorder is not None:
             self.recorder.record_event(event)
+        if self.messages is not None:
+            self.messages.event(event)
 
     def record_state(self) -> None:
         backend = self.backend
@@ -165,10 +174,14 @@ class _Recording:
             self.obstacle_rows.append((t, oid, ox, oy, r))
         if self.recorder is not None:
             self.recorder.record_step(t, p, backend.pose_estimate(), states)
+        if self.messages is not None:
+            self.messages.step(backend)
 
     def record_tick(self, runner: MissionRunner) -> None:
         if self.recorder is not None:
             self.recorder.record_tick(runner.tick_record())
+        if self.messages is not None:
+            self.messages.tick(self.backend.time, runner)
 
     def after_step(self) -> None:
         """Record the state after a sim step, then the backend's events, clouds and plan."""
@@ -328,7 +341,7 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     if options.out_dir is not None:
         from mission.runfolder import RunRecorder
         recorder = RunRecorder(Path(options.out_dir), scenario, grid)
-    recording = _Recording(backend, recorder)
+    recording = _Recording(backend, recorder, _ros_messages(options, scenario, grid, backend))
     runner = MissionRunner(mission_config_for(scenario, options.config), backend, emit=recording.emit,
                            snapshot=options.show_tree, grid=grid)
     progress = options.progress
@@ -339,11 +352,16 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     cpu_start = time.process_time()
     pacer = _Pacer(options.realtime, progress, scenario.goal, wall_start)
     no_route = _no_route(scenario, grid) if options.precheck else None
-    if no_route:
-        reason = Reason.NO_LEGAL_PATH
-        recording.record_state()
-    else:
-        reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+    try:
+        if no_route:
+            reason = Reason.NO_LEGAL_PATH
+            recording.record_state()
+        else:
+            reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+    except BaseException:
+        if recording.messages is not None:
+            recording.messages.close()  # a readable run.mcap up to the interruption
+        raise
     times = {"loop": time.perf_counter() - wall_start, "cpu": time.process_time() - cpu_start}
     if progress is not None and not options.quiet and hasattr(stream, "isatty") and stream.isatty():
         stream.write("\n")
@@ -353,6 +371,13 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
     verdict, summary = _summary(scenario, backend, runner, recording, grid, reason, times, params.camera_mode)
     if no_route:
         summary["no_legal_path_detail"] = no_route
+    if recording.messages is not None:
+        for event in verdict.events:
+            recording.messages.event(event)
+        recording.messages.close()
+        if recording.messages.errors:  # a sink that failed was dropped; the run went on
+            summary["mcap_errors"] = list(recording.messages.errors)
+            stream.write("".join(f"warning: {e}\n" for e in recording.messages.errors))
     if recorder is not None:
         for event in verdict.events:
             recorder.record_event(event)
@@ -365,3 +390,20 @@ def _no_route(scenario: Scenario, grid) -> Optional[str]:
     from mission.scenario_check import legal_route_problem
 
     return legal_route_problem(scenario, grid)
+
+
+def _ros_messages(options: RunOptions, scenario: Scenario, grid, backend):
+    """The run as ROS 2 messages to run.mcap (with a run folder, unless ``options.mcap`` is
+    off) and the live view, started (latched topics out); None when there is neither."""
+    sinks = []
+    if options.out_dir is not None and options.mcap:
+        from mission.mcap.writer import McapSink
+        sinks.append(McapSink(Path(options.out_dir) / "run.mcap"))
+    if options.live is not None:
+        sinks.append(options.live)
+    if not sinks:
+        return None
+    from mission.mcap.sim_record import SimRecording
+    messages = SimRecording(sinks, scenario, grid, image_hz=options.mcap_image_hz)
+    messages.start(backend)
+    return messages
