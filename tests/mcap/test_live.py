@@ -66,9 +66,15 @@ def test_live_view_serves_every_channel_and_stops_with_the_run(tmp_path):
                              "--realtime", "5", "--quiet", "--out", str(tmp_path / "run")],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        line = proc.stderr.readline()
-        m = re.search(r"live view: (ws://127\.0\.0\.1:(\d+))", line)
-        assert m, line + proc.stderr.read()
+        seen = ""
+        m = None
+        for _ in range(5):  # the run folder's line comes first, then the live view's
+            line = proc.stderr.readline()
+            seen += line
+            m = re.search(r"live view: (ws://127\.0\.0\.1:(\d+))", line)
+            if m or not line:
+                break
+        assert m, seen
         advertised, counts, closed = asyncio.run(watch(m.group(1), proc))
         rc = proc.wait(timeout=60)
     finally:
