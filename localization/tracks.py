@@ -18,8 +18,10 @@ noise for the drift of the localization). Its life:
     ``max_age_tentative`` seconds are dropped;
   * **rejection**: with a map, a track whose cone or target lies outside the map, in a wall
     or in unknown space is *illegal* (kept to absorb repeated sightings, never a target nor
-    a constraint), re-checked at each update; a single cone's virtual target is first
-    clamped into free space along the line to its cone (SPEC section 1);
+    a constraint), re-checked at each update; a single cone's target is aimed into the free
+    gap on its legal side, along the line from the cone to its virtual partner, never in a wall
+    or within ``target_clearance`` of one (SPEC section 1); a single cone with no such point
+    still constrains the path but is never a target (``aimable``);
   * **direction**: a gate's legal traversal heading comes from its cones' order
     (``planning.rules.Gate.direction``); a single cone's from its observations. A gate seen
     from its exit side is a one-way door for the planner (``planning_constraints`` hands
@@ -55,7 +57,7 @@ from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
-CONE_CLEARANCE_M = 0.3  # a clamped single-cone target stays at least this far from its cone
+CONE_CLEARANCE_M = 0.25  # a single cone's aim: at least the cone's base (0.075 m) + the robot (0.175 m) off
 
 
 class TrackKind(str, Enum):
@@ -128,13 +130,14 @@ class GateTrack:
     seen_reversed: int = 0
     _dir_c: float = 0.0
     _dir_s: float = 0.0
-    _aim: Optional[Point2D] = None              # single cone: target clamped into free space
+    _aim: Optional[Point2D] = None              # single cone: target aimed into its legal gap
+    aimable: bool = True                        # single cone: a free aim point exists
     history: deque = field(default_factory=deque)
 
     @property
     def target(self) -> Point2D:
         """The point to drive through: the gate's midpoint; for a single cone the seed's
-        virtual midpoint, clamped into free space (SPEC section 1) when a map is known."""
+        virtual midpoint, aimed into its free gap (SPEC section 1) when a map is known."""
         if self._aim is not None:
             return self._aim
         return _kf_point(self.target_kf)
@@ -352,24 +355,38 @@ class GateTracker:
         return ""
 
     def _clamp_single(self, tr: GateTrack) -> None:
-        """Move a single cone's target along the line to its cone until it lies on a free
-        cell (``target_clearance`` from walls when a field is known)."""
-        tr._aim = None
+        """Aim a single cone's target into the gap on its legal side: along the seed's line from
+        the cone towards its virtual partner (perpendicular to the track's direction), at the
+        seed's distance but no deeper than the middle of the free gap, at least
+        ``CONE_CLEARANCE_M`` from the cone and ``target_clearance`` from the first cell that is
+        not free (a wall, unknown space). No such point: the cone is not a target
+        (``aimable`` False) but still a constraint."""
+        tr._aim, tr.aimable = None, True
         if tr.kind != TrackKind.SINGLE:
             return
         raw = _kf_point(tr.target_kf)
         cone = tr.anchor
-        if self._target_ok(raw.x, raw.y):
+        seed_d = math.hypot(raw.x - cone.x, raw.y - cone.y)
+        if seed_d <= 1e-6:
             return
-        n = max(2, int(math.hypot(raw.x - cone.x, raw.y - cone.y) / 0.02))
-        for k in range(1, n):
-            f = k / n
-            x, y = raw.x + f * (cone.x - raw.x), raw.y + f * (cone.y - raw.y)
-            if math.hypot(x - cone.x, y - cone.y) < CONE_CLEARANCE_M:
+        ux, uy = (raw.x - cone.x) / seed_d, (raw.y - cone.y) / seed_d
+        step = 0.02
+        gap = 0.0
+        while gap < 2.0 * max(seed_d, 1.0):  # free length from the cone to the first non-free cell
+            if self._cell_state(cone.x + ux * (gap + step), cone.y + uy * (gap + step)):
                 break
-            if self._target_ok(x, y):
-                tr._aim = Point2D(x, y)
-                return
+            gap += step
+        clear = max(self.params.target_clearance, 0.0)
+        lo, hi = CONE_CLEARANCE_M, gap - clear
+        if hi < lo - 1e-9:
+            tr.aimable = False
+            return
+        d = min(max(min(seed_d, 0.5 * gap), lo), hi)
+        x, y = cone.x + ux * d, cone.y + uy * d
+        if not self._target_ok(x, y):
+            tr.aimable = False
+            return
+        tr._aim = Point2D(x, y)
 
     def _target_ok(self, x: float, y: float) -> bool:
         if self._cell_state(x, y):
@@ -383,14 +400,17 @@ class GateTracker:
             return
         self._clamp_single(tr)
         why = ""
-        for name, pt in (("left cone", tr.left), ("right cone", tr.right), ("target", tr.target)):
+        points = (("left cone", tr.left), ("right cone", tr.right), ("target", tr.target))
+        if tr.kind == TrackKind.SINGLE:  # its aim is checked by _clamp_single (aimable)
+            points = points[:2]
+        for name, pt in points:
             if pt is None:
                 continue
             state = self._cell_state(pt.x, pt.y)
             if state:
                 why = f"{name} {state}"
                 break
-        if not why and self.field is not None and self.params.target_clearance > 0.0:
+        if not why and tr.kind == TrackKind.GATE and self.field is not None and self.params.target_clearance > 0.0:
             t = tr.target
             if self.field.distance(np.array([t.x]), np.array([t.y]))[0] < self.params.target_clearance:
                 why = "target too close to a wall"
@@ -440,10 +460,11 @@ class GateTracker:
 
     # -- queries -----------------------------------------------------------------------
     def targets_ahead(self, robot: Pose2D, max_distance: Optional[float] = None) -> list[GateTrack]:
-        """Confirmed, not passed, legal tracks whose entry side the robot is on, nearest first."""
+        """Confirmed, not passed, legal (and, single cones, aimable) tracks whose entry side the
+        robot is on, nearest first."""
         out = []
         for tr in self.tracks:
-            if not (tr.confirmed and tr.legal and not tr.passed):
+            if not (tr.confirmed and tr.legal and tr.aimable and not tr.passed):
                 continue
             if tr.reversed_for(robot):
                 continue

@@ -11,8 +11,10 @@ The seed's ``compute_waypoint`` (report 3.4, SPEC.md section 5), made robust:
    float metres); valid 0.75-8 m; ``OFFSET_DIST`` 0.1 m subtracted (the seed's make-up for
    the camera delay while moving);
 3. the cone's foot (u = (x1+x2)/2, v = y2) back-projected with the pinhole model;
-4. gates by 3D geometry: every left-side cone with every right-side cone 0.6-2.5 m apart
-   (in the floor plane) whose joining line is not too skewed towards the optical axis,
+4. gates by 3D geometry (SPEC section 1's operational definition): every left-side cone with
+   every right-side cone 0.6-2.5 m apart (in the floor plane) whose joining segment crosses
+   the way -- the angle between the segment's normal and the camera's line of sight to its
+   midpoint below 60 degrees; cones in a line along the view (a slalom) stay single cones --
    taken greedily narrowest first, each cone in one gate at most (not the seed's closest red
    and closest yellow taken independently, which mixes gates in a slalom); each cone left
    over gets a virtual partner 6 x its box width (in metres at its depth) to its missing
@@ -61,7 +63,7 @@ class WaypointParams:
     virtual_offset_widths: float = 6.0        # virtual partner at this many box widths
     gate_min_width_m: float = GATE_MIN_WIDTH_M
     gate_max_width_m: float = GATE_MAX_WIDTH_M
-    max_gate_skew_rad: float = math.radians(70.0)  # cone-cone line vs the camera's y axis
+    max_gate_normal_rad: float = math.radians(60.0)  # gate normal vs the line of sight (SPEC 1)
     require_below_camera: bool = True         # drop gates whose midpoint has z >= 0
     floor_z_m: float = -0.24                  # target z after the check (camera height)
     direction_arrow_m: float = 0.3            # length of the visualised direction (m)
@@ -221,22 +223,35 @@ def _direction(left: Vec3, right: Vec3) -> float:
     return math.atan2(-dx, dy)
 
 
+def normal_to_sight(a: Vec3, b: Vec3) -> float:
+    """Angle (rad, 0..pi/2) between the normal of the floor segment a-b and the line of sight
+    from the camera (the origin) to its midpoint: 0 when the segment crosses the view square
+    on, pi/2 when it lies along the line of sight."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    mx, my = (a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0
+    seg, sight = math.hypot(dx, dy), math.hypot(mx, my)
+    if seg <= 0.0 or sight <= 0.0:
+        return math.pi / 2.0
+    along = abs(dx * mx + dy * my) / (seg * sight)   # |cos| of segment vs sight
+    return math.asin(min(1.0, along))
+
+
 def pair_cones(cones: Sequence[LocatedCone], params: WaypointParams = DEFAULT_PARAMS
                ) -> Tuple[List[Tuple[LocatedCone, LocatedCone]], List[LocatedCone]]:
     """Pair left-side with right-side cones into gates: (left, right) pairs and the cones left
-    over. Candidates are 0.6-2.5 m apart in the floor plane with a joining line at most
-    ``max_gate_skew_rad`` from the camera's y axis; taken narrowest first, one gate per cone."""
+    over. Candidates are 0.6-2.5 m apart in the floor plane and cross the way (the angle
+    between their segment's normal and the line of sight to its midpoint,
+    :func:`normal_to_sight`, at most ``max_gate_normal_rad``); taken narrowest first, one gate
+    per cone. Cones in a line along the view are single cones, whatever their spacing."""
     lefts = [c for c in cones if c.side is Side.LEFT]
     rights = [c for c in cones if c.side is Side.RIGHT]
     cand = []
     for a in lefts:
         for b in rights:
-            dx, dy = a.point[0] - b.point[0], a.point[1] - b.point[1]
-            width = math.hypot(dx, dy)
+            width = math.hypot(a.point[0] - b.point[0], a.point[1] - b.point[1])
             if not params.gate_min_width_m <= width <= params.gate_max_width_m:
                 continue
-            skew = math.atan2(abs(dx), abs(dy))      # 0: across the view, pi/2: along it
-            if skew > params.max_gate_skew_rad:
+            if normal_to_sight(a.point, b.point) >= params.max_gate_normal_rad:
                 continue
             cand.append((width, a.index, b.index, a, b))
     cand.sort(key=lambda t: (t[0], t[1], t[2]))

@@ -5,11 +5,13 @@ frame) into 2D points that Nav2's obstacle/voxel layer marks as an extra observa
 that NavFn plans by the rules of SPEC section 1:
 
 - points on each cone (centre and a ring of the base radius, 0.075 m);
-- across a gate that the robot has passed: a closed one-way door. With hysteresis, as the
-  simulator's navigation server does: a door closes once the robot is more than
-  ``door_margin_m`` beyond the gate line on its exit side ((robot - midpoint) . direction >
-  margin) and opens again only once the robot is that far back on the entry side, so a door
-  never closes on the robot while it passes through (:class:`DoorState`);
+- across every one-way passage the robot is on the exit side of -- a gate it has passed (a
+  closed one-way door), the side of a single cone that may not be crossed from where the robot
+  is -- points along the passage (:func:`planning.passages.one_way_passages`, shared with the
+  simulator's navigation server). With its hysteresis: a passage closes once the robot is
+  more than ``door_margin_m`` beyond its line and opens again only once the robot is that
+  far back on the entry side, so it never closes on the robot while it passes through
+  (:class:`DoorState`, :class:`planning.passages.PassageState`);
 - on each gate's outer flanks: from each cone outwards along the cone-cone line to the nearest
   occupied map cell (at most ``flank_max_m``), so that the robot never goes around a gate.
 
@@ -25,7 +27,8 @@ from typing import Optional, Protocol, Sequence, Tuple
 import numpy as np
 
 from behaviours.robot import PlanningConstraints
-from planning.rules import CONE_BASE_RADIUS_M, Gate
+from planning.passages import PassageState, one_way_passages, passage_points
+from planning.rules import CONE_BASE_RADIUS_M
 
 
 class OccupancyLookup(Protocol):
@@ -109,36 +112,7 @@ def flank_end(x: float, y: float, ux: float, uy: float, grid: Optional[Occupancy
     return x + ux * max_len, y + uy * max_len
 
 
-def exit_depth(gate: Gate, robot_xy: Tuple[float, float]) -> float:
-    """Signed distance (m) of the robot beyond the gate line along its direction (> 0: exit side)."""
-    m = gate.midpoint
-    d = gate.direction
-    return (robot_xy[0] - m.x) * math.cos(d) + (robot_xy[1] - m.y) * math.sin(d)
-
-
-class DoorState:
-    """Which gates are closed one-way doors, with hysteresis ``margin`` (m)."""
-
-    def __init__(self, margin: float = 0.4):
-        self.margin = margin
-        self._closed: dict = {}
-
-    def closed(self, gate: Gate, robot_xy: Optional[Tuple[float, float]]) -> bool:
-        key = (round(gate.left.x, 3), round(gate.left.y, 3), round(gate.right.x, 3), round(gate.right.y, 3))
-        state = self._closed.get(key, False)
-        if robot_xy is not None:
-            depth = exit_depth(gate, robot_xy)
-            if not state and depth > self.margin:
-                state = True
-            elif state and depth < -self.margin:
-                state = False
-            self._closed[key] = state
-        return state
-
-
-def door_closed(gate: Gate, robot_xy: Optional[Tuple[float, float]], margin: float = 0.0) -> bool:
-    """Without memory: the robot is more than ``margin`` beyond the gate on its exit side."""
-    return robot_xy is not None and exit_depth(gate, robot_xy) > margin
+DoorState = PassageState  # which one-way passages are closed, with hysteresis (planning.passages)
 
 
 def constraint_points(constraints: PlanningConstraints, robot_xy: Optional[Tuple[float, float]],
@@ -146,7 +120,7 @@ def constraint_points(constraints: PlanningConstraints, robot_xy: Optional[Tuple
                       params: ConstraintParams = ConstraintParams(),
                       doors: Optional[DoorState] = None) -> np.ndarray:
     """All constraint points, (N, 2) float array in the map frame (m). ``doors`` keeps the
-    hysteresis between calls; without it a door is closed past ``params.door_margin_m``."""
+    hysteresis between calls; without it a passage is closed past ``params.door_margin_m``."""
     parts = []
     sp = params.spacing_m
     for cone in constraints.cones:
@@ -163,10 +137,14 @@ def constraint_points(constraints: PlanningConstraints, robot_xy: Optional[Tuple
         parts.append(_segment(l.x, l.y, ex, ey, sp))
         ex, ey = flank_end(r.x, r.y, -ux, -uy, grid, params.flank_max_m, sp)
         parts.append(_segment(r.x, r.y, ex, ey, sp))
-        closed = doors.closed(gate, robot_xy) if doors is not None else \
-            door_closed(gate, robot_xy, params.door_margin_m)
-        if closed:
-            parts.append(_segment(l.x, l.y, r.x, r.y, sp))
+    cells = grid if hasattr(grid, "occupied") else None  # where single cones' cuts end
+    passages = one_way_passages(constraints.cones, [g for g in constraints.gates if g.width > 1e-6], cells)
+    if doors is not None:
+        closed = doors.update(passages, robot_xy)
+    else:
+        closed = [robot_xy is not None and p.depth(*robot_xy) > params.door_margin_m for p in passages]
+    parts.append(passage_points(passages, closed, sp))
+    parts = [p for p in parts if len(p)]
     if not parts:
         return np.zeros((0, 2))
     return np.vstack(parts)

@@ -3,7 +3,8 @@
 Owns goal life cycles (pending -> active -> succeeded | failed | canceled; a new goal preempts
 the running one, which ends CANCELED; results by goal id), global planning with
 ``planning.plan_path`` on ``planning.build_costmap`` (the map + the known cones and gates,
-one-way doors closed as seen from the estimated pose) plus the lidar's local obstacles,
+one-way passages -- gate doors and the sides of single cones, planning.passages -- closed as
+seen from the estimated pose) plus the lidar's local obstacles,
 replanning at ``replan_hz`` when something changed and at once when blocked, a regulated
 pure-pursuit follower with rotate-to-heading, Nav2's goal checker (xy tolerance, yaw
 ignored) and progress checker (``progress_min_m`` within ``progress_window_s``).
@@ -35,6 +36,7 @@ from mission.sim.params import BaseParams, NavParams
 from mission.sim.world import StaticMap
 from planning.costmap import build_costmap
 from planning.geometry import Pose2D
+from planning.passages import PassageState, one_way_passages, passage_points
 from planning.planner import plan_path
 from planning.rules import CONE_BASE_RADIUS_M
 
@@ -55,17 +57,6 @@ class _Goal:
 def _length(points: np.ndarray) -> float:
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     return float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
-
-
-def _door_points(gates, step: float) -> np.ndarray:
-    """Points every ``step`` m along the segments between each gate's cones (map frame)."""
-    out = []
-    for g in gates:
-        a, b = g.left, g.right
-        n = max(2, int(math.hypot(a.x - b.x, a.y - b.y) / step) + 2)
-        f = np.linspace(0.0, 1.0, n)
-        out.append(np.stack([a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)], axis=1))
-    return np.vstack(out)
 
 
 class NavigationServer:
@@ -100,7 +91,8 @@ class NavigationServer:
         self._odom_pose = Pose2D(0.0, 0.0, 0.0)
         self._checked_layer = -1
         self._doors_cache = None
-        self._door_state: list = []
+        self._passages_cache = None
+        self._door_state = PassageState(params.door_margin_m)
         self._cone_xy = np.zeros((0, 2))
         self.safety = SafetyLayer(params, base, robot_radius)
         self._plan_cones = self._cone_xy
@@ -178,39 +170,28 @@ class NavigationServer:
         self.layer.update(scan, est_pose, self.view)
 
     # -- planning -----------------------------------------------------------------------------
+    def _passages(self) -> list:
+        """The one-way passages of the known cones and gates (planning.passages), per
+        constraints version."""
+        if self._passages_cache is None or self._passages_cache[0] != self._cversion:
+            c = self.constraints
+            self._passages_cache = (self._cversion, one_way_passages(c.cones, c.gates, self.grid))
+        return self._passages_cache[1]
+
     def _doors(self, xy) -> tuple:
-        """Which gates are closed one-way doors now: a gate closes once the robot is more than
-        ``door_margin_m`` beyond its line on the exit side, and opens again only once the robot
-        is that far back on the entry side (hysteresis: a door never closes on the robot
-        while it passes through)."""
-        if not self.constraints.gates:
+        """Which one-way passages (gate doors, halves of single cones' cuts) are closed now: a
+        passage closes once the robot is more than ``door_margin_m`` beyond its line on the
+        exit side, and opens again only once the robot is that far back on the entry side
+        (hysteresis: a passage never closes on the robot while it passes through)."""
+        passages = self._passages()
+        if not passages:
             return ()
         ck = (self._cversion, round(xy[0], 2), round(xy[1], 2))
         if self._doors_cache is not None and self._doors_cache[0] == ck:
             return self._doors_cache[1]
-        m = self.p.door_margin_m
-        out = []
-        states = []
-        for g in self.constraints.gates:
-            mid = g.midpoint
-            s = (xy[0] - mid.x) * math.cos(g.direction) + (xy[1] - mid.y) * math.sin(g.direction)
-            state = None  # the same door as before (its estimate moves a little): same state
-            best = 0.5
-            for px, py, pst in self._door_state:
-                d = math.hypot(px - mid.x, py - mid.y)
-                if d < best:
-                    best, state = d, pst
-            if state is None:
-                state = s > 0.0
-            if s > m:
-                state = True
-            elif s < -m:
-                state = False
-            states.append((mid.x, mid.y, state))
-            out.append(state)
-        self._door_state = states
-        self._doors_cache = (ck, tuple(out))
-        return tuple(out)
+        out = tuple(self._door_state.update(passages, xy))
+        self._doors_cache = (ck, out)
+        return out
 
     def _costmap_key(self, xy) -> tuple:
         """What the global costmap depends on: the constraints and which one-way doors are
@@ -218,13 +199,11 @@ class NavigationServer:
         return (self._cversion, self._doors(xy))
 
     def _global_costmap(self, xy):
-        gates = list(self.constraints.gates)
         key = self._costmap_key(xy)
         if key != self._cm_key:
-            cm = build_costmap(self.grid, self.constraints.cones, gates, robot_xy=None)
-            closed = [g for g, shut in zip(gates, key[1]) if shut]
-            if closed:
-                cm = cm.with_obstacle_points(_door_points(closed, 0.25 * self.map.res))
+            cm = build_costmap(self.grid, self.constraints.cones, list(self.constraints.gates), robot_xy=None)
+            if any(key[1]):
+                cm = cm.with_obstacle_points(passage_points(self._passages(), key[1], 0.25 * self.map.res))
             self._cm = cm
             self._cm_key = key
         return self._cm, key

@@ -59,7 +59,7 @@
         virtual_offset_widths: 6.0
         gate_min_width_m: 0.6
         gate_max_width_m: 2.5
-        max_gate_skew_rad: 1.2217304763960306
+        max_gate_normal_rad: 1.0471975511965976
         require_below_camera: true
         floor_z_m: -0.24
         direction_arrow_m: 0.3
