@@ -42,7 +42,6 @@ from planning.rules import DEFAULT_SIDES, Cone, Gate, Side, side_of
 PASS_RADIUS_M = 1.5          # SPEC section 1: a cone is passed only within 1.5 m
 CUT_REACH_M = PASS_RADIUS_M + 0.1   # a single cone's cut ends at a wall or this far
 CUT_SEARCH_M = 4.0           # walls farther than this do not steer the cut's orientation
-CUT_ANGLES = 36              # orientations tried for a cut (every 5 degrees)
 SAME_CONE_M = 0.3            # a cone this close to a gate's cone is that cone, not a single one
 MATCH_RADIUS_M = 0.5         # the same passage between calls: midpoint this close, same way
 
@@ -104,14 +103,35 @@ def wall_distances(grid, x: float, y: float, angles: np.ndarray, reach: float) -
 
 
 def cut_direction(grid, cone: Cone) -> float:
-    """Heading (rad, in [0, pi)) of the shortest wall-to-wall line through ``cone``: the
-    corridor's cross-section there (walls counted up to ``CUT_SEARCH_M``); without walls
-    near, the line towards the nearest wall; ties go to the smallest heading."""
-    phis = np.arange(CUT_ANGLES) * (math.pi / CUT_ANGLES)
-    fwd = wall_distances(grid, cone.x, cone.y, phis, CUT_SEARCH_M)
-    back = wall_distances(grid, cone.x, cone.y, phis + math.pi, CUT_SEARCH_M)
-    score = np.round(fwd + back, 6) + 1e-3 * np.round(np.minimum(fwd, back), 6)
-    return float(phis[int(np.argmin(score))])
+    """Heading (rad, in [0, pi)) of the line from ``cone`` towards the nearest occupied cells
+    within ``CUT_SEARCH_M`` (the mean axis of those within one cell of the nearest): across a
+    corridor, its cross-section through the cone (the nearest wall of a straight corridor lies
+    square to it). No wall near (or no grid): pi/2."""
+    if grid is None:
+        return math.pi / 2.0
+    occ = np.asarray(grid.occupied)
+    res = float(grid.resolution)
+    ox, oy = float(grid.origin[0]), float(grid.origin[1])
+    n = int(math.ceil(CUT_SEARCH_M / res))
+    cx, cy = int(math.floor((cone.x - ox) / res)), int(math.floor((cone.y - oy) / res))
+    x0, x1 = max(cx - n, 0), min(cx + n + 1, occ.shape[1])
+    y0, y1 = max(cy - n, 0), min(cy + n + 1, occ.shape[0])
+    if x0 >= x1 or y0 >= y1:
+        return math.pi / 2.0
+    iy, ix = np.nonzero(occ[y0:y1, x0:x1])
+    if iy.size == 0:
+        return math.pi / 2.0
+    dx = ox + (ix + x0 + 0.5) * res - cone.x
+    dy = oy + (iy + y0 + 0.5) * res - cone.y
+    d = np.hypot(dx, dy)
+    near = d <= float(d.min()) + res   # the nearest wall cells (both walls when centred)
+    if d.min() > CUT_SEARCH_M:
+        return math.pi / 2.0
+    a2 = 2.0 * np.arctan2(dy[near], dx[near])   # an axis, not a heading: average doubled angles
+    c, s2 = float(np.round(np.cos(a2).sum(), 9)), float(np.round(np.sin(a2).sum(), 9))
+    if c == 0.0 and s2 == 0.0:
+        return math.pi / 2.0
+    return (0.5 * math.atan2(s2, c)) % math.pi
 
 
 def single_cone_passages(cone: Cone, grid=None, sides: Mapping[str, Side] = DEFAULT_SIDES,

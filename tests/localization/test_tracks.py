@@ -278,3 +278,31 @@ def test_single_cone_target_is_clamped_into_free_space():
     # numpy scalars in observations are fine
     tracker.update([gate_obs((np.float32(3.0), np.float32(-1.0)), (3.0, -2.4), 0.1, virtual="right")])
     assert tr.n_obs == 2
+
+
+def test_single_cone_aim_is_in_its_legal_gap_never_at_a_wall():
+    grid = _corridor_grid()  # walls at y = -1.55 and y = 1.55 (0.1 m cells), free between
+    tracker = GateTracker(TrackParams(confirm_after=1), grid=grid)
+    # a red cone on the centre line, seen going +x: its virtual partner 0.9 m to its right
+    tracker.update([gate_obs((3.0, 0.0), (3.0, -0.9), 0.0, virtual="right")])
+    (tr,) = tracker.tracks
+    aim = tr.target
+    assert aim.x == pytest.approx(3.0) and -0.75 <= aim.y <= -0.25   # right of the cone (legal side)
+    assert tr.aimable and tracker.targets_ahead(Pose2D(0.0, 0.0, 0.0)) == [tr]
+    # the partner's midpoint beyond the middle of the gap is pulled back to at most the middle
+    deep = GateTracker(TrackParams(confirm_after=1), grid=grid)
+    deep.update([gate_obs((3.0, 0.0), (3.0, -2.8), 0.0, virtual="right")])
+    wall_gap = 1.5 - 0.0   # first non-free cell south of the cone starts at y = -1.5
+    assert -0.5 * wall_gap - 0.03 <= deep.tracks[0].target.y < -0.25
+    assert deep.tracks[0].target.y + 1.5 >= TrackParams().target_clearance
+
+
+def test_single_cone_without_room_on_its_side_is_a_constraint_not_a_target():
+    grid = _corridor_grid()
+    tracker = GateTracker(TrackParams(confirm_after=1), grid=grid)
+    # a red cone 0.3 m off the south wall: no point 0.25 m from it and 0.2 m from the wall
+    tracker.update([gate_obs((3.0, -1.2), (3.0, -2.1), 0.0, virtual="right")])
+    (tr,) = tracker.tracks
+    assert tr.legal and not tr.aimable
+    assert tracker.targets_ahead(Pose2D(0.0, 0.0, 0.0)) == []
+    assert [c.colour for c in tracker.planning_constraints().cones] == ["red"]

@@ -9,7 +9,7 @@ from perception.camera import CameraModel
 from perception.detection import Detection
 from perception.synthetic import SceneCone, cone_polygon, render_scene
 from perception.waypoint import (WaypointParams, box_rejection, compute_gates, gate_to_map, locate_cones,
-                                 nearest_gate, pair_cones, roi_depth)
+                                 nearest_gate, normal_to_sight, pair_cones, roi_depth)
 from planning.geometry import Pose2D
 from planning.rules import Cone, Side, make_gate
 
@@ -206,6 +206,38 @@ def test_cones_along_the_view_are_not_a_gate():
     dets = [cone_det(2.0, 0.0, "yellow"), cone_det(3.0, 0.05, "red")]
     gates = compute_gates(dets, CAM, params=NO_OFFSET)
     assert len(gates) == 2 and all(g.is_single_cone for g in gates)
+
+
+def test_gate_means_its_segment_crosses_the_line_of_sight():
+    # SPEC section 1: a gate when the angle between its segment's normal and the line of sight
+    # to its midpoint is below 60 degrees, whatever the camera's own heading
+    assert normal_to_sight((2.0, 0.5, 0.0), (2.0, -0.5, 0.0)) == pytest.approx(0.0, abs=1e-12)
+    assert normal_to_sight((2.0, 0.0, 0.0), (3.0, 0.0, 0.0)) == pytest.approx(math.pi / 2)
+    # slalom cones 1.6 m apart along a corridor, seen with the robot turned 25 degrees
+    # towards them: the camera's y axis is 65 degrees off the segment, the line of sight
+    # runs along it -> two single cones
+    yaw = math.radians(25.0)
+
+    def seen(x, y):  # a map point with the camera at (0, -0.4) heading `yaw`
+        dx, dy = x, y + 0.4
+        return dx * math.cos(yaw) + dy * math.sin(yaw), -dx * math.sin(yaw) + dy * math.cos(yaw)
+
+    dets = [cone_det(*seen(1.4, 0.0), "red"), cone_det(*seen(3.0, 0.0), "yellow")]
+    gates = compute_gates(dets, CAM, params=NO_OFFSET)
+    assert len(gates) == 2 and all(g.is_single_cone for g in gates)
+    # a real gate seen 40 degrees off the optical axis, square to its line of sight: a gate
+    c, s = math.cos(math.radians(40.0)), math.sin(math.radians(40.0))
+    mx, my = 2.5 * c, 2.5 * s
+    dets = [cone_det(mx - 0.5 * s, my + 0.5 * c, "red"), cone_det(mx + 0.5 * s, my - 0.5 * c, "yellow")]
+    gates = compute_gates(dets, CAM, params=NO_OFFSET)
+    assert len(gates) == 1 and not gates[0].is_single_cone
+    # straight ahead but turned 40 degrees against the line of sight: still a gate (< 60)
+    dets = [cone_det(2.5 - 0.5 * s, 0.5 * c, "red"), cone_det(2.5 + 0.5 * s, -0.5 * c, "yellow")]
+    gates = compute_gates(dets, CAM, params=NO_OFFSET)
+    assert len(gates) == 1 and not gates[0].is_single_cone
+    # the threshold is configurable
+    strict = replace(NO_OFFSET, max_gate_normal_rad=math.radians(20.0))
+    assert all(g.is_single_cone for g in compute_gates(dets, CAM, params=strict))
 
 
 def test_slalom_gates_are_paired_by_geometry_not_by_closest_colour():
