@@ -7,9 +7,16 @@ rad), a scan (see localization.scan; the lidar pose in base_link inside it), the
 AMCL's own covariance stays confidently small after a silent kidnap, so the core of the
 value is the scan: after a kidnap the scan no longer lines up with the map at the estimate.
 
-    match   = fraction of the usable beams (finite, inside (range_min, range_max), up to
-              ``max_beams`` of them) whose endpoint at the estimated pose lies within
-              ``hit_tolerance`` (0.2 m) of an occupied map cell
+    match   = fraction of the informative beams whose endpoint at the estimated pose lies
+              within ``hit_tolerance`` (0.2 m) of an occupied map cell. Of the usable beams
+              (finite, inside (range_min, range_max), up to ``max_beams`` of them), a beam
+              that misses is traced on the map (localization.raycast): one that ends more
+              than ``hit_tolerance`` short of the first mapped wall along it is consistent
+              with the map -- a person or a box the map does not have: its run of short beams
+              at most ``max_occluder_m`` (1.0 m) across -- and is left out;
+              informative are the hits and the beams that reach through a mapped wall. So a
+              scan partly blocked by people keeps its health at the true pose, while at a
+              wrong pose the beams that run through walls still pull it down
     spread  = exp(-((sigma_xy / spread_xy_scale)^2 + (sigma_yaw / spread_yaw_scale)^2) / 2)
               from the covariance (1 when none is given); sigma_xy is the square root of the
               largest eigenvalue of its (x, y) block. The scales (1.0 m, 0.6 rad) are wide on
@@ -30,7 +37,8 @@ blocked) gives no value and leaves the verdict as it was.
 
 Why 0.5: with the seed's lidar (sigma 0.03 m) and a tracking error of a few cm, the match
 fraction at the true pose is >= 0.9 wherever the mapped walls are in view (unmapped
-obstacles lower it by their share of the beams); at a wrong pose it falls to 0.1-0.4
+obstacles only remove beams from it; with fewer informative beams the margin narrows: with a
+third of the scan hidden by people, wrong poses in the test room score up to about 0.5); at a wrong pose it falls to 0.1-0.4
 except where the scan is truly ambiguous (a straight corridor shifted along its axis).
 ``benchmarks/bench_mcl.py --health`` prints both distributions for a map.
 """
@@ -44,10 +52,12 @@ from typing import Optional
 import numpy as np
 
 from localization.field import DistanceField
-from localization.scan import beam_endpoints_base
+from localization.raycast import cast_rays
+from localization.scan import beam_endpoints_base, sensor_pose_of
 from planning.geometry import Pose2D
 
 HEALTH_THRESHOLD = 0.5
+OCCLUDER_GAP_M = 0.3   # short beams' endpoints closer than this belong to one occluder
 
 
 @dataclass
@@ -56,6 +66,8 @@ class HealthParams:
 
     hit_tolerance: float = 0.2
     max_beams: int = 180
+    short_beams_neutral: bool = True   # beams ending short of the map (occluders) are not misses
+    max_occluder_m: float = 1.0        # ... when they make up an object at most this wide
     min_beams: int = 10
     spread_xy_scale: float = 1.0
     spread_yaw_scale: float = 0.6
@@ -65,17 +77,55 @@ class HealthParams:
 
 
 def scan_match_fraction(field: DistanceField, pose: Pose2D, scan, hit_tolerance: float = 0.2,
-                        max_beams: Optional[int] = 180) -> tuple[float, int]:
-    """Fraction of usable beams whose endpoint at ``pose`` is within ``hit_tolerance`` of an
-    occupied cell, and the number of beams used. ``(nan, 0)`` without usable beams."""
-    pts, _ = beam_endpoints_base(scan, max_beams=max_beams)
+                        max_beams: Optional[int] = 180, short_beams_neutral: bool = True,
+                        max_occluder_m: float = 1.0) -> tuple[float, int]:
+    """Fraction of the informative beams whose endpoint at ``pose`` is within ``hit_tolerance``
+    of an occupied cell, and the number of informative beams. ``(nan, 0)`` without any.
+
+    With ``short_beams_neutral`` (default) a beam that misses is traced on the map from the
+    lidar at ``pose``: one that ends more than ``hit_tolerance`` short of the first mapped wall
+    along it (a person, a box: something the map does not have) is consistent with the map
+    and left out -- when it belongs to a compact run of such beams (endpoints in angle order at
+    most ``OCCLUDER_GAP_M`` apart, the run at most ``max_occluder_m`` across): a person or a
+    box, not a stretch of wall where the map has none (at a wrong pose whole walls end short).
+    Informative are the hits and the other misses. Without ``short_beams_neutral`` every
+    usable beam counts (the hit fraction)."""
+    pts, ranges = beam_endpoints_base(scan, max_beams=max_beams)
     if pts.shape[0] == 0:
         return float("nan"), 0
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     ex = pose.x + c * pts[:, 0] - s * pts[:, 1]
     ey = pose.y + s * pts[:, 0] + c * pts[:, 1]
-    d = field.distance(ex, ey)
-    return float(np.mean(d <= hit_tolerance)), int(pts.shape[0])
+    hit = field.distance(ex, ey) <= hit_tolerance
+    n = int(pts.shape[0])
+    if short_beams_neutral and not hit.all():
+        miss = np.flatnonzero(~hit)
+        sp = sensor_pose_of(scan)
+        lidar = Pose2D(pose.x + c * sp.x - s * sp.y, pose.y + s * sp.x + c * sp.y, pose.yaw + sp.yaw)
+        # beam headings in the lidar frame, from the base-frame endpoints
+        bx, by = pts[miss, 0] - sp.x, pts[miss, 1] - sp.y
+        angles = np.arctan2(by, bx) - sp.yaw
+        expected = cast_rays(field, lidar, angles, float(scan.range_max))
+        short = (ranges[miss] < expected - hit_tolerance) & field.is_free(ex[miss], ey[miss])
+        short[short] = _compact(pts[miss[short]], max_occluder_m)
+        n -= int(np.count_nonzero(short))
+        if n == 0:
+            return float("nan"), 0
+    return float(np.count_nonzero(hit)) / n, n
+
+
+def _compact(points: np.ndarray, max_extent: float) -> np.ndarray:
+    """For short beams' endpoints (base frame, in angle order): whether each one belongs to a
+    run (neighbours at most ``OCCLUDER_GAP_M`` apart) no more than ``max_extent`` m across."""
+    out = np.zeros(len(points), dtype=bool)
+    start = 0
+    for k in range(1, len(points) + 1):
+        if k == len(points) or math.hypot(*(points[k] - points[k - 1])) > OCCLUDER_GAP_M:
+            run = points[start:k]
+            extent = float(np.max(np.hypot(*(run[:, None, :] - run[None, :, :]).transpose(2, 0, 1))))
+            out[start:k] = extent <= max_extent
+            start = k
+    return out
 
 
 def spread_from_cov(cov: np.ndarray) -> tuple[float, float]:
@@ -105,7 +155,8 @@ def health_value(field: DistanceField, pose: Pose2D, scan, cov: Optional[np.ndar
     ``Estimate.cluster_weight``; 1 for AMCL, which does not publish it).
     """
     p = params or HealthParams()
-    frac, n = scan_match_fraction(field, pose, scan, p.hit_tolerance, p.max_beams)
+    frac, n = scan_match_fraction(field, pose, scan, p.hit_tolerance, p.max_beams, p.short_beams_neutral,
+                                  p.max_occluder_m)
     if n < p.min_beams:
         return None
     if spread is None and cov is not None:

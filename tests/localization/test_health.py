@@ -33,6 +33,36 @@ def test_match_fraction_high_at_truth_low_elsewhere(room):
         assert scan_match_fraction(field, wrong, scan)[0] < 0.5
 
 
+def test_beams_ending_short_of_the_map_do_not_count_against_it(room):
+    # people round the robot block a third of the scan: at the true pose the beams that end
+    # on them are consistent with the map (something unmapped in front of a wall), at a wrong
+    # pose the beams that run through mapped walls still pull the match down
+    grid, field = room
+    from tests.localization.loc_helpers import StubGrid, _box
+    occ = grid.occupied.copy()
+    for x0, y0 in ((1.6, 2.0), (0.9, 2.9), (0.3, 1.4), (1.3, 1.1)):   # four people, 0.4 m wide
+        _box(occ, grid.resolution, grid.origin, x0, y0, x0 + 0.4, y0 + 0.4)
+    crowded = DistanceField(StubGrid(occ, grid.resolution, grid.origin, unknown=grid.unknown))
+    truth = Pose2D(1.0, 2.0, 0.3)
+    scan = simulate_scan(crowded, truth, lidar_pose(), noise_std=0.03, rng=np.random.default_rng(2))
+    old, n_all = scan_match_fraction(field, truth, scan, short_beams_neutral=False)
+    frac, n = scan_match_fraction(field, truth, scan)
+    assert old < 0.75 and n < 0.8 * n_all          # the people hide a good share of the walls
+    assert frac > 0.95
+    assert health_value(field, truth, scan) > 0.9
+    # fewer informative beams narrow the margin (documented in localization/health.py)
+    for wrong in (Pose2D(5.5, 1.2, -2.5), Pose2D(1.0, 2.0, 1.3), Pose2D(2.0, 2.6, 0.3)):
+        assert scan_match_fraction(field, wrong, scan)[0] < 0.6
+    # a long stretch of short beams is not a person: a wall where the map has none counts
+    wall = grid.occupied.copy()
+    _box(wall, grid.resolution, grid.origin, 2.9, -0.6, 3.0, 3.2)     # a 3.8 m partition
+    walled = DistanceField(StubGrid(wall, grid.resolution, grid.origin, unknown=grid.unknown))
+    scan = simulate_scan(walled, truth, lidar_pose(), noise_std=0.03, rng=np.random.default_rng(2))
+    assert scan_match_fraction(field, truth, scan, max_occluder_m=1e9)[0] == 1.0
+    frac, n = scan_match_fraction(field, truth, scan)
+    assert frac < 0.9 and frac <= scan_match_fraction(field, truth, scan, short_beams_neutral=False)[0] + 0.05
+
+
 def test_match_fraction_ignores_max_range_and_invalid_beams(room):
     _, field = room
     truth = Pose2D(1.0, 2.0, 0.3)
