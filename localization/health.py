@@ -53,7 +53,7 @@ import numpy as np
 
 from localization.field import DistanceField
 from localization.raycast import cast_rays
-from localization.scan import beam_endpoints_base, sensor_pose_of
+from localization.scan import beam_endpoints_base
 from planning.geometry import Pose2D
 
 HEALTH_THRESHOLD = 0.5
@@ -100,7 +100,7 @@ def scan_match_fraction(field: DistanceField, pose: Pose2D, scan, hit_tolerance:
     n = int(pts.shape[0])
     if short_beams_neutral and not hit.all():
         miss = np.flatnonzero(~hit)
-        sp = sensor_pose_of(scan)
+        sp = scan.sensor_pose
         lidar = Pose2D(pose.x + c * sp.x - s * sp.y, pose.y + s * sp.x + c * sp.y, pose.yaw + sp.yaw)
         # beam headings in the lidar frame, from the base-frame endpoints
         bx, by = pts[miss, 0] - sp.x, pts[miss, 1] - sp.y
