@@ -132,6 +132,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
         "(-inf: none)", "HandleKidnap", _NEVER),
     Key("relocalization_request", float, "time of the latest kidnap that needs relocalization (-inf: none)",
         "HandleKidnap", _NEVER),
+    Key("kidnap_sensed", bool, "the latest kidnap was a lift (sensed), not a loss of health (silent)",
+        "HandleKidnap", False),
     Key("relocalization_done", float, "time relocalization last succeeded (-inf: never)", "Relocalize",
         _NEVER),
     Key("relocalization_failed", bool, "relocalization gave up: the mission ends localization_lost",

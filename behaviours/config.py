@@ -110,9 +110,17 @@ class RelocalizeConfig:
     turn_rate_rad_s: float = 0.6  # turn in place when there is no room for the circle
     room_margin_m: float = 0.1  # clearance needed beyond circle diameter + robot radius
     robot_radius_m: float = 0.175
-    max_attempts: int = 3  # failed manoeuvres before the mission ends `localization_lost`
+    max_attempts: int = 6  # failed manoeuvres before the mission ends `localization_lost`
+    time_limit_s: float = 120.0  # ... or this long relocalizing, whatever the attempts
     request_timeout_s: float = 5.0  # bound on the relocalization service call
     settle_s: float = 1.0  # health must stay good this long before success
+    local_std_xy_m: float = 1.0  # a loss with no sensed kidnap: first around the last estimate
+    local_std_yaw_rad: float = 0.8  # ... with this spread
+    local_check_s: float = 5.0  # an attempt around a pose still unhealthy after this goes global
+    retry_std_xy_m: float = 0.3  # a retry around a healthy current estimate near the prior
+    retry_std_yaw_rad: float = 0.3
+    trusted_prior_m: float = 3.0  # "near the prior": the current estimate within this
+    recheck_window_s: float = 30.0  # a loss this soon after relocalizing: that one is not trusted
 
 
 @dataclass(frozen=True)

@@ -22,18 +22,19 @@ class HandleKidnap(MissionBehaviour):
 
     Blackboard:
         reads: ``kidnapped``
-        writes: ``relocalization_request``, ``observation_clear_request``
+        writes: ``relocalization_request``, ``observation_clear_request``, ``kidnap_sensed``
     """
 
     NAME = "handle kidnap"
     READS = ("kidnapped",)
-    WRITES = ("relocalization_request", "observation_clear_request")
+    WRITES = ("relocalization_request", "observation_clear_request", "kidnap_sensed")
 
     def initialise(self) -> None:
         now = self.now()
         self.robot.stop()
         self.bb.observation_clear_request = now
         self.bb.relocalization_request = now
+        self.bb.kidnap_sensed = bool(self.bb.kidnapped)
         kind = "sensed" if self.bb.kidnapped else "silent"
         self.feedback_message = f"{kind} kidnap: stopped, relocalization requested"
         self.context.event("kidnap_detected", kind=kind)

@@ -1,4 +1,5 @@
-"""relocalize: re-initialise localization and move so that it converges."""
+"""relocalize: re-initialise localization (locally first when the prior is trusted) and move so
+that it converges."""
 from __future__ import annotations
 
 import math
@@ -9,6 +10,7 @@ from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.robot import ServiceCall
+from localization.health import HEALTH_THRESHOLD
 
 
 class Phase(Enum):
@@ -22,26 +24,50 @@ class Phase(Enum):
     GAVE_UP = "gave_up"
 
 
-class Relocalize(MissionBehaviour):
-    """relocalize -- global re-initialisation, a manoeuvre, a pause; up to ``max_attempts``.
+class AttemptKind(str, Enum):
+    """Which re-initialisation an attempt asks for (see :class:`Relocalize`)."""
 
-    One attempt: ask the backend for a global re-initialisation (bounded by
-    ``request_timeout_s``), then the seed's manoeuvre -- a circle of radius
-    ``circle_radius_m`` at ``circle_speed_m_s`` (one full turn) where the scan shows room
-    for it, otherwise one turn in place -- then stand still for ``pause_fraction`` of the
-    manoeuvre's time to look for cones. SUCCESS when localization health is back (not
-    ``lost``) for ``settle_s`` at the end of an attempt: ``relocalization_done`` is written,
-    which releases the latch. After ``max_attempts`` failed attempts the behaviour writes
-    ``relocalization_failed`` (the mission ends with reason ``localization_lost`` instead of
-    driving blind) and holds the robot still.
+    LOCAL = "local"      # around the prior, wide
+    RETRY = "retry"      # around a healthy current estimate near the prior, narrow
+    GLOBAL = "global"    # over the whole map
+
+    def __str__(self) -> str:
+        return self.value
+
+
+class Relocalize(MissionBehaviour):
+    """relocalize -- re-initialise localization, a manoeuvre, a pause; until health is back,
+    bounded by ``max_attempts`` and ``time_limit_s``.
+
+    One attempt: ask the backend for a re-initialisation (bounded by ``request_timeout_s``),
+    then the seed's manoeuvre -- a circle of radius ``circle_radius_m`` at
+    ``circle_speed_m_s`` (one full turn) where the scan shows room for it, otherwise one turn
+    in place -- then stand still for ``pause_fraction`` of the manoeuvre's time to look for
+    cones. Which re-initialisation (:class:`AttemptKind`):
+
+    * a loss of health with no sensed kidnap (``kidnap_sensed`` False) and not within
+      ``recheck_window_s`` of the last success has a trusted *prior*, the estimate when the
+      branch started: the first attempt is **local**, around it with ``local_std_xy_m`` /
+      ``local_std_yaw_rad``; the second, when the current estimate is healthy and within
+      ``trusted_prior_m`` of the prior, a **retry** around that estimate (``retry_std_*``),
+      so that a good estimate is not thrown away; any later one **global**. An attempt around
+      a pose whose health is still below the threshold after ``local_check_s`` gives way to
+      the next attempt at once;
+    * a sensed kidnap, or a loss soon after a relocalization (health contradicting it): every
+      attempt is **global** (the backend commits to an unambiguous hypothesis only).
+
+    SUCCESS when localization is back (not ``lost``) for ``settle_s`` at the end of an
+    attempt: ``relocalization_done`` is written, which releases the latch. When the attempts
+    or the time run out the behaviour writes ``relocalization_failed`` (the mission ends with
+    reason ``localization_lost`` instead of driving blind) and holds the robot still.
 
     Blackboard:
-        reads: ``lost``, ``clearance_m``
+        reads: ``lost``, ``clearance_m``, ``pose``, ``kidnap_sensed``
         writes: ``relocalization_done``, ``relocalization_failed``
     """
 
     NAME = "relocalize"
-    READS = ("lost", "clearance_m")
+    READS = ("lost", "clearance_m", "pose", "kidnap_sensed")
     WRITES = ("relocalization_done", "relocalization_failed")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -53,6 +79,9 @@ class Relocalize(MissionBehaviour):
         self.good_since: Optional[float] = None
         self.started = 0.0
         self.mode = "circle"
+        self.prior = None
+        self.kind = AttemptKind.GLOBAL
+        self.attempt_started = 0.0
 
     # -- manoeuvre geometry ----------------------------------------------------------
     def room_for_circle(self) -> bool:
@@ -77,17 +106,37 @@ class Relocalize(MissionBehaviour):
 
     # -- life cycle -------------------------------------------------------------------
     def initialise(self) -> None:
+        cfg = self.config.relocalize
         self.attempt = 0
         self.started = self.now()
-        self.context.event("relocalize_start")
+        pose = self.bb.pose
+        recent = self.started - self.bb.relocalization_done <= cfg.recheck_window_s
+        trusted = pose is not None and not self.bb.kidnap_sensed and not recent
+        self.prior = pose.pose if trusted else None
+        why = "sensed kidnap" if self.bb.kidnap_sensed else ("recheck" if recent else "health")
+        prior = None if self.prior is None else [round(self.prior.x, 4), round(self.prior.y, 4), round(self.prior.yaw, 5)]
+        self.context.event("relocalize_start", why=why, prior=prior)
         self._start_attempt()
+
+    def _choose(self):
+        """(kind, around, std_xy, std_yaw) of the next attempt (see the class doc)."""
+        cfg = self.config.relocalize
+        if self.prior is not None and self.attempt == 1:
+            return AttemptKind.LOCAL, self.prior, cfg.local_std_xy_m, cfg.local_std_yaw_rad
+        pose = self.bb.pose
+        if (self.prior is not None and self.attempt == 2 and pose is not None
+                and pose.health >= HEALTH_THRESHOLD and pose.pose.distance_to(self.prior) <= cfg.trusted_prior_m):
+            return AttemptKind.RETRY, pose.pose, cfg.retry_std_xy_m, cfg.retry_std_yaw_rad
+        return AttemptKind.GLOBAL, None, 0.5, 0.5
 
     def _start_attempt(self) -> None:
         self.attempt += 1
         self.robot.stop()
         self.good_since = None
+        self.attempt_started = self.now()
+        self.kind, around, std_xy, std_yaw = self._choose()
         try:
-            self.call = self.robot.request_relocalization(None)
+            self.call = self.robot.request_relocalization(around, std_xy, std_yaw)
         except Exception as err:  # a failing service is logged; the manoeuvre still helps
             self.call = None
             self.logger.warning(f"relocalization request raised: {err}")
@@ -95,11 +144,26 @@ class Relocalize(MissionBehaviour):
         self.phase = Phase.REQUEST
         self.phase_end = self.now() + self.config.relocalize.request_timeout_s
 
+    def _local_failed(self, now: float) -> bool:
+        """An attempt around a pose whose health is still bad ``local_check_s`` after it began."""
+        if self.kind is AttemptKind.GLOBAL or now - self.attempt_started < self.config.relocalize.local_check_s:
+            return False
+        pose = self.bb.pose
+        return pose is None or pose.health < HEALTH_THRESHOLD
+
+    def _give_up(self) -> Status:
+        self.phase = Phase.GAVE_UP
+        self.bb.relocalization_failed = True
+        self.context.event("localization_lost", attempts=self.attempt)
+        self.feedback_message = "gave up: localization lost"
+        self.robot.stop()
+        return Status.RUNNING
+
     def _begin_motion(self) -> None:
         self.mode = "circle" if self.room_for_circle() else "turn"
         self.phase = Phase.MOVE
         self.phase_end = self.now() + self.manoeuvre_time()
-        self.context.event("relocalize_manoeuvre", mode=self.mode, attempt=self.attempt)
+        self.context.event("relocalize_manoeuvre", mode=self.mode, attempt=self.attempt, kind=str(self.kind))
 
     def update(self) -> Status:
         cfg = self.config.relocalize
@@ -111,6 +175,14 @@ class Relocalize(MissionBehaviour):
             self.good_since = now if self.good_since is None else self.good_since
         else:
             self.good_since = None
+        if now - self.started >= cfg.time_limit_s and self.good_since is None:
+            return self._give_up()
+        if self.phase in (Phase.MOVE, Phase.PAUSE) and self.bb.lost and self._local_failed(now):
+            self.context.event("relocalize_local_failed", attempt=self.attempt, kind=str(self.kind))
+            if self.attempt >= cfg.max_attempts:
+                return self._give_up()
+            self._start_attempt()
+            return Status.RUNNING
         if self.phase is Phase.REQUEST:
             if self.call is None or self.call.done or now >= self.phase_end:
                 if self.call is not None and not self.call.done:
@@ -142,12 +214,8 @@ class Relocalize(MissionBehaviour):
                 self.context.event("relocalized", attempts=self.attempt, duration_s=round(now - self.started, 3))
                 self.feedback_message = f"localized after {self.attempt} attempt(s)"
                 return Status.SUCCESS
-            if self.attempt >= cfg.max_attempts:
-                self.phase = Phase.GAVE_UP
-                self.bb.relocalization_failed = True
-                self.context.event("localization_lost", attempts=self.attempt)
-                self.feedback_message = "gave up: localization lost"
-                return Status.RUNNING
+            if self.attempt >= cfg.max_attempts or now - self.started >= cfg.time_limit_s:
+                return self._give_up()
             self._start_attempt()
         return Status.RUNNING
 

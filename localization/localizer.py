@@ -13,6 +13,14 @@ odometry deltas (so the backend need not expose its odom pose); times are the ba
   seed from the next scan), reset the monitor, open an attempt in the
   :class:`RelocalizationLog`; its convergence closes it (time to converge; the true error
   when the backend passes ``truth``);
+* a *global* re-initialisation commits only to an unambiguous hypothesis: when the
+  :class:`ConvergenceCheck` passes, the scan is matched over the whole map once more
+  (:class:`~localization.scanmatch.GlobalMatcher`); a hypothesis farther than
+  ``RIVAL_DISTANCE_M`` (1 m) or ``RIVAL_YAW_RAD`` (0.5 rad) from the estimate that scores at
+  least ``AMBIGUITY_RATIO`` (0.9) of the best hypothesis near the estimate -- a twin corridor
+  -- keeps the localizer relocalizing (``relocalization_ambiguous`` event, the check starts
+  over); the tree bounds how long. A re-initialisation *around* a pose trusts its prior and
+  is not checked against far rivals;
 * ``drain_events()``: ``localization_lost`` / ``relocalized`` records for events.jsonl.
 
 ``make_estimate`` builds what ``estimate()`` returns from (pose, health, localized, stamp)
@@ -21,6 +29,7 @@ not import behaviours/); the default is :class:`LocalizationState`.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Optional, Union
 
@@ -30,8 +39,13 @@ from localization.field import DistanceField
 from localization.health import HealthMonitor, HealthParams, health_of_estimate
 from localization.mcl import MclParams, MonteCarloLocalization
 from localization.relocalization import ConvergenceCheck, ConvergenceParams, RelocalizationLog
+from localization.scanmatch import GlobalMatcher
 from localization.se2 import compose
-from planning.geometry import Pose2D
+from planning.geometry import Pose2D, wrap_angle
+
+AMBIGUITY_RATIO = 0.9    # a rival hypothesis scoring >= 0.9 x the estimate's: not relocalized yet
+RIVAL_DISTANCE_M = 1.0   # ... when it is farther than this from the estimate
+RIVAL_YAW_RAD = 0.5      # ... or turned more than this
 
 
 @dataclass(frozen=True)
@@ -70,6 +84,9 @@ class MclLocalizer:
         self.requests = 0
         self._start = start
         self._events: list[dict] = []
+        self._mode = ""
+        self._matcher = None
+        self.ambiguous = 0
 
     # -- the backend hook --------------------------------------------------------------
     def update(self, odom_delta: Pose2D, scan, t: float) -> None:
@@ -91,10 +108,40 @@ class MclLocalizer:
                                  "health": None if self.monitor.smoothed is None else round(self.monitor.smoothed, 4),
                                  "estimate": _pose_list(pose)})
         if self.relocalizing and self.check.update_from_estimate(t, self.monitor.smoothed, est):
+            rival = self._rival(pose, scan) if self._mode == "global" else None
+            if rival is not None:  # not unambiguous: keep relocalizing (the tree bounds it)
+                self.check.reset()
+                self.ambiguous += 1
+                self._events.append({"t": self.t, "type": "relocalization_ambiguous",
+                                     "estimate": _pose_list(pose), "rival": _pose_list(rival.pose),
+                                     "rival_score": round(float(rival.score), 4)})
+                return
             self.relocalizing = False
             a = self.log.converged(t, pose, self.truth() if self.truth else None)
             if a is not None:
                 self._events.extend(e for e in self.log.events()[-1:] if e["type"] == "relocalized")
+
+    def _rival(self, pose: Pose2D, scan):
+        """A global scan-match hypothesis that rivals ``pose``: farther than ``RIVAL_DISTANCE_M``
+        or ``RIVAL_YAW_RAD`` from it and scoring at least ``AMBIGUITY_RATIO`` of the best
+        hypothesis near it (none near: the best far one). None when ``pose`` is unambiguous."""
+        if self._matcher is None:
+            self._matcher = GlobalMatcher(self.field, self.params.matcher)
+        hyps = self._matcher.match(scan)
+        if not hyps:
+            return None
+        near, far = [], []
+        for h in hyps:
+            d = math.hypot(h.pose.x - pose.x, h.pose.y - pose.y)
+            dyaw = abs(wrap_angle(h.pose.yaw - pose.yaw))
+            (far if d > RIVAL_DISTANCE_M or dyaw > RIVAL_YAW_RAD else near).append(h)
+        if not far:
+            return None
+        best_far = max(far, key=lambda h: h.score)
+        if not near:
+            return best_far
+        best_near = max(h.score for h in near)
+        return best_far if best_far.score >= AMBIGUITY_RATIO * best_near else None
 
     def estimate(self):
         """The current estimate (map frame) or None before the first filter update."""
@@ -133,6 +180,7 @@ class MclLocalizer:
 
     def _begin(self, reason: str, hint: Optional[Pose2D]) -> None:
         self.requests += 1
+        self._mode = reason
         self.relocalizing = True
         self.monitor.reset(localized=False)
         self.check.reset()
