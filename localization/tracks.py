@@ -28,8 +28,8 @@ noise for the drift of the localization). Its life:
     the planner the gate with its direction; the planner closes it from that side);
   * **passed**: ``observe_robot`` with the estimated pose at every tick; when the robot's
     motion crosses a gate's line along its direction (within the cones plus
-    ``pass_margin``), or brings a single cone from ahead to behind within 1.5 m, the track
-    is marked passed. A passed track never becomes a target again, and a passed gate seen
+    ``pass_margin``), or brings a single cone from ahead to behind along the robot's motion
+    within 1.5 m (SPEC section 1's pass, as the judge counts it), the track is marked passed. A passed track never becomes a target again, and a passed gate seen
     again stays passed (it still constrains the path);
   * **kidnap**: ``clear()`` forgets everything (``clear(keep_passed_before=t)`` all but the
     tracks passed before t); ``forget_since(t)`` rebuilds the tracks
@@ -57,6 +57,7 @@ from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
+GATE_SIGHT_MAX_RAD = math.radians(60.0)  # SPEC section 1: gate normal vs line of sight
 CONE_CLEARANCE_M = 0.25  # a single cone's aim: at least the cone's base (0.075 m) + the robot (0.175 m) off
 
 
@@ -188,6 +189,19 @@ class GateTrack:
     def reversed_for(self, pose: Pose2D) -> bool:
         """True when the robot is on the gate's exit side: from there it is a one-way door."""
         return self.signed_distance(pose.x, pose.y) > 0.0
+
+    def faces(self, pose: Pose2D) -> bool:
+        """Whether the gate crosses the robot's way as seen from ``pose`` (SPEC section 1's
+        operational definition): the angle between the gate's normal and the line of sight
+        from the robot to its midpoint is below ``GATE_SIGHT_MAX_RAD`` (60 degrees). From the
+        side (another corridor beside it, the line of sight along the segment) it does not."""
+        t = self.target
+        dx, dy = t.x - pose.x, t.y - pose.y
+        dist = math.hypot(dx, dy)
+        if dist <= 1e-9:
+            return True
+        along = abs(dx * math.cos(self.direction) + dy * math.sin(self.direction)) / dist
+        return along > math.cos(GATE_SIGHT_MAX_RAD)
 
     def position_std(self) -> float:
         """Standard deviation (m) of the target estimate (sqrt of the larger variance)."""
@@ -429,8 +443,21 @@ class GateTracker:
         if math.hypot(mx, my) > self.params.max_pose_jump or (mx == 0.0 and my == 0.0):
             return []
         passed = []
+        step = math.hypot(mx, my)
+        ux, uy = mx / step, my / step
         for tr in self.tracks:
             if tr.passed:
+                continue
+            if tr.kind == TrackKind.SINGLE:
+                # SPEC section 1: the cone goes from ahead to behind along the motion, within 1.5 m
+                c = tr.anchor
+                f0 = (c.x - prev.x) * ux + (c.y - prev.y) * uy
+                f1 = (c.x - pose.x) * ux + (c.y - pose.y) * uy
+                if not (f0 > 0.0 >= f1) or math.hypot(c.x - pose.x, c.y - pose.y) > PASS_RADIUS_M:
+                    continue
+                tr.passed, tr.passed_at, tr.passed_through = True, float(t), True
+                passed.append(tr)
+                self._event(t, tr, "passed", through=True)
                 continue
             s0 = tr.signed_distance(prev.x, prev.y)
             s1 = tr.signed_distance(pose.x, pose.y)
@@ -440,15 +467,10 @@ class GateTracker:
             cx, cy = prev.x + f * mx, prev.y + f * my
             d, a = tr.direction, tr.anchor
             lat = -(cx - a.x) * math.sin(d) + (cy - a.y) * math.cos(d)
-            if tr.kind == TrackKind.GATE:
-                half = 0.5 * tr.gate().width
-                through = abs(lat) <= half + self.params.pass_margin
-                if not through and abs(lat) > half + PASS_RADIUS_M:
-                    continue
-            else:
-                if abs(lat) > PASS_RADIUS_M:
-                    continue
-                through = True
+            half = 0.5 * tr.gate().width
+            through = abs(lat) <= half + self.params.pass_margin
+            if not through and abs(lat) > half + PASS_RADIUS_M:
+                continue
             tr.passed, tr.passed_at, tr.passed_through = True, float(t), through
             passed.append(tr)
             self._event(t, tr, "passed", through=through)
@@ -461,12 +483,15 @@ class GateTracker:
     # -- queries -----------------------------------------------------------------------
     def targets_ahead(self, robot: Pose2D, max_distance: Optional[float] = None) -> list[GateTrack]:
         """Confirmed, not passed, legal (and, single cones, aimable) tracks whose entry side the
-        robot is on, nearest first."""
+        robot is on -- gates only where they cross its way (:meth:`GateTrack.faces`) -- nearest
+        first."""
         out = []
         for tr in self.tracks:
             if not (tr.confirmed and tr.legal and tr.aimable and not tr.passed):
                 continue
             if tr.reversed_for(robot):
+                continue
+            if tr.kind == TrackKind.GATE and not tr.faces(robot):
                 continue
             dist = math.hypot(tr.target.x - robot.x, tr.target.y - robot.y)
             if max_distance is not None and dist > max_distance:
