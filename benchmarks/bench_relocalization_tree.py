@@ -4,6 +4,7 @@
     python benchmarks/bench_relocalization_tree.py --trials 10 --jobs 2  # a quick look
     python benchmarks/bench_relocalization_tree.py --maps default --kind silent
     python benchmarks/bench_relocalization_tree.py --diem PATH/diem_map.yaml --keep runs/reloc
+    python benchmarks/bench_relocalization_tree.py --kind person --trials 50   # no kidnap at all
 
 Each trial is a short scenario run by ``mission.sim.run.run_scenario`` (``cone-mission sim``
 with its defaults: MCL localization, the simulator's odometry noise alpha1-4 = 0.2 with its
@@ -30,6 +31,14 @@ estimated pose and the backend's ``localized`` verdict, every 0.05 s step):
   kidnaps (set-down -> first "not localized") and the time with "localized" and error > 0.5 m
   before detection are printed too.
 
+* lies: trials in which the tree's relocalize branch reported "relocalized" while the position
+  error then stayed above ``BAD_M`` (0.5 m) for more than ``LIE_S`` (5 s) (target: 0);
+* ``--kind person``: no kidnap; a person (a 0.25 m disc at ``PERSON_SPEED`` 0.3 m/s) crosses the
+  robot's way, ping-pong, 1.5-3.5 m ahead of its start, for ``PERSON_RUN_S`` (40 s) of the
+  mission; counted are false losses: trials with any step where the health verdict said *not
+  localized* while the estimate was within ``CLOSE_M`` (0.15 m) and ``CLOSE_YAW`` (3 deg) of the
+  truth (target: 0).
+
 Sim time only (wall time is printed for information, with the machine). The DIEM map is
 ``<repo>/../shared/maps/diem_map.yaml`` (``--diem`` to point elsewhere); skipped with a
 message when absent.
@@ -55,7 +64,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_mcl import machine  # noqa: E402
-from mission.scenario import Kidnap, Scenario, default_scenario  # noqa: E402
+from mission.scenario import Kidnap, Obstacle, Scenario, default_scenario  # noqa: E402
 from planning.geometry import Pose2D, wrap_angle  # noqa: E402
 
 POS_TOL_M = 0.2
@@ -64,6 +73,11 @@ BAD_M = 0.5
 LIFT_S = 3.0
 MAX_AFTER_S = 60.0
 LANDING_CLEARANCE_M = 0.4
+LIE_S = 5.0
+CLOSE_M = 0.15
+CLOSE_YAW = math.radians(3.0)
+PERSON_SPEED = 0.3
+PERSON_RUN_S = 40.0
 DIEM_START = Pose2D(-19.5, 0.0, 0.0)          # the seed's mission (path_config.txt)
 DIEM_GOAL = Pose2D(11.8, -9.81, 0.0)
 
@@ -79,6 +93,7 @@ class Trial:
     to: tuple[float, float, float]
     start: tuple[float, float, float]
     goal: tuple[float, float, float]
+    person: Optional[tuple[float, float, float, float]] = None   # from (x, y) to (x, y), no kidnap
 
 
 # ------------------------------------------------------------------------------ trials
@@ -103,6 +118,8 @@ def landing_cells(grid, start: Pose2D) -> np.ndarray:
 
 def make_trials(map_name: str, map_path: Optional[str], grid, start: Pose2D, goal: Pose2D, n: int,
                 base_seed: int, kind: str) -> list[Trial]:
+    if kind == "person":
+        return person_trials(map_name, map_path, grid, start, goal, n, base_seed)
     cells = landing_cells(grid, start)
     out = []
     for i in range(n):
@@ -116,8 +133,41 @@ def make_trials(map_name: str, map_path: Optional[str], grid, start: Pose2D, goa
     return out
 
 
+def person_trials(map_name: str, map_path: Optional[str], grid, start: Pose2D, goal: Pose2D, n: int,
+                  base_seed: int) -> list[Trial]:
+    """A person crossing the way 1.5-3.5 m ahead of the start, from one side to the other
+    (both ends in free space, 0.3 m clear of walls)."""
+    from localization.field import DistanceField
+
+    field = DistanceField(grid)
+    out = []
+    for i in range(n):
+        rng = np.random.default_rng([base_seed, 2 if map_name == "default" else 3, i])
+        for _ in range(200):
+            ahead, side, drift = rng.uniform(1.5, 3.5), rng.uniform(0.8, 2.0), rng.uniform(-0.5, 0.5)
+            c, s_ = math.cos(start.yaw), math.sin(start.yaw)
+            a = (start.x + c * ahead - s_ * side, start.y + s_ * ahead + c * side)
+            b = (start.x + c * (ahead + drift) + s_ * side, start.y + s_ * (ahead + drift) - c * side)
+            if rng.random() < 0.5:
+                a, b = b, a
+            xs, ys = np.array([a[0], b[0]]), np.array([a[1], b[1]])
+            if np.all(field.is_free(xs, ys)) and np.all(field.distance(xs, ys) >= 0.3):
+                break
+        out.append(Trial(map_name, map_path, i, int(rng.integers(1, 2**31 - 1)), False, -1.0,
+                         (start.x, start.y, start.yaw), (start.x, start.y, start.yaw),
+                         (goal.x, goal.y, goal.yaw), (a[0], a[1], b[0], b[1])))
+    return out
+
+
 def scenario_of(t: Trial) -> Scenario:
     base = default_scenario()
+    if t.person is not None:
+        x0, y0, x1, y1 = t.person
+        return dataclasses.replace(
+            base, map_path=None if t.map_path is None else Path(t.map_path), start=Pose2D(*t.start),
+            goal=Pose2D(*t.goal), cones=[], kidnaps=[],
+            obstacles=[Obstacle(circle=(x0, y0, 0.25), path=((x1, y1),), speed=PERSON_SPEED)],
+            time_limit=PERSON_RUN_S, seed=t.seed, source=Path(f"person-{t.map_name}-{t.index:03d}.yaml"))
     set_down = t.kidnap_at + (LIFT_S if t.sensed else 0.0)
     return dataclasses.replace(
         base, map_path=None if t.map_path is None else Path(t.map_path), start=Pose2D(*t.start),
@@ -207,13 +257,47 @@ def measure(traj: np.ndarray, est: np.ndarray, events: list[dict], sensed: bool,
         before_s = float((bad & (t <= detected_at)).sum() * dt)
     tree_done = [float(ev["t"]) - set_down for ev in events
                  if ev["type"] == "relocalized" and "attempts" in ev and float(ev["t"]) >= set_down]
+    lie_s = longest_bad_after(t, err_xy, [d + set_down for d in tree_done])
     return {"set_down": set_down, "time_s": reloc, "sensed": sensed,
             "detected_after_s": None if detected_at is None else detected_at - set_down,
             "undetected": bool(detected_at is None and bad.any()),
             "exception_s": exception_s, "bad_before_detection_s": before_s,
-            "tree_relocalized_s": tree_done[0] if tree_done else None,
+            "tree_relocalized_s": tree_done[0] if tree_done else None, "lie_s": lie_s,
             "max_err_when_localized_after_detection_m": float(err_xy[localized & (t > (detected_at or t[-1] + 1))].max())
             if detected_at is not None and (localized & (t > detected_at)).any() else 0.0}
+
+
+def longest_bad_after(t: np.ndarray, err_xy: np.ndarray, reported: list) -> float:
+    """Longest stretch (s) with position error > BAD_M that starts at or after one of the
+    ``reported`` "relocalized" times (before the error first drops below it again)."""
+    worst = 0.0
+    for tr in reported:
+        k = int(np.searchsorted(t, tr))
+        if k >= len(t) or err_xy[k] <= BAD_M:
+            continue
+        end = k
+        while end < len(t) and err_xy[end] > BAD_M:
+            end += 1
+        worst = max(worst, float(t[min(end, len(t) - 1)] - t[k]))
+    return worst
+
+
+def measure_person(traj: np.ndarray, est: np.ndarray) -> dict:
+    """False losses of a trial without a kidnap: steps 'not localized' while the estimate is
+    within CLOSE_M and CLOSE_YAW of the truth."""
+    ti = {round(t, 4): i for i, t in enumerate(traj[:, 0])}
+    rows = [(i, ti.get(round(t, 4))) for i, t in enumerate(est[:, 0])]
+    rows = [(i, j) for i, j in rows if j is not None]
+    e, tr = est[[i for i, _ in rows]], traj[[j for _, j in rows]]
+    err_xy = np.hypot(e[:, 1] - tr[:, 1], e[:, 2] - tr[:, 2])
+    err_yaw = np.abs((e[:, 3] - tr[:, 3] + np.pi) % (2 * np.pi) - np.pi)
+    close = (err_xy < CLOSE_M) & (err_yaw < CLOSE_YAW)
+    false_lost = close & (e[:, 5] < 0.5)
+    dt = float(np.median(np.diff(e[:, 0]))) if len(e) > 1 else 0.05
+    return {"false_lost_s": float(false_lost.sum() * dt), "min_health": float(e[:, 4].min()),
+            "max_err_m": float(err_xy.max()), "time_s": 0.0, "sensed": False, "undetected": False,
+            "exception_s": 0.0, "detected_after_s": None, "bad_before_detection_s": 0.0,
+            "tree_relocalized_s": None, "lie_s": 0.0}
 
 
 def run_trial(args: tuple) -> dict:
@@ -228,9 +312,10 @@ def run_trial(args: tuple) -> dict:
     wall = time.perf_counter()
     try:
         params = SimParams() if segment_m is None else SimParams(odom=OdometryParams(segment_m=segment_m))
-        summary = run_scenario(scenario, RunOptions(out_dir=out, stop_when=_stop_predicate(set_down, hold), params=params))
+        stop = None if trial.person is not None else _stop_predicate(set_down, hold)
+        summary = run_scenario(scenario, RunOptions(out_dir=out, stop_when=stop, params=params))
         traj, est, events = read_run(out)
-        row = measure(traj, est, events, trial.sensed, hold)
+        row = measure_person(traj, est) if trial.person is not None else measure(traj, est, events, trial.sensed, hold)
     except Exception as err:  # a crashed trial is a failed trial, reported
         summary = {"reason": "error"}
         row = {"time_s": None, "sensed": trial.sensed, "error": repr(err), "undetected": False,
@@ -250,6 +335,23 @@ def dist(values) -> str:
     if not v.size:
         return "-"
     return f"median {np.median(v):5.1f} s  p90 {np.percentile(v, 90):5.1f} s  max {v.max():5.1f} s  (n={v.size})"
+
+
+def report_person(name: str, rows: list[dict], wall: float) -> dict:
+    n = len(rows)
+    false = [r for r in rows if r.get("false_lost_s", 0.0) > 0.0]
+    print(f"\n== {name}: {n} trials of a person crossing the way, no kidnap, {wall:.0f} s wall ==")
+    print(f"false 'lost' (not localized while within {CLOSE_M} m and {math.degrees(CLOSE_YAW):.0f} deg of the "
+          f"truth): {len(false)} trial(s) (target 0)")
+    for r in false[:10]:
+        print(f"    trial {r['index']} (seed {r['seed']}): {r['false_lost_s']:.1f} s, min health {r['min_health']:.2f}")
+    print(f"  min health: {dist(r.get('min_health') for r in rows).replace(' s', '')}")
+    print(f"  max position error: {dist(r.get('max_err_m') for r in rows).replace(' s', ' m')}")
+    ended: dict = {}
+    for r in rows:
+        ended[r.get("reason")] = ended.get(r.get("reason"), 0) + 1
+    print(f"  runs ended by: {ended}")
+    return {"map": name, "trials": n, "false_lost": len(false)}
 
 
 def report(name: str, rows: list[dict], within: float, target: float, wall: float) -> dict:
@@ -304,6 +406,10 @@ def report(name: str, rows: list[dict], within: float, target: float, wall: floa
         print(f"    trial {r['index']} ({'sensed' if r['sensed'] else 'silent'}, seed {r['seed']}, to "
               f"({r['to'][0]:.2f}, {r['to'][1]:.2f}, {math.degrees(r['to'][2]):.0f} deg)): estimate right after "
               f"{took}, but the health verdict never said localized: the mission ended localization_lost")
+    lies = [r for r in rows if r.get("lie_s", 0.0) > LIE_S]
+    print(f"lies (tree said 'relocalized', error then > {BAD_M} m for > {LIE_S:.0f} s): {len(lies)} trial(s) (target 0)")
+    for r in lies[:10]:
+        print(f"    trial {r['index']} ({'sensed' if r['sensed'] else 'silent'}, seed {r['seed']}): {r['lie_s']:.1f} s")
     errors = [r for r in rows if "error" in r]
     if errors:
         print(f"  trials that raised: {len(errors)}")
@@ -311,7 +417,7 @@ def report(name: str, rows: list[dict], within: float, target: float, wall: floa
     if collided:
         print(f"  trials with a contact: {len(collided)}")
     return {"map": name, "trials": n, "rate": ok, "within_s": within, "exceptions": len(exc) - len(und),
-            "undetected": len(und), "gave_up": len(gave_up)}
+            "undetected": len(und), "gave_up": len(gave_up), "lies": len(lies)}
 
 
 ARGS = argparse.Namespace(hold=1.0)
@@ -324,8 +430,9 @@ def main(argv=None) -> int:
     ap.add_argument("--maps", default="default,diem", help="comma list of default, diem")
     ap.add_argument("--diem", default=str(ROOT.parent / "shared" / "maps" / "diem_map.yaml"),
                     help="DIEM map YAML (default <repo>/../shared/maps/diem_map.yaml)")
-    ap.add_argument("--kind", choices=("mixed", "sensed", "silent"), default="mixed",
-                    help="kidnap kind: mixed = sensed and silent alternately (default)")
+    ap.add_argument("--kind", choices=("mixed", "sensed", "silent", "person"), default="mixed",
+                    help="kidnap kind: mixed = sensed and silent alternately (default); person = no "
+                         "kidnap, a person crossing the way (false losses)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--seed", type=int, default=1, help="base seed of the trials")
     ap.add_argument("--hold", type=float, default=1.0, help="s the error must stay under the tolerance")
@@ -379,12 +486,20 @@ def main(argv=None) -> int:
                       f"{time.perf_counter() - t0:.0f} s total)", flush=True)
         rows.sort(key=lambda r: r["index"])
         all_rows.extend(rows)
-        results.append(report(name, rows, within, target, time.perf_counter() - t0))
+        if ARGS.kind == "person":
+            results.append(report_person(name, rows, time.perf_counter() - t0))
+        else:
+            results.append(report(name, rows, within, target, time.perf_counter() - t0))
     if ARGS.json:
         Path(ARGS.json).write_text(json.dumps(all_rows, indent=1, default=float) + "\n")
+    if ARGS.kind == "person":
+        print("\nsummary: " + "; ".join(f"{r['map']}: {r['trials']} person trials, false lost {r['false_lost']}"
+                                       for r in results))
+        return 0
     print("\nsummary: " + "; ".join(f"{r['map']}: {100 * r['rate']:.1f} % within {r['within_s']:.0f} s "
                                    f"({r['trials']} trials), health exceptions {r['exceptions']}, "
-                                   f"never noticed {r['undetected']}, relocalize branch gave up {r['gave_up']}"
+                                   f"never noticed {r['undetected']}, relocalize branch gave up {r['gave_up']}, "
+                                   f"lies {r['lies']}"
                                    for r in results))
     return 0
 
