@@ -39,7 +39,7 @@ class ScriptedRobot:
     canceled: list[int] = field(default_factory=list)
     commands: list[tuple[float, float, float]] = field(default_factory=list)  # (t, v, w)
     clear_calls: list[ServiceCall] = field(default_factory=list)
-    reloc_calls: list[tuple[ServiceCall, Optional[Pose2D]]] = field(default_factory=list)
+    reloc_calls: list[tuple[ServiceCall, Optional[Pose2D], tuple[float, float]]] = field(default_factory=list)
     constraints: list[PlanningConstraints] = field(default_factory=list)
     _observations: list[GateObservation] = field(default_factory=list)
     _next_goal: int = 1
@@ -97,7 +97,7 @@ class ScriptedRobot:
     def request_relocalization(self, around: Optional[Pose2D] = None, std_xy: float = 0.5,
                                std_yaw: float = 0.5) -> ServiceCall:
         call = self._call("relocalize")
-        self.reloc_calls.append((call, around))
+        self.reloc_calls.append((call, around, (std_xy, std_yaw)))
         return call
 
     def pose_estimate(self) -> Optional[PoseEstimate]:

@@ -86,3 +86,80 @@ def test_preemption_stops_the_base():
     assert robot.last_command() != (0.0, 0.0)
     node.stop(Status.INVALID)
     assert robot.last_command() == (0.0, 0.0)
+
+
+# -- which re-initialisation (local first with a trusted prior, global otherwise) ------------
+
+from behaviours.robot import PoseEstimate  # noqa: E402
+from planning.geometry import Pose2D  # noqa: E402
+
+PRIOR = Pose2D(2.0, 1.0, 0.5)
+
+
+def run_with_pose(node, robot, lost_fn, health_fn, pose_fn=lambda t: PRIOR, seconds=60.0, dt=0.1, **bb):
+    statuses = []
+    set_bb(pose=PoseEstimate(pose_fn(robot.t), health_fn(robot.t), not lost_fn(robot.t), robot.t), **bb)
+    for _ in range(int(seconds / dt)):
+        set_bb(lost=lost_fn(robot.t), clearance_m=robot.clearance,
+               pose=PoseEstimate(pose_fn(robot.t), health_fn(robot.t), not lost_fn(robot.t), robot.t))
+        statuses.append(tick_behaviour(node, robot, dt=dt))
+        if statuses[-1] != Status.RUNNING:
+            break
+    return statuses
+
+
+def test_a_loss_without_a_sensed_kidnap_relocalizes_around_the_last_estimate_first():
+    robot, events = ScriptedRobot(), []
+    node = make(robot, events)
+    statuses = run_with_pose(node, robot, lost_fn=lambda t: t < 3.0, health_fn=lambda t: 0.45 if t < 3.0 else 0.9)
+    assert statuses[-1] == Status.SUCCESS
+    assert len(robot.reloc_calls) == 1
+    _, around, std = robot.reloc_calls[0]
+    assert around == PRIOR and std == (1.0, 0.8)
+    start = next(e for e in events if e["type"] == "relocalize_start")
+    assert start["why"] == "health" and start["prior"] == [2.0, 1.0, 0.5]
+
+
+def test_a_local_attempt_that_stays_unhealthy_goes_global_early():
+    robot, events = ScriptedRobot(), []
+    node = make(robot, events, local_check_s=4.0)
+    statuses = run_with_pose(node, robot, lost_fn=lambda t: t < 12.0, health_fn=lambda t: 0.1 if t < 12.0 else 0.9)
+    assert statuses[-1] == Status.SUCCESS
+    kinds = [e["kind"] for e in events if e["type"] == "relocalize_manoeuvre"]
+    assert kinds[:2] == ["local", "global"]
+    failed = next(e for e in events if e["type"] == "relocalize_local_failed")
+    assert failed["t"] < CIRCLE_S  # well before the manoeuvre would have ended
+    assert robot.reloc_calls[1][1] is None
+
+
+def test_a_healthy_current_estimate_near_the_prior_is_retried_not_thrown_away():
+    robot, events = ScriptedRobot(), []
+    node = make(robot, events)
+    moved = Pose2D(2.4, 1.1, 0.45)
+    # the first attempt never settles (the backend keeps saying lost) but health is good
+    statuses = run_with_pose(node, robot, lost_fn=lambda t: t < 20.0, health_fn=lambda t: 0.7,
+                             pose_fn=lambda t: PRIOR if t < 1.0 else moved)
+    assert statuses[-1] == Status.SUCCESS
+    assert [c[1] for c in robot.reloc_calls[:2]] == [PRIOR, moved]
+    assert robot.reloc_calls[1][2] == (0.3, 0.3)
+
+
+@pytest.mark.parametrize("why,extra", [("sensed kidnap", {"kidnap_sensed": True}),
+                                       ("recheck", {"relocalization_done": -5.0})])
+def test_a_sensed_kidnap_or_a_contradicted_relocalization_goes_global(why, extra):
+    robot, events = ScriptedRobot(), []
+    robot.t = 0.0
+    node = make(robot, events)
+    statuses = run_with_pose(node, robot, lost_fn=lambda t: t < 3.0, health_fn=lambda t: 0.9, **extra)
+    assert statuses[-1] == Status.SUCCESS
+    assert robot.reloc_calls[0][1] is None
+    assert next(e for e in events if e["type"] == "relocalize_start")["why"] == why
+
+
+def test_relocalizing_is_bounded_in_time():
+    robot, events = ScriptedRobot(), []
+    node = make(robot, events, time_limit_s=20.0, max_attempts=50)
+    statuses = run(node, robot, lost_fn=lambda t: True, seconds=40.0)
+    assert statuses[-1] == Status.RUNNING and blackboard.read("relocalization_failed") is True
+    lost = next(e for e in events if e["type"] == "localization_lost")
+    assert lost["t"] == pytest.approx(20.0, abs=0.2)

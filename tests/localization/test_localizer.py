@@ -73,3 +73,36 @@ def test_localizer_builds_the_callers_estimate_type_and_initial_pose_requests():
     e = loc.estimate()
     assert e.localized and pose_error(e.pose, drive.truth)[0] < 0.1
     assert loc.particles().shape[1] == 4
+
+
+def test_a_global_relocalization_in_twin_rooms_does_not_commit_to_either():
+    # two copies of the same room side by side: after a global re-initialisation the scan fits
+    # both equally well, so the localizer keeps relocalizing instead of picking one
+    from tests.localization.loc_helpers import StubGrid
+
+    room = asymmetric_room()
+    occ = np.hstack([room.occupied, room.occupied])
+    unknown = np.hstack([room.unknown, room.unknown])
+    twins = StubGrid(occ, room.resolution, room.origin, unknown=unknown, source="twins")
+    field = DistanceField(twins)
+    start = Pose2D(0.5, 0.5, 0.0)
+    drive = Drive(field, start, np.random.default_rng(3))
+    loc = MclLocalizer(twins, start, rng=4, truth=lambda: drive.truth)
+    for _ in range(5):
+        _step(loc, drive)
+    assert loc.request_global()
+    for _ in range(60):
+        _step(loc, drive)
+    events = [e["type"] for e in loc.drain_events()]
+    assert loc.relocalizing and not loc.estimate().localized and "relocalized" not in events
+    # even a filter that collapsed onto the right twin would not commit: the other is a rival
+    rival = loc._rival(drive.truth, drive.scan())
+    width = room.occupied.shape[1] * room.resolution
+    assert rival is not None and abs(abs(rival.pose.x - drive.truth.x) - width) < 0.3
+    assert abs(rival.pose.y - drive.truth.y) < 0.3
+    # in the single room the truth has no rival
+    single = MclLocalizer(room, drive.truth, rng=5)
+    truth_a = Pose2D(drive.truth.x if drive.truth.x < width + room.origin[0] else drive.truth.x - width,
+                     drive.truth.y, drive.truth.yaw)
+    scan_a = Drive(DistanceField(room), truth_a, np.random.default_rng(6)).scan()
+    assert single._rival(truth_a, scan_a) is None
