@@ -17,7 +17,7 @@ odometry deltas (so the backend need not expose its odom pose); times are the ba
   :class:`ConvergenceCheck` passes, the scan is matched over the whole map once more
   (:class:`~localization.scanmatch.GlobalMatcher`); a hypothesis farther than
   ``RIVAL_DISTANCE_M`` (1 m) or ``RIVAL_YAW_RAD`` (0.5 rad) from the estimate that scores at
-  least ``AMBIGUITY_RATIO`` (0.9) of the best hypothesis near the estimate -- a twin corridor
+  least ``AMBIGUITY_RATIO`` (0.98) of the best hypothesis near the estimate -- a twin corridor
   -- keeps the localizer relocalizing (``relocalization_ambiguous`` event, the check starts
   over); the tree bounds how long. A re-initialisation *around* a pose trusts its prior and
   is not checked against far rivals;
@@ -43,7 +43,7 @@ from localization.scanmatch import GlobalMatcher
 from localization.se2 import compose
 from planning.geometry import Pose2D, wrap_angle
 
-AMBIGUITY_RATIO = 0.9    # a rival hypothesis scoring >= 0.9 x the estimate's: not relocalized yet
+AMBIGUITY_RATIO = 0.98   # a rival hypothesis scoring >= 0.98 x the estimate's: not relocalized yet
 RIVAL_DISTANCE_M = 1.0   # ... when it is farther than this from the estimate
 RIVAL_YAW_RAD = 0.5      # ... or turned more than this
 
