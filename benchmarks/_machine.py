@@ -14,3 +14,21 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine() or "unknown CPU"
+
+
+def machine_line() -> str:
+    """CPU, logical CPUs, Python, numpy, OS and the 1-minute load average (a shared machine
+    inflates wall times; compare CPU times there)."""
+    import os
+
+    try:
+        import numpy as np
+        numpy_version = np.__version__
+    except ImportError:
+        numpy_version = "-"
+    try:
+        load = "%.1f" % os.getloadavg()[0]
+    except OSError:
+        load = "?"
+    return (f"{cpu_name()}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, "
+            f"numpy {numpy_version}, {platform.system()} {platform.release()}, load average {load}")

@@ -8,6 +8,10 @@ PY=${1:-python}
 cd "$(dirname "$0")/.."
 run() { echo; echo "### $*"; "$PY" "$@" 2>&1; }
 run benchmarks/bench_planner.py
+run benchmarks/bench_tick.py
+run benchmarks/bench_mission.py
+run benchmarks/bench_throughput.py
+run benchmarks/bench_large_map.py
 run benchmarks/bench_sim.py
 run benchmarks/bench_rendered_mission.py
 run benchmarks/bench_perception.py
