@@ -77,6 +77,49 @@ def _pose_of(p: Any) -> Optional[Pose2D]:
     return Pose2D(float(x), float(y), float(rest[0]) if rest else 0.0)
 
 
+#: the parts of a tick record (MissionRunner.tick_record) written only when they changed
+TICK_DELTA_KEYS = ("status", "blackboard")
+
+
+class TickDelta:
+    """Compact tick records for ``ticks.jsonl``: every record keeps ``t`` and ``tick``; of
+    ``status`` (node name -> status) and ``blackboard`` (key -> value) it keeps only the
+    entries that differ from the previous record, and ``active_branch`` only when it changed
+    (the first record is complete). A full record is a delta that changes everything, so
+    :func:`merge_ticks` reads both forms."""
+
+    def __init__(self) -> None:
+        self._last: dict = {}
+
+    def compact(self, tick: dict) -> dict:
+        last = self._last
+        out = {}
+        for key, value in tick.items():
+            if key in TICK_DELTA_KEYS and isinstance(value, dict):
+                before = last.get(key)
+                if before is None:
+                    out[key] = value
+                else:
+                    changed = {k: v for k, v in value.items() if k not in before or before[k] != v}
+                    if changed:
+                        out[key] = changed
+            elif key in ("t", "tick") or key not in last or last[key] != value:
+                out[key] = value
+        self._last = tick
+        return out
+
+
+def merge_ticks(state: dict, record: dict) -> dict:
+    """``state`` (the tree as it stood) updated by one ``ticks.jsonl`` record, full or compact."""
+    out = dict(state)
+    for key, value in record.items():
+        if key in TICK_DELTA_KEYS and isinstance(value, dict):
+            out[key] = {**state.get(key, {}), **value}
+        else:
+            out[key] = value
+    return out
+
+
 class RunRecorder:
     """Writes one run folder. Call :meth:`record_step` every sim step, the other record_*
     methods as things happen, and :meth:`finish` once at the end (it returns the summary)."""
@@ -101,6 +144,7 @@ class RunRecorder:
         self._estf = open(self.out_dir / "estimate.csv", "w", encoding="utf-8", newline="\n",
                           buffering=1 << 16)
         self._estf.write(ESTIMATE_HEADER + "\n")
+        self._tick_delta = TickDelta()
         self._clouds: list[tuple[float, str, np.ndarray]] = []
         self._tracks: dict[int, dict] = {}
         (self.out_dir / "scenario.yaml").write_text(scenario_to_yaml(scenario, map_abs=True),
@@ -167,8 +211,9 @@ class RunRecorder:
                 tr["confirmed"] = False
 
     def record_tick(self, tick: dict) -> None:
-        """One tree tick (``t``, ``tick``, node statuses, active branch, blackboard values)."""
-        self._ticks.write(_dumps(tick) + "\n")
+        """One tree tick (``t``, ``tick``, node statuses, active branch, blackboard values),
+        written compactly (:func:`compact_tick`: only what changed since the last tick)."""
+        self._ticks.write(_dumps(self._tick_delta.compact(tick)) + "\n")
         self.ticks += 1
 
     def record_plan(self, t: float, points: Any) -> None:

@@ -36,7 +36,11 @@ def build_for_display(config: MissionConfig) -> py_trees.behaviour.Behaviour:
 
 
 def load_tick(run_dir: Path, at: float) -> dict:
-    """The last ticks.jsonl record with ``t <= at`` (the first one if ``at`` is earlier)."""
+    """The tree as the last ticks.jsonl record with ``t <= at`` left it (the first record if
+    ``at`` is earlier): the records are compact (only what changed, mission.runfolder.TickDelta)
+    or full, merged in order (mission.runfolder.merge_ticks)."""
+    from mission.runfolder import merge_ticks
+
     path = run_dir / "ticks.jsonl"
     if not path.is_file():
         raise InputError("no ticks.jsonl in the run folder", str(run_dir))
@@ -50,10 +54,9 @@ def load_tick(run_dir: Path, at: float) -> dict:
                 t = float(record["t"])
             except (ValueError, KeyError, TypeError):
                 raise InputError("not a tick record", str(path), number) from None
-            if chosen is None or t <= at:
-                chosen = record
-            if t > at:
+            if chosen is not None and t > at:
                 break
+            chosen = merge_ticks(chosen or {}, record)
     if chosen is None:
         raise InputError("no tick records", str(path))
     return chosen

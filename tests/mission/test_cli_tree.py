@@ -95,6 +95,15 @@ def test_tree_state_from_a_run_folder(tmp_path):
     assert 'xlabel=success' in end.stdout
     bad = cli("tree", "--run", str(tmp_path / "missing"))
     assert bad.returncode == 2 and "no ticks.jsonl" in bad.stderr
+    # the run folder's compact records (only what changed) draw the same tree
+    from mission.runfolder import TickDelta
+    compact = tmp_path / "compact"
+    compact.mkdir()
+    delta = TickDelta()
+    (compact / "ticks.jsonl").write_text("".join(json.dumps(delta.compact(r)) + "\n" for r in lines))
+    again = cli("tree", "--run", str(compact), "--at", "0.15", "--format", "unicode")
+    assert again.returncode == 0 and again.stdout == done.stdout and again.stderr == done.stderr
+    assert cli("tree", "--run", str(compact), "--format", "dot").stdout == end.stdout
 
 
 def test_scripted_robot_implements_the_port():
