@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sys
-import tempfile
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -56,20 +54,13 @@ def _job(args: tuple) -> dict:
         return row
     row.update(shortest_m=round(gen.shortest_m, 3), shortest_time_s=round(gen.shortest_time_s, 2),
                features=gen.features)
-    tmp = None
-    if out_root is not None:
-        out_dir = Path(out_root) / f"run_{index:03d}"
-    else:
-        tmp = tempfile.mkdtemp(prefix="cone-bench-")
-        out_dir = Path(tmp)
+    # without out_root no run folder is written: the row needs only the run's summary
+    out_dir = Path(out_root) / f"run_{index:03d}" if out_root is not None else None
     t0 = time.perf_counter()
     try:
         summary = dict(runner(gen.scenario, seed, out_dir, quiet=True) or {})
     except Exception as err:  # one broken run must not end the batch
         summary = {"success": False, "reason": "error", "error": f"{type(err).__name__}: {err}"}
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
     row["wall_time_s"] = round(time.perf_counter() - t0, 3)
     for key in ("success", "reason", "sim_time_s", "cone_violations", "collisions", "kidnaps",
                 "kidnaps_recovered", "gates_passed", "error"):
@@ -164,12 +155,16 @@ class _Progress:
 
 def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, seed: int = 1,
               jobs: Optional[int] = None, runner: Optional[Runner] = None,
-              out_root: Optional[Union[str, Path]] = None, progress: bool = True) -> BenchResult:
+              out_root: Optional[Union[str, Path]] = None, progress: bool = True,
+              scheduler: Any = None) -> BenchResult:
     """Generate and run ``scenarios`` random scenarios on the map in ``jobs`` processes.
 
     ``runner(scenario, seed, out_dir, quiet=True) -> summary dict`` (default: the simulator).
-    ``out_root``: keep every run folder there (``run_000`` ...); else temporary folders.
+    ``out_root``: keep every run folder there (``run_000`` ...); else none is written
+    (``out_dir=None``).
     Rows come back in scenario order; the result is the same for any ``jobs``.
+    ``scheduler``: a Dask scheduler address (or ``distributed.Client``): the tasks run on that
+    cluster instead (mission.bench.dask_executor; ``jobs`` is then ignored), same rows.
     """
     from planning.maps import default_map_path, load_map
     map_path = str(Path(map_path).resolve()) if map_path else str(Path(default_map_path()).resolve())
@@ -183,7 +178,10 @@ def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, 
     bar = _Progress(len(tasks), progress)
     t0 = time.perf_counter()
     rows = []
-    if jobs == 1 or len(tasks) <= 1:
+    if scheduler is not None:
+        from mission.bench.dask_executor import run_on_dask
+        rows = run_on_dask(tasks, scheduler, bar.update)
+    elif jobs == 1 or len(tasks) <= 1:
         for task in tasks:
             row = _job(task)
             rows.append(row)

@@ -1,6 +1,6 @@
 """``cone-mission bench``: random scenarios on a map, run in parallel, one table.
 
-    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J] [--json] [--out DIR]
+    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J | --scheduler ADDRESS] [--json] [--out DIR]
 
 Exit 0 when the batch ran (whatever the missions' outcomes; see ``--min-success``), 1 when
 the success rate is below ``--min-success``, 2 on bad input.
@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", metavar="S", type=int, default=1, help="generator seed (1); run i uses S*1000+i")
     p.add_argument("--jobs", "-j", metavar="J", type=int, default=None,
                    help=f"worker processes (default: the number of cores, {os.cpu_count()})")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the batch on a Dask cluster (tcp://host:8786; needs the 'dask' extra); "
+                        "the default is --jobs local processes")
     p.add_argument("--json", action="store_true", help="print the results as JSON (progress stays on stderr)")
     p.add_argument("--out", metavar="DIR", default=None, help="keep every run folder under DIR/run_NNN")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -56,8 +59,13 @@ def run(args: argparse.Namespace) -> int:
     if args.map is not None and not os.path.isfile(args.map):
         raise InputError("map file not found", file=args.map, field="--map")
     runner = _load_runner(args.runner) if args.runner else None
+    if args.scheduler is not None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise InputError("needs dask distributed: pip install 'cone-mission[dask]'", field="--scheduler") from None
     result = run_bench(args.map, args.scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
-                       progress=not args.quiet)
+                       progress=not args.quiet, scheduler=args.scheduler)
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:
