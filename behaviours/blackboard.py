@@ -167,14 +167,47 @@ def _absolute(namespace: str, key: str) -> str:
     return f"{namespace.rstrip('/')}/{key}"
 
 
+class KeyAccess:
+    """A py_trees blackboard ``Client`` with cheap checked access to its own keys.
+
+    ``bb.key`` reads and ``bb.key = value`` writes go straight to the blackboard's storage for
+    the keys the client registered (READ for reads, WRITE for writes, checked against sets made
+    once); anything else -- another key (py_trees' AttributeError), a missing value (KeyError),
+    the client's own methods, or any access while py_trees' activity stream is on -- goes
+    through the py_trees client itself, so behaviour and errors are py_trees'."""
+
+    __slots__ = ("client", "_read", "_write")
+
+    def __init__(self, client: py_trees.blackboard.Client, reads: dict[str, str], writes: dict[str, str]):
+        object.__setattr__(self, "client", client)
+        object.__setattr__(self, "_read", {**reads, **writes})  # a writer may read its own keys
+        object.__setattr__(self, "_write", writes)
+
+    def __getattr__(self, name: str) -> Any:
+        full = self._read.get(name)
+        if full is not None and py_trees.blackboard.Blackboard.activity_stream is None:
+            storage = py_trees.blackboard.Blackboard.storage
+            if full in storage:
+                return storage[full]
+        return getattr(self.client, name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        full = self._write.get(name)
+        if full is not None and py_trees.blackboard.Blackboard.activity_stream is None:
+            py_trees.blackboard.Blackboard.storage[full] = value
+        else:
+            setattr(self.client, name, value)
+
+
 def attach(owner: py_trees.behaviour.Behaviour | str, reads: Iterable[str] = (),
-           writes: Iterable[str] = (), namespace: str = NAMESPACE) -> py_trees.blackboard.Client:
+           writes: Iterable[str] = (), namespace: str = NAMESPACE) -> KeyAccess:
     """A blackboard client for ``owner`` (a behaviour, or the name of a non-behaviour writer
     such as ``"MissionRunner"``) with checked access to the keys in ``namespace``.
 
     READ access to any schema key; WRITE only to keys whose ``writer`` is the owner's class
     (or the given name), and only one client per key and namespace until the namespace's
-    next :func:`reset`.
+    next :func:`reset`. Returns the py_trees client inside a :class:`KeyAccess` (same
+    attribute access, cheaper; the client itself is ``.client``).
     """
     if isinstance(owner, str):
         writer, name = owner, owner
@@ -198,7 +231,8 @@ def attach(owner: py_trees.behaviour.Behaviour | str, reads: Iterable[str] = (),
             raise SchemaError(f"unknown blackboard key {key!r}")
         client.register_key(key=key, access=py_trees.common.Access.READ)
     _clients.setdefault(namespace, []).append(client)
-    return client
+    return KeyAccess(client, {k: _absolute(namespace, k) for k in reads},
+                     {k: _absolute(namespace, k) for k in writes})
 
 
 def reset(namespace: str = NAMESPACE) -> None:

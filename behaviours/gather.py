@@ -28,9 +28,15 @@ class SetMissionPoses(MissionBehaviour):
     NAME = "set mission poses"
     WRITES = ("start", "goal")
 
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
+        self._written: Optional[tuple] = None
+
     def update(self) -> Status:
-        self.bb.start = self.config.start
-        self.bb.goal = self.config.goal
+        poses = (self.config.start, self.config.goal)
+        if poses != self._written:  # the config does not change: written on the first tick
+            self.bb.start, self.bb.goal = poses
+            self._written = poses
         return Status.SUCCESS
 
 

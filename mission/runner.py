@@ -98,7 +98,7 @@ class MissionRunner:
         self.ticks += 1
         self.tick_time = self.robot.now()
         try:
-            self.tree.tick()
+            self._tick_tree()
             self._consecutive_errors = 0
         except Exception as err:  # nothing crashes the mission: log, stop, go on
             self.errors += 1
@@ -124,6 +124,16 @@ class MissionRunner:
             self.emit({"t": self.robot.now(), "type": "mission_end", "success": self._outcome.success,
                        "reason": self._outcome.reason.value})
         return self._outcome
+
+    def _tick_tree(self) -> None:
+        """``tree.tick()``; without visitors or tick handlers the root alone is ticked (what
+        ``tree.tick()`` then does, without its two walks over every node for visitors)."""
+        tree = self.tree
+        if tree.visitors or tree.pre_tick_handlers or tree.post_tick_handlers:
+            tree.tick()
+        else:
+            self.root.tick_once()
+            tree.count += 1
 
     def _read_outcome(self) -> Outcome:
         status = self.root.status
