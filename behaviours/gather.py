@@ -130,8 +130,10 @@ class GatherObservations(MissionBehaviour):
                                single=obs.is_single_cone, distance=round(obs.distance, 3))
         queue = [o for o in self._queue + list(new)
                  if o.stamp > clear_before and now - o.stamp <= cfg.observation_max_age_s]
-        self._queue = queue[-cfg.queue_size:] if cfg.queue_size > 0 else []
-        self.bb.observations = tuple(self._queue)
+        queue = queue[-cfg.queue_size:] if cfg.queue_size > 0 else []
+        if len(queue) != len(self._queue) or any(a is not b for a, b in zip(queue, self._queue)):
+            self._queue = queue
+            self.bb.observations = tuple(queue)  # a new tuple only when the queue changed
         return Status.SUCCESS
 
 
@@ -257,9 +259,14 @@ class TrackGates(MissionBehaviour):
                              max_age_tentative=cfg.observation_max_age_s)
         self.tracker = GateTracker(params, grid=context.grid)
         self._seen: set = set()
+        self._seen_queue: Optional[tuple] = None  # the observations tuple _seen was made from
         self._cleared_at = float("-inf")
         self._untrusted_at = float("-inf")
         self._shared: tuple = ((), ())
+        self._tracks_key: Optional[tuple] = None  # the tracker's state the cache below is of
+        self._tracks_kept: list = []  # (its tracks, held so that their ids stay theirs)
+        self._static: list[tuple] = []  # per track: (track, target, direction, cones, gate)
+        self._constraints: tuple = ((), ())
 
     def update(self) -> Status:
         cfg = self.config.waypoints
@@ -278,13 +285,16 @@ class TrackGates(MissionBehaviour):
                    and not self.bb.relocalization_needed)
         if not trusted:
             self._untrusted_at = now
-        new, keys = [], set()
-        for obs in self.bb.observations:
-            key = (obs.stamp, obs.target.x, obs.target.y, obs.direction)
-            keys.add(key)
-            if key not in self._seen and trusted and obs.stamp > self._untrusted_at:
-                new.append(obs)
-        self._seen = keys
+        observations = self.bb.observations
+        new = []
+        if observations is not self._seen_queue:  # the same tuple as last tick holds nothing new
+            keys = set()
+            for obs in observations:
+                key = (obs.stamp, obs.target.x, obs.target.y, obs.direction)
+                keys.add(key)
+                if key not in self._seen and trusted and obs.stamp > self._untrusted_at:
+                    new.append(obs)
+            self._seen, self._seen_queue = keys, observations
         if new:
             tracker.update(new)
         tracker.prune(now)
@@ -294,25 +304,36 @@ class TrackGates(MissionBehaviour):
             tracker.reset_robot()
         for record in tracker.drain_events():
             self.context.emit(record)
+        self._refresh_static()
         self.bb.gate_tracks = self._snapshot(None if estimate is None else estimate.pose)
-        constraints = tracker.planning_constraints()
-        cones = tuple(_rounded(c) for c in constraints.cones)
-        gates = tuple(Gate(_rounded(g.left), _rounded(g.right)) for g in constraints.gates)
+        cones, gates = self._constraints
         if (cones, gates) != self._shared:
             self.robot.set_planning_constraints(PlanningConstraints(cones=cones, gates=gates))
             self._shared = (cones, gates)
         return Status.SUCCESS
 
+    def _refresh_static(self) -> None:
+        """What the tracks are (target, direction, cones, gate) and the planner's constraints,
+        recomputed only when a track was made, dropped, updated, confirmed, judged or passed."""
+        tracks = self.tracker.tracks
+        key = tuple((id(tr), tr.n_obs, tr.confirmed, tr.legal, tr.passed) for tr in tracks)
+        if key == self._tracks_key:
+            return
+        self._tracks_key, self._tracks_kept = key, list(tracks)
+        self._static = [(tr, tr.target, tr.direction, tuple(tr.cones()), tr.gate() if tr.kind == TrackKind.GATE else None)
+                        for tr in tracks]
+        constraints = self.tracker.planning_constraints()
+        self._constraints = (tuple(_rounded(c) for c in constraints.cones),
+                             tuple(Gate(_rounded(g.left), _rounded(g.right)) for g in constraints.gates))
+
     def _snapshot(self, pose) -> tuple:
         ahead = {tr.id for tr in self.tracker.targets_ahead(pose)} if pose is not None else set()
         out = []
-        for tr in self.tracker.tracks:
-            target = tr.target
+        for tr, target, direction, cones, gate in self._static:
             distance = math.hypot(target.x - pose.x, target.y - pose.y) if pose is not None else float("inf")
             out.append(TrackedGate(
-                track_id=tr.id, kind=tr.kind, point=target, direction=tr.direction,
+                track_id=tr.id, kind=tr.kind, point=target, direction=direction,
                 confirmed=tr.confirmed, legal=tr.legal, passed=tr.passed, selectable=tr.id in ahead,
-                distance=distance, observations=tr.n_obs, cones=tuple(tr.cones()),
-                gate=tr.gate() if tr.kind == TrackKind.GATE else None))
+                distance=distance, observations=tr.n_obs, cones=cones, gate=gate))
         out.sort(key=lambda g: g.track_id)
         return tuple(out)
