@@ -130,6 +130,7 @@ class SimBackend:
         self._fail_next: dict[str, int] = {}
         self._observations: list[GateObservation] = []
         self.last_scan: Optional[Scan] = None
+        self._scan_summary: Optional[tuple] = None  # (scan, its ScanSummary)
         self._next_lidar = 0.0
         self._next_camera = 0.0
         mode = getattr(params, "localization", "truth")
@@ -406,7 +407,10 @@ class SimBackend:
         s = self.last_scan
         if s is None:
             return None
-        return ScanSummary(clearance=s.clearance(), stamp=s.stamp)
+        cached = self._scan_summary
+        if cached is None or cached[0] is not s:  # one summary per scan (the tree asks every tick)
+            cached = self._scan_summary = (s, ScanSummary(clearance=s.clearance(), stamp=s.stamp))
+        return cached[1]
 
     def take_gate_observations(self) -> list[GateObservation]:
         out, self._observations = self._observations, []
