@@ -92,7 +92,7 @@ def run_on_dask(tasks: list[tuple], address: Any, on_row: Callable[[dict], None]
     client = Client(address, **kwargs) if own else address
     try:
         bundle = map_bundle(tasks[0][1])
-        shared = client.scatter(bundle, broadcast=True)
+        [shared] = client.scatter([bundle], broadcast=True)  # one future: the map's files, on every worker
         futures = {client.submit(run_task, task, shared, pure=False, key=f"cone-bench-{task[0]}-{id(tasks)}"): task
                    for task in tasks}
         rows = []
