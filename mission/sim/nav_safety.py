@@ -117,9 +117,10 @@ class SafetyLayer:
             v0, w0 = v, w
         dt = float(ts[1] - ts[0]) if ts.shape[0] > 1 else 0.1
         a, al = self.base.max_acc * dt, self.base.max_alpha * dt
-        k = np.arange(ts.shape[0] - 1, dtype=np.float64)   # velocity over step k: ramped k+1 times
-        vk = v0 + np.clip(v - v0, -a * (k + 1), a * (k + 1))
-        wk = w0 + np.clip(w - w0, -al * (k + 1), al * (k + 1))
+        k1 = np.arange(1, ts.shape[0], dtype=np.float64)  # velocity over step k: ramped k+1 times
+        lv, lw = a * k1, al * k1
+        vk = v0 + np.minimum(np.maximum(v - v0, -lv), lv)  # np.clip's values, without its overhead
+        wk = w0 + np.minimum(np.maximum(w - w0, -lw), lw)
         out = np.zeros((ts.shape[0], 2))
         th = np.cumsum(wk * dt) - wk * dt
         out[1:, 0] = np.cumsum(vk * np.cos(th)) * dt
