@@ -1,7 +1,7 @@
 """``cone-mission bench``: random scenarios on a map, run in parallel, one table.
 
-    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J] [--config FILE] [--json]
-                       [--out DIR [--mcap]]
+    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J | --scheduler ADDRESS]
+                       [--config FILE] [--json] [--out DIR [--mcap]] [--faults [CLASS,...]]
 
 Exit 0 when the batch ran (whatever the missions' outcomes; see ``--min-success``), 1 when
 the success rate is below ``--min-success``, 2 on bad input.
@@ -50,6 +50,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="generator seed (1); run i uses S*1000+i")
     p.add_argument("--jobs", "-j", metavar="J", type=positive_int, default=None,
                    help=f"worker processes (default: the number of cores, {os.cpu_count()})")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the batch on a Dask cluster (tcp://host:8786; needs the 'dask' extra); "
+                        "the default is --jobs local processes")
     p.add_argument("--json", action="store_true", help="print the results as JSON (progress stays on stderr)")
     p.add_argument("--config", metavar="FILE", default=None,
                    help="mission settings for every run: a mission YAML (start/goal, if any, replaced by "
@@ -89,12 +92,17 @@ def run(args: argparse.Namespace) -> int:
     runner = _load_runner(args.runner) if args.runner else None
     if runner is not None and (config is not None or args.mcap):
         raise InputError("applies to the simulator's runner only", field="--config/--mcap")
+    if args.scheduler is not None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise InputError("needs dask distributed: pip install 'cone-mission[dask]'", field="--scheduler") from None
     if args.faults is not None:
         return _fault_matrix(args, runner)
     scenarios = 50 if args.scenarios is None else args.scenarios
     with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):  # stdout: the JSON alone
         result = run_bench(args.map, scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
-                           progress=not args.quiet, config=config, mcap=args.mcap)
+                           progress=not args.quiet, config=config, mcap=args.mcap, scheduler=args.scheduler)
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:
