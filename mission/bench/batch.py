@@ -16,7 +16,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from mission.bench.freespace import FreeSpace
-from mission.bench.generator import generate_scenario
+from mission.bench.generator import generate_scenario, scenario_seed
 from mission.scenario import Scenario
 
 Runner = Callable[..., dict]
@@ -39,10 +39,6 @@ def default_runner(scenario: Scenario, seed: int, out_dir: Optional[Path], quiet
     ``config`` (a MissionConfig; None: defaults); run.mcap only with ``mcap``."""
     from mission.sim.run import RunOptions, run_scenario
     return run_scenario(scenario, RunOptions(seed=seed, out_dir=out_dir, quiet=quiet, config=config, mcap=mcap))
-
-
-def scenario_seed(base_seed: int, index: int) -> int:
-    return int(base_seed) * 1000 + int(index)
 
 
 def _job(args: tuple) -> dict:
@@ -188,7 +184,7 @@ def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, 
     rows = []
     if scheduler is not None:
         from mission.bench.dask_executor import run_on_dask
-        rows = run_on_dask(tasks, scheduler, bar.update)
+        rows = run_on_dask(tasks, scheduler, bar.update, job=_job)
     elif jobs == 1 or len(tasks) <= 1:
         for task in tasks:
             row = _job(task)

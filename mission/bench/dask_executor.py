@@ -59,17 +59,16 @@ def _local_map(map_path: str, bundle: dict[str, bytes]) -> str:
     return str(folder / path.name)
 
 
-def run_task(task: tuple, bundle: dict[str, bytes]) -> dict:
-    """One bench task on a worker: the map made local, then the same job a local run does."""
-    from mission.bench.batch import _job
-
+def run_task(task: tuple, bundle: dict[str, bytes], job: Callable[[tuple], dict]) -> dict:
+    """One bench task on a worker: the map made local, then ``job`` (the batch's own job
+    function, the same one a local run calls)."""
     index, map_path, *rest = task
     with _ONE_AT_A_TIME:
-        return _job((index, _local_map(map_path, bundle), *rest))
+        return job((index, _local_map(map_path, bundle), *rest))
 
 
 def _error_row(task: tuple, err: BaseException) -> dict:
-    from mission.bench.batch import scenario_seed
+    from mission.bench.generator import scenario_seed
 
     index, _, base_seed = task[:3]
     return {"index": index, "seed": scenario_seed(base_seed, index), "success": False, "reason": "error",
@@ -77,9 +76,9 @@ def _error_row(task: tuple, err: BaseException) -> dict:
 
 
 def run_on_dask(tasks: list[tuple], address: Any, on_row: Callable[[dict], None],
-                timeout_s: Optional[float] = None) -> list[dict]:
-    """Run bench ``tasks`` (batch._job's tuples) on the Dask cluster at ``address``; rows in
-    completion order, each passed to ``on_row``. ``timeout_s``: how long to wait for the
+                timeout_s: Optional[float] = None, *, job: Callable[[tuple], dict]) -> list[dict]:
+    """Run bench ``tasks`` (``job``'s tuples: mission.bench.batch's job function) on the Dask
+    cluster at ``address``; rows in completion order, each passed to ``on_row``. ``timeout_s``: how long to wait for the
     scheduler (None: Dask's default)."""
     try:
         from distributed import Client, as_completed
@@ -93,7 +92,7 @@ def run_on_dask(tasks: list[tuple], address: Any, on_row: Callable[[dict], None]
     try:
         bundle = map_bundle(tasks[0][1])
         [shared] = client.scatter([bundle], broadcast=True)  # one future: the map's files, on every worker
-        futures = {client.submit(run_task, task, shared, pure=False, key=f"cone-bench-{task[0]}-{id(tasks)}"): task
+        futures = {client.submit(run_task, task, shared, job, pure=False, key=f"cone-bench-{task[0]}-{id(tasks)}"): task
                    for task in tasks}
         rows = []
         for future in as_completed(futures):

@@ -495,6 +495,11 @@ def _finish(d: _Draft, kidnaps: list[Kidnap], map_path: Optional[Union[str, Path
     return Generated(scenario, route.length, route.p, dict(d.features), d.gate_sections)
 
 
+def scenario_seed(base_seed: int, index: int) -> int:
+    """The simulator seed of a batch's run ``index`` (generator seed ``base_seed``)."""
+    return int(base_seed) * 1000 + int(index)
+
+
 def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.random.Generator,
                       seed: int = 0, fs: Optional[FreeSpace] = None, tries: int = 20) -> Generated:
     """One random scenario on ``grid`` (see the package docstring). Deterministic given ``rng``:
