@@ -57,8 +57,7 @@ from planning.geometry import Point2D, Pose2D
 from planning.rules import Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
-GATE_SIGHT_MAX_RAD = math.radians(60.0)  # SPEC section 1: gate normal vs line of sight
-CONE_CLEARANCE_M = 0.25  # a single cone's aim: at least the cone's base (0.075 m) + the robot (0.175 m) off
+GATE_SIGHT_MAX_RAD, CONE_CLEARANCE_M = math.radians(60.0), 0.25  # SPEC 1 gate sight; cone base + robot (m)
 
 
 class TrackKind(str, Enum):
@@ -191,10 +190,8 @@ class GateTrack:
         return self.signed_distance(pose.x, pose.y) > 0.0
 
     def faces(self, pose: Pose2D) -> bool:
-        """Whether the gate crosses the robot's way as seen from ``pose`` (SPEC section 1's
-        operational definition): the angle between the gate's normal and the line of sight
-        from the robot to its midpoint is below ``GATE_SIGHT_MAX_RAD`` (60 degrees). From the
-        side (another corridor beside it, the line of sight along the segment) it does not."""
+        """Whether the gate crosses the robot's way from ``pose`` (SPEC section 1): its normal
+        within ``GATE_SIGHT_MAX_RAD`` (60 deg) of the line of sight to its midpoint."""
         t = self.target
         dx, dy = t.x - pose.x, t.y - pose.y
         dist = math.hypot(dx, dy)
@@ -369,12 +366,10 @@ class GateTracker:
         return ""
 
     def _clamp_single(self, tr: GateTrack) -> None:
-        """Aim a single cone's target into the gap on its legal side: along the seed's line from
-        the cone towards its virtual partner (perpendicular to the track's direction), at the
-        seed's distance but no deeper than the middle of the free gap, at least
-        ``CONE_CLEARANCE_M`` from the cone and ``target_clearance`` from the first cell that is
-        not free (a wall, unknown space). No such point: the cone is not a target
-        (``aimable`` False) but still a constraint."""
+        """Aim a single cone's target into its legal gap: on the line from the cone to its
+        virtual partner, at the seed's distance but at most the middle of the free gap, at least
+        ``CONE_CLEARANCE_M`` from the cone and ``target_clearance`` from the first non-free
+        cell. No such point: not a target (``aimable`` False), still a constraint."""
         tr._aim, tr.aimable = None, True
         if tr.kind != TrackKind.SINGLE:
             return
