@@ -1,5 +1,6 @@
 """Waiting for the world at start, visibly: the map, AMCL (re-sent the initial pose until its
-``amcl_pose`` agrees), TF map -> base_link, Nav2 active (``navigate_to_pose`` server ready and
+``amcl_pose`` agrees), TF map -> base_link and a localized verdict of the health there (the scan
+fits the map at the start pose), Nav2 active (``navigate_to_pose`` server ready and
 the lifecycle nodes ``active``, as nav2_simple_commander's waitUntilNav2Active asks
 ``<node>/get_state``), the scan, and the camera pair (unless navigation only).
 
@@ -85,6 +86,11 @@ class WorldWait:
             out.append(f"AMCL at the initial pose ({p['amcl_pose_topic']} at {amcl.x:.2f}, {amcl.y:.2f})")
         if r.lookup_transform(p["map_frame"], p["base_frame"]) is None:
             out.append(f"TF {p['map_frame']} -> {p['base_frame']}")
+        elif not out:  # a pose at the start: its health must say localized too
+            est = r.pose_estimate()
+            if est is None or not est.localized:
+                health = "none" if est is None else f"{est.health:.2f}"
+                out.append(f"localized at the start (health {health}: is the config's start right?)")
         if not r.navigation.server_is_ready():
             out.append(f"Nav2 ({p['navigate_action']} server)")
         inactive = [n for n, lc in self._lifecycle.items() if not lc.active]

@@ -375,9 +375,11 @@ def test_active_goal_fails_once_its_server_is_gone(make_stack):
     gid = r.navigate_to(Pose2D(2.0, 0.0, 0.0))
     assert wait_until(lambda: r.goal_state(gid).status is GoalStatus.ACTIVE)
     fake.stopping = True  # the running goal's loop ends, as bt_navigator dying mid-goal
-    fake._server.destroy()
-    assert wait_until(lambda: not r.navigation.server_is_ready(), 10.0)
-    assert wait_until(lambda: r.goal_state(gid).status.done, 25.0), r.navigation.server_is_ready()
+    s.fake_ctx.close()  # the whole Nav2 process gone
+    s.fake_ctx.close = lambda: None
+    s.fake.stop = lambda: None
+    assert wait_until(lambda: not r.navigation.server_is_ready(), 25.0)  # DDS sees it go
+    assert wait_until(lambda: r.goal_state(gid).status.done, 15.0), r.navigation.server_is_ready()
     assert r.goal_state(gid).status is GoalStatus.FAILED
 
 

@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def _robot(tmp_path, cfg, name, extra):
     log = (tmp_path / f"{name}.err").open("w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "mission.cli", "robot", "--use-sim-time",
+        [sys.executable, "-m", "mission.cli", "robot",
          "--params", str(ROOT / "ros/params/mission.yaml"), "--config", str(cfg), "--no-undock",
          "--localhost", "--domain-id", os.environ["ROS_DOMAIN_ID"], "--json",
          "--wall-timeout", "90", "--out", str(tmp_path / name)] + extra,
@@ -78,7 +78,8 @@ def stock_sim(tmp_path):
 
 def test_missing_camera_exit_2_then_no_camera_runs_then_sigint_stops_the_base(stock_sim, tmp_path):
     cfg = stock_sim
-    # 1. the camera pair never comes: exit 2, naming the topics
+    # 1. the camera pair never comes: exit 2, naming the topics. On wall time: no /clock
+    # subscriber yet, so the world stays paused at t = 0 (its scenario's kidnap comes later)
     proc, log = _robot(tmp_path, cfg, "camera", ["--wait-timeout", "8"])
     try:
         proc.communicate(timeout=60)
@@ -105,7 +106,7 @@ def test_missing_camera_exit_2_then_no_camera_runs_then_sigint_stops_the_base(st
     node.create_subscription(String, "cone_mission/status", lambda m: status.append(json.loads(m.data)),
                              qos.LATCHED)
     watch.start()
-    proc, log = _robot(tmp_path, cfg, "nocam", ["--no-camera", "--wait-timeout", "40"])
+    proc, log = _robot(tmp_path, cfg, "nocam", ["--use-sim-time", "--no-camera", "--wait-timeout", "40"])
     try:
         events = tmp_path / "nocam" / "events.jsonl"
         assert wait_until(lambda: events.is_file() and "sensor_missing" in events.read_text()
