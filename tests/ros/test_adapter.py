@@ -389,7 +389,7 @@ def test_world_wait_resends_the_initial_pose_until_amcl_agrees(make_stack):
     s = make_stack(fake_kwargs={"with_lifecycle": True})
     r, fake = s.robot, s.fake
     lines = []
-    start = Pose2D(1.0, 2.0, 0.5)
+    start = Pose2D(0.0, 0.0, 0.5)  # the centre of the fake's round room: the scan fits there
     wait = WorldWait(r, WaitSettings(timeout_s=30.0, log_period_s=0.5, initialpose_resend_s=0.3,
                                      need_camera=False), initial_pose=start, log=lines.append)
     clock = [0.0]
@@ -405,16 +405,16 @@ def test_world_wait_resends_the_initial_pose_until_amcl_agrees(make_stack):
     assert any("the map (map)" in m for m in wait.missing())
     fake.active_lifecycle["bt_navigator"] = False
     fake.publish_map()
-    fake.publish_tf("map", "base_link", 0.0, 1.0, 2.0, 0.5, static=True)
-    fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, 0.1, 0.1)  # AMCL elsewhere: not taken yet
+    fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.5, static=True)
+    fake.publish_amcl(time.time(), 2.0, 0.0, 0.0, 0.1, 0.1)  # AMCL elsewhere: not taken yet
     assert wait_until(lambda: (step(), wait.initialposes_sent >= 3)[1], 10.0)
     assert "AMCL at the initial pose" in "; ".join(wait.missing())
     assert "lifecycle active: bt_navigator" in "; ".join(wait.missing())
     sent = fake.initialposes[-1].pose.pose.position
-    assert (sent.x, sent.y) == pytest.approx((1.0, 2.0))
+    assert (sent.x, sent.y) == pytest.approx((0.0, 0.0))
     assert fake.initialposes[-1].pose.covariance[0] == pytest.approx(0.01)  # std 0.1 m
     fake.active_lifecycle["bt_navigator"] = True
-    fake.publish_amcl(time.time(), 1.05, 2.0, 0.45, 0.1, 0.1)  # now it agrees
+    fake.publish_amcl(time.time(), 0.05, 0.0, 0.45, 0.1, 0.1)  # now it agrees
     assert wait_until(step, 10.0), wait.missing()
     assert any(line.startswith("waiting") and "AMCL" in line for line in lines)
     n = wait.initialposes_sent
