@@ -118,6 +118,8 @@ class BehaviorClient:
             return
         with self._lock:
             self._running.append(handle)
+        # the call timed out here (CallQueue cancels it): the behaviour must not go on
+        outer.add_done_callback(lambda f: handle.cancel_goal_async() if f.cancelled() else None)
         handle.get_result_async().add_done_callback(lambda r: self._on_result(kind, handle, r, outer))
 
     def _on_result(self, kind: str, handle, fut, outer: Future) -> None:

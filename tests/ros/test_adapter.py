@@ -419,3 +419,14 @@ def test_world_wait_resends_the_initial_pose_until_amcl_agrees(make_stack):
     assert any(line.startswith("waiting") and "AMCL" in line for line in lines)
     n = wait.initialposes_sent
     assert step() and wait.initialposes_sent == n  # no more re-sends once it agrees
+
+
+def test_manoeuvre_past_its_allowance_fails_and_is_canceled_on_the_server(make_stack):
+    s = make_stack(fake_kwargs={"with_behaviors": True})
+    r, fake = s.robot, s.fake
+    assert wait_until(lambda: r.behaviors.server_is_ready("spin"))
+    fake.behavior_mode = "run"  # the server never ends it
+    call = r.spin(1.0, time_allowance_s=0.5)
+    assert wait_until(lambda: call.done, 15.0)
+    assert call.status is CallStatus.FAILED and call.error == "timeout"
+    assert wait_until(lambda: "spin:canceled" in fake.behavior_outcomes, 10.0)
