@@ -254,15 +254,16 @@ class RosRobot:
 
     # ================================================================== velocity
     def drive(self, v: float, w: float) -> None:
-        """cmd_vel (m/s, rad/s in base_link); refused (counted, logged) while a goal is active."""
+        """Velocity (m/s, rad/s in base_link) on cmd_vel_nav; refused (counted, logged) while a
+        goal or a manoeuvre is active."""
         if not (math.isfinite(v) and math.isfinite(w)):
             self.drive_refused += 1
             self.node.get_logger().warning(f"drive({v}, {w}) refused: not finite")
             self._publish_velocity(0.0, 0.0)
             return
-        if self.navigation.any_open():
+        if self.navigation.any_open() or (self.behaviors is not None and self.behaviors.running()):
             self.drive_refused += 1
-            self.node.get_logger().warning("drive refused while a Nav2 goal is active",
+            self.node.get_logger().warning("drive refused while a Nav2 goal or manoeuvre is active",
                                            throttle_duration_sec=5.0)
             return
         self._publish_velocity(v, w)

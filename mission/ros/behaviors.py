@@ -87,6 +87,11 @@ class BehaviorClient:
         goal.time = _duration(duration_s)
         return self._run("wait", goal, duration_s)
 
+    def running(self) -> bool:
+        """Whether a behaviour accepted by the server has not ended yet."""
+        with self._lock:
+            return bool(self._running)
+
     def cancel_all(self) -> int:
         """Cancel every behaviour not ended; returns how many were asked."""
         with self._lock:

@@ -347,7 +347,10 @@ def test_manoeuvre_failure_and_stop_cancels(make_stack):
     fake.behavior_mode = "run"
     running = r.spin(1.0)
     assert wait_until(lambda: len(fake.behavior_goals) == 2)
-    assert wait_until(lambda: bool(r.behaviors._running))
+    assert wait_until(r.behaviors.running)
+    refused = r.drive_refused
+    r.drive(0.1, 0.0)  # the behaviour server drives now
+    assert r.drive_refused == refused + 1
     r.stop()
     assert wait_until(lambda: running.done)
     assert running.status is CallStatus.FAILED and "canceled" in running.error
