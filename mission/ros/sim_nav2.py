@@ -173,7 +173,7 @@ class SimNav2:
                         (name != "wait" and now - t0 > allowance):
                     b.drive(0.0, 0.0)
                 else:
-                    b.drive(v, w)
+                    b.drive(*self._slowed(name, req, v, w, start, odom, turned))
             if done:
                 result.total_elapsed_time.sec = int(now - t0)
                 handle.succeed()
@@ -199,6 +199,19 @@ class SimNav2:
         if name in ("backup", "drive_on_heading"):
             return float(req.speed), 0.0
         return 0.0, 0.0
+
+    @staticmethod
+    def _slowed(name: str, req, v: float, w: float, start: Pose2D, odom: Pose2D,
+                turned: float) -> Tuple[float, float]:
+        """The command, slowed down near the target (2 x the remainder per second, at least
+        a tenth of the speed), so a late sample overshoots little."""
+        if name == "spin":
+            left = abs(req.target_yaw) - turned
+            return v, math.copysign(min(abs(w), max(0.1 * abs(w), 2.0 * left)), w)
+        if name in ("backup", "drive_on_heading"):
+            left = abs(req.target.x) - start.distance_to(odom)
+            return math.copysign(min(abs(v), max(0.1 * abs(v), 2.0 * left)), v), w
+        return v, w
 
     @staticmethod
     def _reached(name: str, req, start: Pose2D, odom: Pose2D, turned: float, elapsed: float) -> bool:

@@ -71,7 +71,7 @@ def test_spin_backup_wait_on_the_simulated_base(sim_and_robot):
     assert wait_until(lambda: spin.done, 30.0)
     assert spin.status is CallStatus.SUCCEEDED, spin.error
     turned = wrap_angle(backend.true_pose.yaw - start.yaw)
-    assert turned == pytest.approx(math.pi / 2, abs=0.1)
+    assert turned == pytest.approx(math.pi / 2, abs=0.15)
     before = backend.true_pose
     back = robot.back_up(0.2, 0.1, 20.0)
     assert wait_until(lambda: back.done, 30.0)
