@@ -87,6 +87,11 @@ class BehaviorClient:
         goal.time = _duration(duration_s)
         return self._run("wait", goal, duration_s)
 
+    def running(self) -> bool:
+        """Whether a behaviour accepted by the server has not ended yet."""
+        with self._lock:
+            return bool(self._running)
+
     def cancel_all(self) -> int:
         """Cancel every behaviour not ended; returns how many were asked."""
         with self._lock:
@@ -118,6 +123,8 @@ class BehaviorClient:
             return
         with self._lock:
             self._running.append(handle)
+        # the call timed out here (CallQueue cancels it): the behaviour must not go on
+        outer.add_done_callback(lambda f: handle.cancel_goal_async() if f.cancelled() else None)
         handle.get_result_async().add_done_callback(lambda r: self._on_result(kind, handle, r, outer))
 
     def _on_result(self, kind: str, handle, fut, outer: Future) -> None:

@@ -347,7 +347,10 @@ def test_manoeuvre_failure_and_stop_cancels(make_stack):
     fake.behavior_mode = "run"
     running = r.spin(1.0)
     assert wait_until(lambda: len(fake.behavior_goals) == 2)
-    assert wait_until(lambda: bool(r.behaviors._running))
+    assert wait_until(r.behaviors.running)
+    refused = r.drive_refused
+    r.drive(0.1, 0.0)  # the behaviour server drives now
+    assert r.drive_refused == refused + 1
     r.stop()
     assert wait_until(lambda: running.done)
     assert running.status is CallStatus.FAILED and "canceled" in running.error
@@ -374,10 +377,12 @@ def test_active_goal_fails_once_its_server_is_gone(make_stack):
     assert s.connected()
     gid = r.navigate_to(Pose2D(2.0, 0.0, 0.0))
     assert wait_until(lambda: r.goal_state(gid).status is GoalStatus.ACTIVE)
-    fake.stopping = True  # the running goal's loop ends, as bt_navigator dying mid-goal
-    fake._server.destroy()
-    assert wait_until(lambda: not r.navigation.server_is_ready(), 10.0)
-    assert wait_until(lambda: r.goal_state(gid).status.done, 25.0), r.navigation.server_is_ready()
+    # bt_navigator dies mid-goal: no result will ever come. (The graph's view of the server is
+    # replaced here: how fast DDS notices a vanished participant depends on the machine's load.)
+    r.navigation.action.server_is_ready = lambda: False
+    time.sleep(0.5)
+    assert not r.goal_state(gid).status.done  # not at once: a short discovery hiccup is no failure
+    assert wait_until(lambda: r.goal_state(gid).status.done, 10.0)
     assert r.goal_state(gid).status is GoalStatus.FAILED
 
 
@@ -387,7 +392,7 @@ def test_world_wait_resends_the_initial_pose_until_amcl_agrees(make_stack):
     s = make_stack(fake_kwargs={"with_lifecycle": True})
     r, fake = s.robot, s.fake
     lines = []
-    start = Pose2D(1.0, 2.0, 0.5)
+    start = Pose2D(0.0, 0.0, 0.5)  # the centre of the fake's round room: the scan fits there
     wait = WorldWait(r, WaitSettings(timeout_s=30.0, log_period_s=0.5, initialpose_resend_s=0.3,
                                      need_camera=False), initial_pose=start, log=lines.append)
     clock = [0.0]
@@ -403,17 +408,28 @@ def test_world_wait_resends_the_initial_pose_until_amcl_agrees(make_stack):
     assert any("the map (map)" in m for m in wait.missing())
     fake.active_lifecycle["bt_navigator"] = False
     fake.publish_map()
-    fake.publish_tf("map", "base_link", 0.0, 1.0, 2.0, 0.5, static=True)
-    fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, 0.1, 0.1)  # AMCL elsewhere: not taken yet
+    fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.5, static=True)
+    fake.publish_amcl(time.time(), 2.0, 0.0, 0.0, 0.1, 0.1)  # AMCL elsewhere: not taken yet
     assert wait_until(lambda: (step(), wait.initialposes_sent >= 3)[1], 10.0)
     assert "AMCL at the initial pose" in "; ".join(wait.missing())
     assert "lifecycle active: bt_navigator" in "; ".join(wait.missing())
     sent = fake.initialposes[-1].pose.pose.position
-    assert (sent.x, sent.y) == pytest.approx((1.0, 2.0))
+    assert (sent.x, sent.y) == pytest.approx((0.0, 0.0))
     assert fake.initialposes[-1].pose.covariance[0] == pytest.approx(0.01)  # std 0.1 m
     fake.active_lifecycle["bt_navigator"] = True
-    fake.publish_amcl(time.time(), 1.05, 2.0, 0.45, 0.1, 0.1)  # now it agrees
+    fake.publish_amcl(time.time(), 0.05, 0.0, 0.45, 0.1, 0.1)  # now it agrees
     assert wait_until(step, 10.0), wait.missing()
     assert any(line.startswith("waiting") and "AMCL" in line for line in lines)
     n = wait.initialposes_sent
     assert step() and wait.initialposes_sent == n  # no more re-sends once it agrees
+
+
+def test_manoeuvre_past_its_allowance_fails_and_is_canceled_on_the_server(make_stack):
+    s = make_stack(fake_kwargs={"with_behaviors": True})
+    r, fake = s.robot, s.fake
+    assert wait_until(lambda: r.behaviors.server_is_ready("spin"))
+    fake.behavior_mode = "run"  # the server never ends it
+    call = r.spin(1.0, time_allowance_s=0.5)
+    assert wait_until(lambda: call.done, 15.0)
+    assert call.status is CallStatus.FAILED and call.error == "timeout"
+    assert wait_until(lambda: "spin:canceled" in fake.behavior_outcomes, 10.0)
