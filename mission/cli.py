@@ -13,6 +13,7 @@ import sys
 from typing import Optional, Sequence
 
 import mission.commands as commands
+from mission.interrupts import StopOnSignal
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -36,11 +37,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = build_parser()
+    # A SIGINT / SIGTERM that comes while the CLI starts is kept: a command that stops cleanly
+    # (``graceful_stop``: sim) sees it at once and still writes its record; any other command
+    # gets the usual signal behaviour back before it runs, and exits now if one came already.
+    stop = StopOnSignal().__enter__()
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as done:  # --help (0) or a usage error (2, already printed on one line)
-        return int(done.code or 0) if not isinstance(done.code, str) else 2
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as done:  # --help (0) or a usage error (2, already printed on one line)
+            return int(done.code or 0) if not isinstance(done.code, str) else 2
+        if not getattr(args, "graceful_stop", False):
+            stop.restore()
+            if stop.exit_status is not None:
+                return stop.exit_status
+        args.stop = stop
+        return _run(parser, args)
+    finally:
+        stop.restore()
+
+
+def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """Run the parsed command; bad input and a bad environment are one line and exit 2."""
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -5,7 +5,8 @@ the run loop asks ``stop()`` after every sim step and ends with reason ``interru
 run folder is finished as usual, and the command exits ``stop.exit_status`` (128 + the
 signal: 130 for SIGINT, 143 for SIGTERM). A second signal of the same kind acts as usual
 (KeyboardInterrupt for SIGINT, termination for SIGTERM), for a user who will not wait.
-Handlers can only be set from the main thread; elsewhere this is a no-op.
+Handlers can only be set from the main thread; elsewhere this is a no-op. mission.cli sets
+one up before anything else, so that a signal while the CLI is still starting is not lost.
 """
 from __future__ import annotations
 
@@ -45,7 +46,11 @@ class StopOnSignal:
                 self._previous[sig] = signal.signal(sig, self._handle)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def restore(self) -> None:
+        """Put the previous handlers back (idempotent); ``signum`` keeps what arrived."""
         for sig, previous in self._previous.items():
             signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
         self._previous.clear()
+
+    def __exit__(self, *exc) -> None:
+        self.restore()

@@ -56,6 +56,9 @@ def mission_settings(path):
 
 def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
+    stop = getattr(args, "stop", None)  # mission.cli's, set up before the CLI started
+    if stop is not None:
+        return _run(args, stop, started)
     with StopOnSignal() as stop:
         return _run(args, stop, started)
 
@@ -175,4 +178,4 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="serve the run to the Foxglove app over WebSocket on 127.0.0.1 while it runs")
     parser.add_argument("--port", type=int, default=None, metavar="PORT",
                         help="with --live: TCP port (default 8765; 0 = any free port, printed)")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, graceful_stop=True)

@@ -152,3 +152,34 @@ def test_an_interrupted_run_leaves_a_complete_record_judged_incomplete(short_sce
                             text=True, cwd=ROOT, timeout=120)
     assert judged.returncode == 3 and "INCOMPLETE" in judged.stdout
     assert not (tmp_path / ".run.lock").exists()
+
+
+def _signal_while_starting(monkeypatch, signum):
+    """Make the CLI receive ``signum`` while it is still building its parser (imports)."""
+    from mission import cli
+    real = cli.build_parser
+
+    def build():
+        os.kill(os.getpid(), signum)
+        return real()
+    monkeypatch.setattr(cli, "build_parser", build)
+    return cli
+
+
+def test_a_signal_while_the_cli_starts_still_gives_a_complete_record(monkeypatch, short_scenario, tmp_path,
+                                                                      capsys):
+    cli = _signal_while_starting(monkeypatch, signal.SIGTERM)
+    out = tmp_path / "run"
+    assert cli.main(["sim", str(short_scenario), "--out", str(out), "--quiet", "--localization", "truth"]) == 143
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reason"] == "interrupted" and summary["sim_time_s"] == 0.0
+    assert (out / "mission.png").is_file() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_other_commands_keep_the_usual_signal_behaviour(monkeypatch, capsys):
+    cli = _signal_while_starting(monkeypatch, signal.SIGTERM)
+    assert cli.main(["tree"]) == 143  # came before it ran: it does not run
+    assert capsys.readouterr().out == ""
+    monkeypatch.undo()
+    from mission import cli as plain
+    assert plain.main(["tree"]) == 0 and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
