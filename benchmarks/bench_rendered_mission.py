@@ -57,7 +57,7 @@ def show(camera: str, s: dict) -> None:
     print(f"{camera:9s}: {'SUCCESS' if s['success'] else 'FAILED'} ({s['reason']}), collisions {s['collisions']}, "
           f"violations {s['cone_violations']}, gates {s['gates_passed']}, kidnaps {s['kidnaps']} "
           f"({s['kidnaps_recovered']} recovered)")
-    print(f"           sim {sim:.1f} s; loop wall {s['wall_time_s']:.2f} s = x{sim / s['wall_time_s']:.1f} real time; "
+    print(f"           sim {sim:.1f} s; loop wall {s['loop_wall_time_s']:.2f} s = x{sim / s['loop_wall_time_s']:.1f} real time; "
           f"loop CPU {s['cpu_time_s']:.2f} s = x{sim / max(s['cpu_time_s'], 1e-9):.1f}; "
           f"whole call (judge, run folder) wall {s['_wall']:.2f} s, CPU {s['_cpu']:.2f} s")
     f = s.get("camera_frames", {})
@@ -82,7 +82,7 @@ def main(argv=None) -> int:
         show("rendered", again)
         same = (tmp / "r1" / "trajectory.csv").read_bytes() == (tmp / "r2" / "trajectory.csv").read_bytes()
         print(f"same seed, second rendered run: trajectory.csv {'identical' if same else 'DIFFERENT'}")
-        ok = first["success"] and same and first["sim_time_s"] / first["wall_time_s"] >= 5.0
+        ok = first["success"] and same and first["sim_time_s"] / first["loop_wall_time_s"] >= 5.0
         print(f"target (success, >= 5x real time, deterministic): {'met' if ok else 'NOT met'}")
     return 0
 
