@@ -21,7 +21,8 @@ from behaviours.config import SECTIONS, load_config, load_path_config
 from mission.scenario import DEFAULT_MISSION_PATH, TOP_KEYS, parse_scenario
 from planning.maps import load_map
 
-FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=40, deadline=None, database=None,  # no example database in the checkout
+                suppress_health_check=[HealthCheck.too_slow])
 
 
 def documented(fn, *args):
