@@ -183,3 +183,14 @@ def test_other_commands_keep_the_usual_signal_behaviour(monkeypatch, capsys):
     monkeypatch.undo()
     from mission import cli as plain
     assert plain.main(["tree"]) == 0 and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_tree_of_a_killed_run_skips_its_half_written_last_record(tmp_path, capsys):
+    from mission.cli import main
+    record = {"t": 0.1, "tick": 1, "status": {"mission": "RUNNING"}, "active_branch": "final goal"}
+    (tmp_path / "ticks.jsonl").write_text(json.dumps(record) + "\n" + '{"t": 0.2, "tick": 2, "sta')
+    assert main(["tree", "--run", str(tmp_path)]) == 0
+    assert "tick 1 at t = 0.1 s" in capsys.readouterr().err
+    (tmp_path / "ticks.jsonl").write_text('{"t": 0.2, "ti\n' + json.dumps(record) + "\n")
+    assert main(["tree", "--run", str(tmp_path)]) == 2  # a broken record in the middle is an error
+    assert "ticks.jsonl:1" in capsys.readouterr().err
