@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--twist", choices=("stamped", "plain"), default="stamped",
                         help="message type on cmd_vel_nav: TwistStamped (Jazzy TurtleBot4, default) "
                              "or Twist")
-    parser.add_argument("--localization", default=None,
+    parser.add_argument("--localization", default=None, choices=("truth", "mcl"),
                         help="the simulator's localization mode (mission.sim.backend.LOCALIZERS; "
                              "default: the simulator's)")
     parser.add_argument("--lockstep", action="store_true",

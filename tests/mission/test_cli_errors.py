@@ -56,6 +56,7 @@ def one_error_line(capsys, *words) -> str:
     (["robot", "--domain-id", "500"], ["--domain-id"]),
     (["robot", "--time-limit", "-1"], ["--time-limit"]),
     (["sim-ros", "--rtf", "0"], ["--rtf"]),
+    (["sim-ros", "--localization", "psychic"], ["--localization"]),
     (["sim", "--localization", "gps"], ["--localization"]),
 ])
 def test_bad_options_are_one_line_and_exit_2(argv, words, capsys):
@@ -142,3 +143,12 @@ def test_no_traceback_through_the_real_entry_point(tmp_path):
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_localization_choices_are_the_simulators():
+    from mission.cli import build_parser
+    from mission.sim.backend import LOCALIZERS
+    for command in ("sim", "sim-ros"):
+        sub = build_parser()._subparsers._group_actions[0].choices[command]
+        action = next(a for a in sub._actions if a.dest == "localization")
+        assert set(action.choices) == set(LOCALIZERS), command
