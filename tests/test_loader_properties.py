@@ -39,9 +39,11 @@ def documented(fn, *args):
 # YAML-ish values: what a user could write under any key
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12))
-values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=4),
-                                                        st.dictionaries(st.text(max_size=8), inner, max_size=3)),
-                      max_leaves=10)
+def _containers(inner):
+    return st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=3)
+
+
+values = st.recursive(scalars, _containers, max_leaves=10)
 poses = st.one_of(st.lists(st.one_of(st.floats(-50, 50), scalars), min_size=0, max_size=4),
                   st.sampled_from(["1, 2, TurtleBot4Directions.NORTH", "1, 2, 90", "x, y, z", "1,2"]),
                   values)
