@@ -95,7 +95,10 @@ def format_matrix(results: dict[str, BenchResult]) -> str:
     any_result = next(iter(results.values()))
     a = any_result.aggregate()
     wall = sum(r.wall_time_s for r in results.values())
-    lines = [f"cone-mission bench --faults: {a['scenarios']} scenarios on {Path(a['map']).name}, seed {a['seed']}, "
+    counts = sorted({len(r.rows) for r in results.values()})
+    scenarios = (f"{counts[0]} scenarios" if len(counts) == 1 else
+                 f"the first {counts[0]}-{counts[-1]} scenarios of one list (runs per class below)")
+    lines = [f"cone-mission bench --faults: {scenarios} on {Path(a['map']).name}, seed {a['seed']}, "
              f"{a['jobs']} jobs, {wall:.0f} s wall",
              f"  {'fault':<24}{'success':>9}{'violation':>11}{'contact':>9}{'crash':>7}  clean failures by reason"]
     for name, result in results.items():
