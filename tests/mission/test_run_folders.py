@@ -152,3 +152,45 @@ def test_an_interrupted_run_leaves_a_complete_record_judged_incomplete(short_sce
                             text=True, cwd=ROOT, timeout=120)
     assert judged.returncode == 3 and "INCOMPLETE" in judged.stdout
     assert not (tmp_path / ".run.lock").exists()
+
+
+def _signal_while_starting(monkeypatch, signum):
+    """Make the CLI receive ``signum`` while it is still building its parser (imports)."""
+    from mission import cli
+    real = cli.build_parser
+
+    def build():
+        os.kill(os.getpid(), signum)
+        return real()
+    monkeypatch.setattr(cli, "build_parser", build)
+    return cli
+
+
+def test_a_signal_while_the_cli_starts_still_gives_a_complete_record(monkeypatch, short_scenario, tmp_path,
+                                                                      capsys):
+    cli = _signal_while_starting(monkeypatch, signal.SIGTERM)
+    out = tmp_path / "run"
+    assert cli.main(["sim", str(short_scenario), "--out", str(out), "--quiet", "--localization", "truth"]) == 143
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reason"] == "interrupted" and summary["sim_time_s"] == 0.0
+    assert (out / "mission.png").is_file() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_other_commands_keep_the_usual_signal_behaviour(monkeypatch, capsys):
+    cli = _signal_while_starting(monkeypatch, signal.SIGTERM)
+    assert cli.main(["tree"]) == 143  # came before it ran: it does not run
+    assert capsys.readouterr().out == ""
+    monkeypatch.undo()
+    from mission import cli as plain
+    assert plain.main(["tree"]) == 0 and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_tree_of_a_killed_run_skips_its_half_written_last_record(tmp_path, capsys):
+    from mission.cli import main
+    record = {"t": 0.1, "tick": 1, "status": {"mission": "RUNNING"}, "active_branch": "final goal"}
+    (tmp_path / "ticks.jsonl").write_text(json.dumps(record) + "\n" + '{"t": 0.2, "tick": 2, "sta')
+    assert main(["tree", "--run", str(tmp_path)]) == 0
+    assert "tick 1 at t = 0.1 s" in capsys.readouterr().err
+    (tmp_path / "ticks.jsonl").write_text('{"t": 0.2, "ti\n' + json.dumps(record) + "\n")
+    assert main(["tree", "--run", str(tmp_path)]) == 2  # a broken record in the middle is an error
+    assert "ticks.jsonl:1" in capsys.readouterr().err
