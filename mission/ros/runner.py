@@ -5,7 +5,9 @@ docked), ticking :class:`mission.runner.MissionRunner` at ``tick_rate_hz`` of th
 ``use_sim_time`` paces it), and the tree state on ROS: the unicode tree with statuses on
 ``cone_mission/tree`` (std_msgs/String) each tick, the dot graph on request
 (``cone_mission/get_tree_dot``, std_srvs/Trigger: the dot source in ``message``), and the
-per-tick record (as the simulator's ``ticks.jsonl``) and events written to a folder when given.
+per-tick record (as the simulator's ``ticks.jsonl``) and events written to a folder when given;
+every event also on ``cone_mission/events`` (std_msgs/String, one JSON object, as in a sim
+run's run.mcap).
 
 The tick has its own callback group: a multi-threaded executor runs it beside the I/O
 callbacks and perception, so the tick never waits for them; the dot service shares the tick's
@@ -83,6 +85,7 @@ class RosMission:
         self.done = threading.Event()
         self._tree_pub = self.node.create_publisher(String, "cone_mission/tree", qos.STATE)
         self._status_pub = self.node.create_publisher(String, "cone_mission/status", qos.LATCHED)
+        self._events_pub = self.node.create_publisher(String, "cone_mission/events", qos.COMMAND)
         self.status = {"waiting_for": [], "kidnap_status": "unknown"}
         self.kidnap_check_s = kidnap_check_s
         self.armed = armed
@@ -95,9 +98,11 @@ class RosMission:
     # -- events / records ---------------------------------------------------------------
     def _emit(self, event: dict) -> None:
         self.events.append(event)
+        line = json.dumps(event, default=str)
         if self._events is not None:
-            self._events.write(json.dumps(event, default=str) + "\n")
+            self._events.write(line + "\n")
             self._events.flush()
+        self._events_pub.publish(String(data=line))
         log.info("event %s", event)
 
     def publish_status(self, **changes) -> None:

@@ -100,11 +100,23 @@ def test_kidnap_preempts_navigation_then_reinitialize_then_goal(world):
 
 
 def test_tree_state_topic_and_dot_service(world):
+    import json
+
     fake, robot, mission, tmp = world
-    got = []
+    got, events = [], []
     fake.node.create_subscription(String, "cone_mission/tree", lambda m: got.append(m.data), 1)
+    fake.node.create_subscription(String, "cone_mission/events", lambda m: events.append(json.loads(m.data)), 10)
     assert wait_until(lambda: bool(got), 10.0)
     assert "final goal" in got[-1] and "kidnap guard" in got[-1]
+    # every event goes out on cone_mission/events too, as on a sim run's /cone_mission/events
+    assert wait_until(lambda: fake.node.count_publishers("cone_mission/events") > 0, 10.0)
+    probe = {"t": 1.5, "type": "probe", "note": "from the test"}
+
+    def arrived() -> bool:
+        mission._emit(dict(probe))
+        return wait_until(lambda: probe in events, 0.5)
+    assert wait_until(arrived, 10.0, period=0.1)
+    assert probe in mission.events
     cli = fake.node.create_client(Trigger, "cone_mission/get_tree_dot")
     assert cli.wait_for_service(timeout_sec=5.0)
     fut = cli.call_async(Trigger.Request())
