@@ -122,6 +122,5 @@ def test_sim_config_sets_the_mission_and_the_scenario_keeps_its_poses(monkeypatc
     assert o.config.waypoints.fusion == "seed" and o.config.sides["blue"].value == "left"
     assert o.mcap is False and o.mcap_image_hz is None and o.live is None and o.realtime == 0.0
     assert run_mod.mission_config_for(default_scenario(), o.config).start == default_scenario().start
-    with pytest.raises(SystemExit) as exit_:  # argparse: usage and exit 2
-        cli_main.main(["sim", "--mcap-images", "fast"])
-    assert exit_.value.code == 2 and "expected a rate in Hz or 'all'" in capsys.readouterr().err
+    assert cli_main.main(["sim", "--mcap-images", "fast"]) == 2  # a usage error: one line, exit 2
+    assert "expected a rate in Hz or 'all'" in capsys.readouterr().err
