@@ -1,7 +1,8 @@
 """The run folder of a simulated mission (shared/SPEC.md section 3) and its writer.
 
 :class:`RunRecorder` streams ``trajectory.csv`` (true pose every sim step), ``obstacles.csv``
-(moving obstacles every sim step), ``events.jsonl`` and ``ticks.jsonl`` to disk while the run
+(moving obstacles every sim step), ``events.jsonl`` and ``ticks.jsonl`` (compact: each line only
+what changed since the line before, :class:`TickDelta`; :func:`merge_ticks` reads it) to disk while the run
 goes on, writes ``scenario.yaml`` (map path absolute, seed filled in) at the start, and at
 :meth:`RunRecorder.finish` judges the run (mission.judge), writes ``summary.json`` and draws
 ``mission.png`` (mission.drawing). Besides the SPEC files it writes ``estimate.csv`` (the estimated pose
