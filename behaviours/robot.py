@@ -175,6 +175,31 @@ class Robot(Protocol):
         """Tell the planner the known cones and gates (Nav2 costmap points on the robot)."""
 
 
+@runtime_checkable
+class Manoeuvres(Protocol):
+    """Optional capability of a backend: the mission's own manoeuvres as bounded motions that
+    the backend's safety chain carries out (on the robot: Nav2's behavior server, through the
+    velocity smoother and collision monitor). A backend without it is driven with
+    :meth:`Robot.drive`. Each returns at once; the call ends when the motion does (FAILED on a
+    collision stop, a missing server or the time allowance). :meth:`Robot.stop` ends a running
+    one. Units: radians (counter-clockwise positive), metres, m/s, seconds.
+    """
+
+    def spin(self, angle_rad: float, time_allowance_s: float = 10.0) -> ServiceCall:
+        """Turn in place by ``angle_rad`` (relative)."""
+
+    def back_up(self, distance_m: float, speed_m_s: float = 0.1,
+                time_allowance_s: float = 10.0) -> ServiceCall:
+        """Drive ``distance_m`` (> 0) straight backwards at ``speed_m_s`` (> 0)."""
+
+    def drive_on_heading(self, distance_m: float, speed_m_s: float = 0.1,
+                         time_allowance_s: float = 10.0) -> ServiceCall:
+        """Drive ``distance_m`` straight on along the current heading (negative: backwards)."""
+
+    def wait(self, duration_s: float) -> ServiceCall:
+        """Stand still for ``duration_s``."""
+
+
 class NullRobot:
     """A :class:`Robot` in an empty world with a stopped clock: no pose, scan or observations
     ever; goals are unknown to it and service calls fail at once. Enough to build and draw the
