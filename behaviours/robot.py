@@ -186,18 +186,28 @@ class Manoeuvres(Protocol):
     """
 
     def spin(self, angle_rad: float, time_allowance_s: float = 10.0) -> ServiceCall:
-        """Turn in place by ``angle_rad`` (relative)."""
+        """Turn in place by ``angle_rad`` (relative, about base_link z, counter-clockwise
+        positive; measured by odometry; Nav2 ``Spin``'s ``target_yaw``). SUCCEEDED once turned;
+        FAILED on a predicted collision, after ``time_allowance_s``, without a server, or when
+        ended early (:meth:`Robot.drive`/:meth:`Robot.stop`, a navigation goal)."""
 
     def back_up(self, distance_m: float, speed_m_s: float = 0.1,
                 time_allowance_s: float = 10.0) -> ServiceCall:
-        """Drive ``distance_m`` (> 0) straight backwards at ``speed_m_s`` (> 0)."""
+        """Drive ``distance_m`` (> 0) straight backwards at ``speed_m_s`` (> 0): along
+        base_link -x, the distance measured by odometry from where the call starts (Nav2
+        ``BackUp``: ``target.x`` = distance, ``speed``). The backend checks the footprint
+        against what it senses (its local costmap, Nav2's ``simulate_ahead_time``) and ends
+        FAILED, stopped short, on a predicted collision; it knows nothing of cone rules: the
+        caller checks that the way behind passes no cone (SPEC section 1). FAILED also after
+        ``time_allowance_s``, without a server, or when ended early (as :meth:`spin`);
+        SUCCEEDED once the distance is driven."""
 
     def drive_on_heading(self, distance_m: float, speed_m_s: float = 0.1,
                          time_allowance_s: float = 10.0) -> ServiceCall:
         """Drive ``distance_m`` straight on along the current heading (negative: backwards)."""
 
     def wait(self, duration_s: float) -> ServiceCall:
-        """Stand still for ``duration_s``."""
+        """Stand still for ``duration_s`` (backend clock); SUCCEEDED then, FAILED when ended early."""
 
 
 class NullRobot:
