@@ -143,7 +143,14 @@ KEYS: dict[str, Key] = {k.name: k for k in (
         (), FinishedTarget),
     Key("view_around_done_for", int, "target_id of the finished target whose view-around ran (-1: none)",
         "ViewAround", -1),
-    Key("final_goal_failed", bool, "navigation to the final goal failed max_attempts times",
+    Key("waypoint_failed_at", float, "time of the latest failed waypoint attempt that asks for a recovery "
+        "round (-inf: none)", "NavigateToWaypoint", _NEVER),
+    Key("final_goal_failed_at", float, "time of the latest failed final-goal attempt that asks for a "
+        "recovery round (-inf: none)", "NavigateToFinalGoal", _NEVER),
+    Key("recovery_done", float, "time the latest recovery round ended (-inf: never)", "EndRecoveryRound",
+        _NEVER),
+    Key("recovery_rounds", int, "recovery rounds completed in the mission", "EndRecoveryRound", 0),
+    Key("final_goal_failed", bool, "navigation to the final goal gave up (recovery rounds used up)",
         "NavigateToFinalGoal", False),
     Key("known_cones", tuple, "fusion seed: real cones (map) seen so far, merged; the planner's obstacles "
         "(empty with fusion tracks: see gate_tracks)", "ShareKnownCones", (), Cone),

@@ -118,3 +118,23 @@ class IsViewAroundDue(_Condition):
         if not self.config.view_around.enabled or not self.bb.finished_targets:
             return False
         return self.bb.finished_targets[-1].target_id != self.bb.view_around_done_for
+
+
+class IsRecoveryNeeded(_Condition):
+    """recovery needed? -- a navigation goal failed (waypoint or final goal) after the latest
+    recovery round, and no kidnap came since (relocalization supersedes the old failure).
+
+    Blackboard:
+        reads: ``waypoint_failed_at``, ``final_goal_failed_at``, ``recovery_done``,
+            ``relocalization_request``
+        writes: none
+    """
+
+    NAME = "recovery needed?"
+    READS = ("waypoint_failed_at", "final_goal_failed_at", "recovery_done", "relocalization_request")
+
+    def check(self) -> bool:
+        if not self.config.recovery.enabled:
+            return False
+        failed = max(self.bb.waypoint_failed_at, self.bb.final_goal_failed_at)
+        return failed > max(self.bb.recovery_done, self.bb.relocalization_request)

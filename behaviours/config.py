@@ -111,7 +111,31 @@ class CostmapConfig:
 
 @dataclass(frozen=True)
 class FinalGoalConfig:
-    max_attempts: int = 3  # Nav2 failures to the final goal before the mission fails
+    # Failed attempts at the final goal over the whole mission before it ends no_legal_path
+    # (a hard cap; recovery.max_rounds bounds the rounds between attempts without progress).
+    max_attempts: int = 20
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """The recovery branch: after a navigation goal (final goal or waypoint) failed (no path,
+    no progress), one round of clear costmap -> wait -> back up (only where that passes no
+    known cone) -> spin, then the goal is retried. Nav2's default navigate-to-pose tree:
+    6 retries of clear costmaps, spin 1.57 rad, wait 5 s, back up 0.30 m at 0.15 m/s."""
+
+    enabled: bool = True
+    max_rounds: int = 6  # final goal: rounds in a row without progress, then no_legal_path (Nav2: 6)
+    waypoint_rounds: int = 2  # a waypoint target: rounds, then it is given up (finished "failed")
+    progress_reset_m: float = 1.0  # an attempt that got this much closer resets the round count
+    wait_s: float = 5.0  # stand still: a person in the way may pass (Nav2: 5 s)
+    backup_m: float = 0.30  # Nav2: 0.30 m ...
+    backup_speed_m_s: float = 0.15  # ... at 0.15 m/s
+    backup_min_m: float = 0.05  # less room than this behind (cones, sensed obstacles): no back-up
+    # a known cone whose pass would come within this of the back-up's end counts as passed
+    backup_cone_margin_m: float = 0.15
+    spin_deg: float = 90.0  # relative turn in place, +left (Nav2: 1.57 rad)
+    spin_rate_rad_s: float = 0.6  # turn rate when the backend has no manoeuvres of its own
+    step_time_limit_s: float = 10.0  # ClockTimeout on each step (the wait: wait_s + this)
 
 
 @dataclass(frozen=True)
@@ -126,6 +150,7 @@ class MissionConfig:
     relocalize: RelocalizeConfig = RelocalizeConfig()
     costmap: CostmapConfig = CostmapConfig()
     final_goal: FinalGoalConfig = FinalGoalConfig()
+    recovery: RecoveryConfig = RecoveryConfig()
     sides: Mapping[str, Side] = field(default_factory=lambda: dict(DEFAULT_SIDES))
     source: Optional[str] = None
 
@@ -136,6 +161,7 @@ SECTIONS = {
     "relocalize": RelocalizeConfig,
     "costmap": CostmapConfig,
     "final_goal": FinalGoalConfig,
+    "recovery": RecoveryConfig,
 }
 
 _POSE_STRING = re.compile(r"^\s*([^,]+),\s*([^,]+),\s*TurtleBot4Directions\.(\w+)\s*$")

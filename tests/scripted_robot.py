@@ -26,7 +26,10 @@ class GoalRecord:
 
 
 @dataclass
-class ScriptedRobot:
+class DriveOnlyRobot:
+    """The scripted backend without the optional Manoeuvres (spin, back_up, ...): the tree
+    then drives its manoeuvres itself through drive()."""
+
     t: float = 0.0
     pose: Pose2D = Pose2D(0.0, 0.0, 0.0)
     health: float = 1.0
@@ -45,6 +48,9 @@ class ScriptedRobot:
     _next_goal: int = 1
     _v: float = 0.0
     _w: float = 0.0
+    manoeuvre_mode: str = "complete"  # complete (integrate, then succeed) | fail | hang | raise
+    manoeuvres: list = field(default_factory=list)  # (name, args, ServiceCall)
+    _motion: Optional[list] = None  # [call, remaining (m or rad), v, w]
 
     # -- the port -------------------------------------------------------------------
     def now(self) -> float:
@@ -58,6 +64,7 @@ class ScriptedRobot:
         self._next_goal += 1
         self.goals[goal_id] = GoalRecord(goal_id, goal, self.t, distance_remaining=self.pose.distance_to(goal))
         self._v = self._w = 0.0
+        self._end_motion("ended by a navigation goal")
         return goal_id
 
     def goal_state(self, goal_id: int) -> GoalState:
@@ -75,6 +82,12 @@ class ScriptedRobot:
     def drive(self, v: float, w: float) -> None:
         self.commands.append((self.t, v, w))
         self._v, self._w = v, w
+        self._end_motion("ended by a velocity command")
+
+    def _end_motion(self, why: str) -> None:
+        if self._motion is not None and not self._motion[0].done:
+            self._motion[0].fail(why)
+        self._motion = None
 
     def stop(self) -> None:
         self.drive(0.0, 0.0)
@@ -118,11 +131,28 @@ class ScriptedRobot:
 
     # -- scripting ------------------------------------------------------------------
     def advance(self, dt: float) -> None:
-        """Move time on by ``dt`` s, integrating the last velocity command when no goal runs."""
+        """Move time on by ``dt`` s, integrating the last velocity command (or the running
+        manoeuvre) when no goal runs."""
+        v, w = self._v, self._w
+        motion = self._motion
+        if motion is not None:
+            call, remaining, v, w = motion
+            rate = (abs(v) + abs(w)) or 1.0  # a wait counts seconds
+            if remaining < rate * dt:
+                dt_move = remaining / rate
+            else:
+                dt_move = dt
+        else:
+            dt_move = dt
         if self.integrate_motion and not self.active_goal() and not self.lifted:
-            yaw = self.pose.yaw + self._w * dt
-            self.pose = Pose2D(self.pose.x + self._v * dt * math.cos(self.pose.yaw),
-                               self.pose.y + self._v * dt * math.sin(self.pose.yaw), wrap_angle(yaw))
+            yaw = self.pose.yaw + w * dt_move
+            self.pose = Pose2D(self.pose.x + v * dt_move * math.cos(self.pose.yaw),
+                               self.pose.y + v * dt_move * math.sin(self.pose.yaw), wrap_angle(yaw))
+        if motion is not None:
+            motion[1] -= ((abs(v) + abs(w)) or 1.0) * dt_move
+            if motion[1] <= 1e-9:
+                motion[0].succeed()
+                self._motion = None
         self.t = round(self.t + dt, 9)
 
     def active_goal(self) -> Optional[GoalRecord]:
@@ -150,5 +180,42 @@ class ScriptedRobot:
         self._observations.append(obs)
         return obs
 
+    def start_manoeuvre(self, name: str, args: tuple, amount: float, v: float, w: float) -> ServiceCall:
+        """A manoeuvre call: per ``manoeuvre_mode`` it runs (``amount`` m or rad at v, w; a wait
+        is ``amount`` seconds standing), fails at once, hangs or raises."""
+        if self.manoeuvre_mode == "raise":
+            raise RuntimeError(f"{name} server unavailable")
+        self._end_motion("superseded")
+        call = ServiceCall(name, self.t)
+        self.manoeuvres.append((name, args, call))
+        if self.manoeuvre_mode == "fail":
+            call.fail("collision ahead")
+        elif self.manoeuvre_mode == "complete":
+            self._motion = [call, abs(amount), v, w]
+        else:  # hang: never ends by itself
+            self._motion = [call, float("inf"), 0.0, 0.0]
+        return call
+
     def last_command(self) -> tuple[float, float]:
         return (self.commands[-1][1], self.commands[-1][2]) if self.commands else (0.0, 0.0)
+
+
+@dataclass
+class ScriptedRobot(DriveOnlyRobot):
+    """The scripted backend with the optional Manoeuvres (behaviours.robot.Manoeuvres)."""
+
+    def spin(self, angle_rad: float, time_allowance_s: float = 10.0) -> ServiceCall:
+        return self.start_manoeuvre("spin", (angle_rad, time_allowance_s), angle_rad, 0.0,
+                                    math.copysign(0.5, angle_rad))
+
+    def back_up(self, distance_m: float, speed_m_s: float = 0.1, time_allowance_s: float = 10.0) -> ServiceCall:
+        return self.start_manoeuvre("back_up", (distance_m, speed_m_s, time_allowance_s), distance_m,
+                                    -abs(speed_m_s), 0.0)
+
+    def drive_on_heading(self, distance_m: float, speed_m_s: float = 0.1,
+                         time_allowance_s: float = 10.0) -> ServiceCall:
+        return self.start_manoeuvre("drive_on_heading", (distance_m, speed_m_s, time_allowance_s), distance_m,
+                                    math.copysign(abs(speed_m_s), distance_m), 0.0)
+
+    def wait(self, duration_s: float) -> ServiceCall:
+        return self.start_manoeuvre("wait", (duration_s,), duration_s, 0.0, 0.0)

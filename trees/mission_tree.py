@@ -9,6 +9,9 @@ Shape (memoryless unless noted; the README shows it rendered)::
     └── priorities (Selector), highest first
         ├── kidnap guard (Sequence)         kidnap detected? -> handle kidnap (RUNNING)
         ├── relocalize (Sequence, memory)   needed? -> clear local costmap -> relocalize
+        ├── recover (Sequence, memory)      needed? -> clear costmap -> wait -> back up (only
+        │                                   where it passes no cone) -> spin -> round done;
+        │                                   each step clock-bounded, skipped when it fails
         ├── follow waypoint (Sequence)      waypoint ready? -> select -> navigate
         ├── view around (Sequence)          due? -> view around (clock-bounded)
         └── final goal                      navigate to final goal: SUCCESS ends the mission
@@ -28,21 +31,22 @@ from py_trees.decorators import FailureIsSuccess, Inverter, SuccessIsRunning
 
 from behaviours import blackboard
 from behaviours.base import EventSink, MissionContext
-from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRelocalizationNeeded,
-                                   IsViewAroundDue, IsWaypointReady)
+from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRecoveryNeeded,
+                                   IsRelocalizationNeeded, IsViewAroundDue, IsWaypointReady)
 from behaviours.costmap import ClearLocalCostmap
 from behaviours.fusion import Fusion, SelectWaypoint, fuse_observations
 from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherScan,
                                LatchRelocalization, SetMissionPoses, ShareKnownCones, TrackGates)
 from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
+from behaviours.recovery import BackUpIfClear, EndRecoveryRound, SpinInPlace, WaitForWay
 from behaviours.relocalize import Relocalize
 from behaviours.timeout import ClockTimeout
 from behaviours.config import MissionConfig
 from behaviours.robot import Robot
 from behaviours.view_around import ViewAround
 
-BRANCHES = ("kidnap guard", "relocalize", "follow waypoint", "view around", "final goal")
+BRANCHES = ("kidnap guard", "relocalize", "recover", "follow waypoint", "view around", "final goal")
 
 
 def _ignore(event: dict) -> None:
@@ -95,6 +99,21 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
         IsRelocalizationNeeded(ctx), clear, Relocalize(ctx, name="relocalize manoeuvre"),
     ]))
 
+    rc = config.recovery
+
+    def step(name: str, child: py_trees.behaviour.Behaviour, limit_s: float) -> py_trees.behaviour.Behaviour:
+        return FailureIsSuccess(f"{name}, go on", ClockTimeout(f"{name} timeout", child, limit_s, clock))
+
+    recover = SuccessIsRunning("recovery done", Sequence("recover", memory=True, children=[
+        IsRecoveryNeeded(ctx),
+        step("recovery clear", ClearLocalCostmap(ctx, name="clear costmap (recovery)"),
+             config.costmap.clear_timeout_s),
+        step("wait", WaitForWay(ctx), rc.wait_s + rc.step_time_limit_s),
+        step("back up", BackUpIfClear(ctx), rc.step_time_limit_s),
+        step("spin", SpinInPlace(ctx), rc.step_time_limit_s),
+        EndRecoveryRound(ctx),
+    ]))
+
     follow = SuccessIsRunning("waypoint done", Sequence("follow waypoint", memory=False, children=[
         IsWaypointReady(ctx), SelectWaypoint(ctx, fuse=fuse), NavigateToWaypoint(ctx),
     ]))
@@ -106,7 +125,8 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = _ignore,
 
     final = Sequence("final goal", memory=False, children=[NavigateToFinalGoal(ctx)])
 
-    priorities = Selector("priorities", memory=False, children=[kidnap_guard, relocalize, follow, view, final])
+    priorities = Selector("priorities", memory=False, children=[kidnap_guard, relocalize, recover, follow, view,
+                                                                    final])
     return Sequence("mission", memory=False, children=[gather, IsMissionAlive(ctx), priorities])
 
 

@@ -20,7 +20,10 @@ Owns the simulated world's clock and the order of one step (``params.dt`` of sim
 Everything runs on sim time (``time = steps * dt``) and all noise comes from numpy Generators
 spawned from the one ``seed``: same scenario, params and seed => the same trajectory.
 Events (``drain_events``): goal_sent, goal_result, kidnap, kidnap_end, collision, waypoint,
-relocalization_request, relocalization_result, clear_costmap_request, clear_costmap_result.
+relocalization_request, relocalization_result, clear_costmap_request, clear_costmap_result,
+manoeuvre, manoeuvre_result. The optional Manoeuvres of the port (spin, back_up,
+drive_on_heading, wait) run on :mod:`mission.sim.manoeuvres` (the behavior server): while one
+runs its command replaces cmd_vel; a drive()/stop() or a navigation goal ends it.
 """
 from __future__ import annotations
 
@@ -36,6 +39,7 @@ from mission.sim.camera import GeometricCamera
 from mission.sim.kinematics import DiffDrive, Odometry, integrate, relative
 from mission.sim.lidar import Lidar, Scan
 from mission.sim.localizer import Localizer, TruthLocalizer
+from mission.sim.manoeuvres import ManoeuvreServer
 from mission.sim.nav import NavigationServer
 from mission.sim.params import SimParams
 from mission.sim.world import Contact, World
@@ -113,6 +117,7 @@ class SimBackend:
             raise ValueError(f"unknown camera mode {cam_mode!r}; known: {sorted(CAMERAS)}")
         self.camera = CAMERAS[cam_mode](self, camera_model, rng_cam)
         self.nav = NavigationServer(grid, params.nav, params.base, params.base.radius)
+        self.manoeuvres = ManoeuvreServer(params.manoeuvres, self.nav, params.dt)
         self._events: list[dict] = []
         self._cmd = (0.0, 0.0)
         self._cmd_t = 0.0
@@ -171,6 +176,11 @@ class SimBackend:
                 return cmd
             self._cmd = (0.0, 0.0)  # the goal just ended: stand still until told otherwise
             return 0.0, 0.0
+        if self.manoeuvres.busy:
+            cmd = self.manoeuvres.command(t, est, self.odometry.pose)
+            self._events.extend(self.manoeuvres.events)
+            self.manoeuvres.events.clear()
+            return cmd
         timeout = self.params.base.cmd_vel_timeout_s
         if timeout is not None and t - self._cmd_t > timeout:
             return 0.0, 0.0
@@ -325,6 +335,8 @@ class SimBackend:
     def drain_events(self) -> list[dict]:
         self._events.extend(self.nav.events)
         self.nav.events.clear()
+        self._events.extend(self.manoeuvres.events)
+        self.manoeuvres.events.clear()
         drain = getattr(self.localizer, "drain_events", None)
         if drain is not None:
             self._events.extend(drain())
@@ -342,6 +354,7 @@ class SimBackend:
 
     def navigate_to(self, goal: Pose2D) -> int:
         self._cmd = (0.0, 0.0)
+        self.manoeuvres.end("ended by a navigation goal", self.time)
         gid = self.nav.navigate_to(goal, self.time)
         self._events.extend(self.nav.events)
         self.nav.events.clear()
@@ -363,6 +376,7 @@ class SimBackend:
         if not (math.isfinite(v) and math.isfinite(w)):
             self.ignored_commands += 1
             return
+        self.manoeuvres.end("ended by a velocity command", self.time)
         self._cmd = self.base.limit_command(float(v), float(w))
         self._cmd_t = self.time
 
@@ -392,6 +406,31 @@ class SimBackend:
                 return bool(self.localizer.request_global())
             return bool(self.localizer.request_around(around, std_xy, std_yaw))
         self._calls.append(_Call(call, self.time + self.params.services.delay_s, action))
+        return call
+
+    # -- Manoeuvres (optional capability; mission.sim.manoeuvres) ---------------------
+    def spin(self, angle_rad: float, time_allowance_s: float = 10.0) -> ServiceCall:
+        return self._manoeuvre("spin", "spin", angle_rad, 0.0, time_allowance_s)
+
+    def back_up(self, distance_m: float, speed_m_s: float = 0.1, time_allowance_s: float = 10.0) -> ServiceCall:
+        return self._manoeuvre("back_up", "drive", -abs(distance_m), speed_m_s, time_allowance_s)
+
+    def drive_on_heading(self, distance_m: float, speed_m_s: float = 0.1,
+                         time_allowance_s: float = 10.0) -> ServiceCall:
+        return self._manoeuvre("drive_on_heading", "drive", distance_m, speed_m_s, time_allowance_s)
+
+    def wait(self, duration_s: float) -> ServiceCall:
+        return self._manoeuvre("wait", "wait", duration_s, 0.0, float(duration_s) + 1.0)
+
+    def _manoeuvre(self, name: str, kind: str, amount: float, speed: float, allowance: float) -> ServiceCall:
+        if self.nav.busy:  # the tree never overlaps them; the goal is preempted as by a new goal
+            self.nav.cancel(self.nav.active.gid, self.time)
+        self._cmd = (0.0, 0.0)
+        self._cmd_t = self.time
+        call = self.manoeuvres.start(name, kind, float(amount), float(speed), float(allowance), self.time,
+                                     self.odometry.pose)
+        self._events.extend(self.manoeuvres.events)
+        self.manoeuvres.events.clear()
         return call
 
     def pose_estimate(self) -> Optional[PoseEstimate]:

@@ -407,6 +407,12 @@ class NavigationServer:
         v, w = self._pure_pursuit(est, near, v_now, g)
         return self._safe(Surroundings(t, self.view, est, odom_pose, self._cone_xy, v_now, w_now), v, w)
 
+    def footprint_free(self, t: float, est: Pose2D, odom_pose: Pose2D, xy_base: np.ndarray,
+                       margin: float) -> bool:
+        """The manoeuvres' collision check (see :meth:`SafetyLayer.footprint_free`)."""
+        surroundings = Surroundings(t, self.view, est, odom_pose, self._cone_xy, 0.0, 0.0)
+        return self.safety.footprint_free(surroundings, xy_base, margin)
+
     def _safe(self, surroundings: Surroundings, v: float, w: float) -> tuple[float, float]:
         """The safety layer's verdict on the follower's command, its mode and blocked flag applied."""
         safe = self.safety.check(surroundings, v, w)

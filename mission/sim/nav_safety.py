@@ -110,6 +110,22 @@ class SafetyLayer:
             s_rad = np.concatenate([s_rad, np.full(int(near.sum()), CONE_BASE_RADIUS_M)])
         return s_pts, s_rad, m_pts, m_vel
 
+    def footprint_free(self, s: Surroundings, xy_base: np.ndarray, margin: float) -> bool:
+        """Whether the robot disc at the base-frame positions ``xy_base`` (K, 2) keeps ``margin``
+        (m) from every sensed hit (moving obstacles where they are now) and known cone: the
+        collision check of the behavior server's manoeuvres."""
+        xy = np.asarray(xy_base, dtype=float).reshape(-1, 2)
+        if xy.shape[0] == 0:
+            return True
+        reach = float(np.hypot(xy[:, 0], xy[:, 1]).max()) + self.radius + margin + 0.1
+        s_pts, s_rad, m_pts, _ = self.obstacles(s, reach, reach)
+        pts = np.vstack([s_pts, m_pts])
+        if pts.shape[0] == 0:
+            return True
+        rad = np.concatenate([s_rad, np.zeros(m_pts.shape[0])])
+        d = np.hypot(xy[:, None, 0] - pts[None, :, 0], xy[:, None, 1] - pts[None, :, 1]) - rad[None, :]
+        return bool(d.min() - self.radius >= margin)
+
     def rollout(self, v: float, w: float, ts: np.ndarray, v0: float = None, w0: float = None) -> np.ndarray:
         """Robot positions (base frame of now), (K, 2), at times ``ts`` (0, dt, 2 dt, ...)
         commanding (v, w) from the velocities (v0, w0) under the acceleration limits."""

@@ -116,6 +116,18 @@ class NavParams:
 
 
 @dataclass
+class ManoeuvreParams:
+    """The simulated behavior server (Nav2 ``behavior_server``: spin, back up, drive on
+    heading, wait; the TurtleBot4 Jazzy nav2.yaml values)."""
+
+    simulate_ahead_time: float = 2.0       # s of motion checked for collision ahead of a back-up
+    max_rotational_vel: float = 1.0        # rad/s
+    min_rotational_vel: float = 0.4        # rad/s
+    rotational_acc_lim: float = 3.2        # rad/s^2
+    collision_margin: float = 0.02         # m between the robot disc and a sensed point
+
+
+@dataclass
 class ServiceParams:
     """Asynchronous services (clear costmap, relocalize): completion delay in sim seconds."""
 
@@ -147,6 +159,7 @@ class SimParams:
     camera: CameraSimParams = field(default_factory=CameraSimParams)
     nav: NavParams = field(default_factory=NavParams)
     services: ServiceParams = field(default_factory=ServiceParams)
+    manoeuvres: ManoeuvreParams = field(default_factory=ManoeuvreParams)
     truth_loc: TruthLocalizationParams = field(default_factory=TruthLocalizationParams)
     localization: str = "truth"   # mission.sim.backend.LOCALIZERS key; "truth": see mission/sim/localizer.py
     camera_mode: str = "geometric"  # mission.sim.backend.CAMERAS key: "geometric" | "rendered"

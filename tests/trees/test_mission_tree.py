@@ -80,7 +80,7 @@ def start_waypoint(h: Harness, x: float = 3.0, y: float = 0.0) -> None:
 
 
 def test_waypoint_without_progress_fails_after_15_s_and_mission_goes_on():
-    h = Harness(config(view_around={"enabled": False}))
+    h = Harness(config(view_around={"enabled": False}, recovery={"waypoint_rounds": 0}))
     start_waypoint(h)
     wp = h.robot.active_goal()
     wp.distance_remaining = 2.5  # stuck: no progress
@@ -289,7 +289,7 @@ def test_relocalization_gives_up_after_max_attempts_with_localization_lost():
 
 
 def test_final_goal_failing_repeatedly_ends_with_no_legal_path():
-    h = Harness(config(final_goal={"max_attempts": 2}))
+    h = Harness(config(final_goal={"max_attempts": 2}, recovery={"enabled": False}))
     h.tick()
     h.robot.finish_active(GoalStatus.FAILED)
     h.tick()
@@ -300,8 +300,9 @@ def test_final_goal_failing_repeatedly_ends_with_no_legal_path():
 
 
 def test_state_and_transition_coverage_of_the_seed_fsm():
-    """One scripted mission visits every state and the FSM's transitions (seed 6.1.6)."""
-    h = Harness()
+    """One scripted mission visits every state and the FSM's transitions (seed 6.1.6; the seed
+    had no recovery: a failed waypoint went straight to the view-around)."""
+    h = Harness(config(recovery={"waypoint_rounds": 0}))
     h.tick()  # GO_TO_FINAL_GOAL
     start_waypoint(h)  # -> GO_TO_WAYPOINT
     h.robot.finish_active(GoalStatus.SUCCEEDED)  # WAYPOINT_REACHED -> VIEW_AROUND
@@ -362,3 +363,52 @@ def test_target_is_dropped_after_a_kidnap():
     h.run_for(12.0)
     assert h.branch == "final goal"
     assert blackboard.read("current_target") is None
+
+
+def test_failed_final_goal_runs_one_recovery_round_then_retries():
+    h = Harness()
+    h.tick()
+    first = h.robot.active_goal()
+    h.robot.finish_active(GoalStatus.FAILED)
+    h.tick(2)
+    assert h.branch == "recover"
+    h.run_for(4.5)
+    assert h.status("wait") == "RUNNING" and h.robot.active_goal() is None, "waits 5 s standing"
+    h.run_for(12.0)
+    names = [name for name, _, _ in h.robot.manoeuvres]
+    assert names == ["back_up", "spin"]
+    assert h.robot.manoeuvres[0][1][0] == pytest.approx(0.30)
+    retry = h.robot.active_goal()
+    assert h.branch == "final goal" and retry is not None and retry.goal_id != first.goal_id
+    assert [e["round"] for e in h.events if e["type"] == "recovery_round"] == [1]
+    assert h.robot.pose.yaw == pytest.approx(math.pi / 2, abs=0.05), "spun 90 deg"
+
+
+def test_failed_waypoint_recovers_then_retries_the_same_target():
+    h = Harness(config(view_around={"enabled": False}))
+    start_waypoint(h)
+    wp = h.robot.active_goal()
+    h.robot.finish_active(GoalStatus.FAILED)
+    h.tick(2)
+    assert h.branch == "recover"
+    h.run_for(20.0)
+    assert h.branch == "follow waypoint"
+    retry = h.robot.active_goal()
+    assert retry is not None and retry.goal == wp.goal and retry.goal_id != wp.goal_id
+    assert blackboard.read("finished_targets") == ()
+
+
+def test_kidnap_preempts_a_recovery_round_and_supersedes_it():
+    h = Harness()
+    h.tick()
+    h.robot.finish_active(GoalStatus.FAILED)
+    h.run_for(7.0)  # clear, wait: now backing up
+    assert h.branch == "recover" and h.status("back up") == "RUNNING"
+    backup = h.robot.manoeuvres[-1][2]
+    h.robot.lifted = True
+    h.tick()
+    assert h.branch == "kidnap guard"
+    assert backup.status.name == "FAILED", "the running back-up is ended"
+    h.robot.lifted = False
+    h.run_for(60.0)
+    assert "recover" not in h.branches()[h.branches().index("kidnap guard"):], "the old failure is superseded"
