@@ -15,10 +15,15 @@ cone around it from ahead to behind without going past any).
 
 Gates are the cone pairs of :func:`planning.rules.make_gate` (each cone in at most one gate,
 narrowest pairs first). A gate is passed when the robot's centre crosses the segment between
-its cones along the gate's direction; crossing it against that direction breaks both cones'
+its cones along the gate's direction (``gates_passed`` counts distinct gates, not crossings);
+the gates on the route are those the shortest legal route passes through
+(:mod:`mission.route`): ``gates_total`` from the start; after a kidnap the route from its
+landing pose must be completed, and gates of earlier routes on neither it nor passed are
+``gates_skipped_by_kidnap``; ``gates_missed`` lists the route's gates not passed; crossing it against that direction breaks both cones'
 rules through the cone rule, and going around a gate outside breaks one.
 
-Contact: the robot disc (radius 0.17 m) overlapping an occupied map cell (a square), a cone
+Contact: the robot disc (radius 0.17 m, plus 1 mm: touching counts) overlapping an occupied
+map cell (a square), a cone
 (base radius 0.075 m), a static obstacle of the scenario or a moving obstacle (positions from
 ``obstacles.csv``, else computed from the scenario). Contacts are counted as episodes: runs of
 consecutive samples in contact with anything. A step longer than 0.5 m is a kidnap's
@@ -47,6 +52,9 @@ MIN_STEP_M = 0.01  # translational resolution of the motion direction
 HYSTERESIS_M = 0.005  # the ahead/behind state flips only beyond this distance
 JUMP_M = 0.5  # one step longer than this is a teleport (kidnap), not motion
 TURN_RATIO = 2.0  # a crossing with the cone beyond this many turning radii is made by turning
+# touching counts as contact: the simulator stops a blocked robot where its disc first touches
+# (a gap of micrometres), and that contact ended the run (collision_stop)
+TOUCH_M = 1e-3
 
 TRAJECTORY_HEADER = "t,x,y,yaw"
 OBSTACLES_HEADER = "t,id,x,y,r"
@@ -65,11 +73,19 @@ class Verdict:
     passes: int = 0
     gates_reversed: int = 0
     gates: list[Gate] = field(default_factory=list)
+    gates_total: int = 0
+    gates_skipped_by_kidnap: int = 0
+    gates_missed: list[int] = field(default_factory=list)
 
     @property
     def clean(self) -> bool:
         """No rule violation and no contact."""
         return self.collisions == 0 and self.cone_violations == 0
+
+    @property
+    def all_gates_passed(self) -> bool:
+        """Every gate on the route passed (gates skipped by a kidnap excepted)."""
+        return not self.gates_missed
 
     def to_dict(self) -> dict:
         return {
@@ -77,6 +93,9 @@ class Verdict:
             "collisions": self.collisions,
             "cone_violations": self.cone_violations,
             "gates_passed": self.gates_passed,
+            "gates_total": self.gates_total,
+            "gates_skipped_by_kidnap": self.gates_skipped_by_kidnap,
+            "gates_missed": self.gates_missed,
             "gates_reversed": self.gates_reversed,
             "passes": self.passes,
             "gates": [{"left": [g.left.x, g.left.y, g.left.colour],
@@ -298,6 +317,7 @@ def _moving_tracks(t: np.ndarray, scenario: Scenario,
 
 def _contacts(traj: np.ndarray, scenario: Scenario, grid: Any,
               obstacles_track: Optional[np.ndarray], radius: float) -> tuple[int, list[dict]]:
+    radius = radius + TOUCH_M
     n = len(traj)
     t, xy = traj[:, 0], traj[:, 1:3]
     what: list[tuple[str, np.ndarray]] = []
@@ -333,6 +353,22 @@ def _contacts(traj: np.ndarray, scenario: Scenario, grid: Any,
 
 
 # ------------------------------------------------------------------------------- API
+def route_gates(scenario: Scenario, grid: Any, gates: Sequence[Gate], until: float) -> tuple[list, list]:
+    """Gate indices on the shortest legal route from the start, and from the landing pose of
+    the last kidnap before sim time ``until`` (the same list when there was none)."""
+    if not gates or grid is None:
+        return [], []
+    from mission.route import RouteGates
+    rg = RouteGates(grid, gates, scenario.obstacles)
+    goal = (scenario.goal.x, scenario.goal.y)
+    first = rg.on_route((scenario.start.x, scenario.start.y), goal) or []
+    routes = [first]
+    for k in sorted(scenario.kidnaps, key=lambda k: k.at):
+        if k.at <= until:
+            routes.append(rg.on_route((k.to.x, k.to.y), goal) or [])
+    return routes, routes[-1]
+
+
 def judge_run(trajectory: np.ndarray, scenario: Scenario, grid: Any,
               obstacles_track: Optional[np.ndarray] = None,
               sides: Mapping[str, Side] = DEFAULT_SIDES,
@@ -353,14 +389,22 @@ def judge_run(trajectory: np.ndarray, scenario: Scenario, grid: Any,
     collisions, contact_events = _contacts(traj, scenario, grid, obstacles_track, robot_radius)
     events += contact_events
     events.sort(key=lambda e: e["t"])  # stable: same-time events keep their kind order
+    passed = {e["gate"] for e in events if e["type"] == "gate_passed"}
+    until = float(traj[-1, 0]) if len(traj) else 0.0
+    routes, final = route_gates(scenario, grid, [g for _, _, g in gates], until)
+    earlier = set().union(*routes[:-1]) if len(routes) > 1 else set()
+    skipped = earlier - set(final) - passed
     return Verdict(
         collisions=collisions,
         cone_violations=sum(1 for e in events if e["type"] == "violation"),
-        gates_passed=sum(1 for e in events if e["type"] == "gate_passed"),
+        gates_passed=len(passed),
         events=events,
         passes=sum(1 for e in events if e["type"] == "cone_pass"),
         gates_reversed=sum(1 for e in events if e["type"] == "gate_reversed"),
         gates=[g for _, _, g in gates],
+        gates_total=len(routes[0]) if routes else 0,
+        gates_skipped_by_kidnap=len(skipped),
+        gates_missed=sorted(set(final) - passed),
     )
 
 
@@ -419,6 +463,9 @@ def format_verdict(verdict: Verdict, run_dir: Optional[str] = None, max_events: 
     lines.append(f"cone passes: {verdict.passes}   violations: {verdict.cone_violations}")
     lines.append(f"gates: {len(verdict.gates)}   passed: {verdict.gates_passed}   "
                  f"crossed reversed: {verdict.gates_reversed}")
+    missed = ", ".join(str(g) for g in verdict.gates_missed) or "none"
+    lines.append(f"gates on the route: {verdict.gates_total}   skipped by kidnap: "
+                 f"{verdict.gates_skipped_by_kidnap}   missed: {missed}")
     lines.append(f"collisions (contact episodes): {verdict.collisions}")
     notable = [e for e in verdict.events if e["type"] in ("violation", "gate_reversed", "contact")]
     for e in notable[:max_events]:

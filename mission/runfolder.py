@@ -30,7 +30,8 @@ from planning.geometry import Pose2D
 
 #: summary.json keys in SPEC order; extra keys follow them.
 SUMMARY_KEYS = ("success", "reason", "sim_time_s", "wall_time_s", "path_length_m", "collisions",
-                "cone_violations", "gates_passed", "kidnaps", "ticks", "seed")
+                "cone_violations", "gates_total", "gates_passed", "gates_skipped_by_kidnap", "kidnaps", "ticks",
+                "seed")
 REASONS = ("goal_reached", "time_limit", "no_legal_path", "localization_lost", "collision_stop", "error")
 RUN_FILES = ("summary.json", "trajectory.csv", "obstacles.csv", "events.jsonl", "ticks.jsonl",
              "scenario.yaml", "mission.png")
@@ -257,7 +258,9 @@ class RunRecorder:
             "path_length_m": round(float(steps[steps <= JUMP_M].sum()), 4),
             "collisions": 0,
             "cone_violations": 0,
+            "gates_total": 0,
             "gates_passed": 0,
+            "gates_skipped_by_kidnap": 0,
             "kidnaps": sum(1 for k in self.scenario.kidnaps if k.at <= (traj[-1, 0] if len(traj) else 0.0)),
             "ticks": self.ticks,
             "seed": int(self.scenario.seed),
@@ -265,7 +268,8 @@ class RunRecorder:
         judged = {}
         if verdict is not None:
             judged = {"collisions": verdict.collisions, "cone_violations": verdict.cone_violations,
-                      "gates_passed": verdict.gates_passed}
+                      "gates_total": verdict.gates_total, "gates_passed": verdict.gates_passed,
+                      "gates_skipped_by_kidnap": verdict.gates_skipped_by_kidnap}
         for key in SUMMARY_KEYS:
             if key in judged:
                 if key in given and given[key] != judged[key]:

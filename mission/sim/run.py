@@ -263,14 +263,17 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
     kidnaps = recording.kidnaps
     goal_reached = reason == "goal_reached"
     summary = {
-        "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
+        "success": bool(goal_reached and verdict.clean and verdict.all_gates_passed),
         "reason": reason,
         "sim_time_s": round(backend.time, 3),
         "wall_time_s": round(wall_time, 3),
         "path_length_m": round(path_length, 3),
-        "collisions": int(verdict.collisions),
+        # the contact that ended a collision_stop run counts (the judge sees it as touching)
+        "collisions": max(int(verdict.collisions), int(backend.contacts)),
         "cone_violations": int(verdict.cone_violations),
+        "gates_total": int(verdict.gates_total),
         "gates_passed": int(verdict.gates_passed),
+        "gates_skipped_by_kidnap": int(verdict.gates_skipped_by_kidnap),
         "kidnaps": kidnaps,
         "kidnaps_recovered": min(relocalized, kidnaps),
         "ticks": runner.ticks,
@@ -280,6 +283,7 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
         "cpu_time_s": round(cpu_time, 3),
         "camera": camera,
         "camera_frames": _camera_counts(backend),
+        "gates_missed": list(verdict.gates_missed),
     }
     return verdict, summary
 
