@@ -44,8 +44,25 @@ def scenario_seed(base_seed: int, index: int) -> int:
     return int(base_seed) * 1000 + int(index)
 
 
+#: the features a failure is filed under (failure taxonomy: reason x feature)
+TAXONOMY_FEATURES = ("moving_obstacle", "single_cone", "slalom", "reversed_gate", "kidnap_sensed",
+                     "kidnap_silent", "none")
+
+
+def scenario_features(features: dict, scenario: Scenario) -> list[str]:
+    """The taxonomy features of a generated scenario (``none`` when it has none of them)."""
+    out = [name for name, key in (("moving_obstacle", "moving_obstacles"), ("single_cone", "single_cones"),
+                                  ("slalom", "slaloms"), ("reversed_gate", "reversed_gates"))
+           if int(features.get(key, 0) or 0)]
+    if any(k.sensed for k in scenario.kidnaps):
+        out.append("kidnap_sensed")
+    if any(not k.sensed for k in scenario.kidnaps):
+        out.append("kidnap_silent")
+    return out or ["none"]
+
+
 def _job(args: tuple) -> dict:
-    index, map_path, base_seed, out_root, runner = args
+    index, map_path, base_seed, out_root, runner, keep = args
     grid, fs = _worker_freespace(map_path)
     seed = scenario_seed(base_seed, index)
     row: dict = {"index": index, "seed": seed}
@@ -55,7 +72,7 @@ def _job(args: tuple) -> dict:
         row.update(success=False, reason="generator_error", error=str(err))
         return row
     row.update(shortest_m=round(gen.shortest_m, 3), shortest_time_s=round(gen.shortest_time_s, 2),
-               features=gen.features)
+               features=gen.features, taxonomy=scenario_features(gen.features, gen.scenario))
     tmp = None
     if out_root is not None:
         out_dir = Path(out_root) / f"run_{index:03d}"
@@ -72,22 +89,49 @@ def _job(args: tuple) -> dict:
             shutil.rmtree(tmp, ignore_errors=True)
     row["wall_time_s"] = round(time.perf_counter() - t0, 3)
     for key in ("success", "reason", "sim_time_s", "cone_violations", "collisions", "kidnaps",
-                "kidnaps_recovered", "gates_passed", "error"):
+                "kidnaps_recovered", "gates_total", "gates_passed", "gates_skipped_by_kidnap", "gates_missed",
+                "error"):
         if key in summary:
             row[key] = summary[key]
     row["success"] = bool(row.get("success", False))
     row.setdefault("reason", "error")
-    if row["success"] and row.get("sim_time_s"):
+    # the time ratio only where no kidnap carried the robot (a kidnap can carry it ahead)
+    if row["success"] and row.get("sim_time_s") and not int(row.get("kidnaps", 0) or 0):
         row["time_ratio"] = round(float(row["sim_time_s"]) / max(gen.shortest_time_s, 1e-9), 3)
+    if keep == "failures" and row["success"] and out_root is not None:
+        shutil.rmtree(out_dir, ignore_errors=True)
     return row
+
+
+def wilson_lower(successes: int, n: int, z: float = 1.96) -> float:
+    """The lower end of the Wilson score interval (95 % for z = 1.96) of a success rate."""
+    if n <= 0:
+        return 0.0
+    p = successes / n
+    centre = p + z * z / (2 * n)
+    spread = z * (p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5
+    return max(0.0, (centre - spread) / (1 + z * z / n))
+
+
+def taxonomy(rows: list[dict]) -> dict[str, dict[str, int]]:
+    """Failures by reason x feature: {reason: {feature: runs}}; a run counts under each of its
+    features."""
+    out: dict[str, dict[str, int]] = {}
+    for r in rows:
+        if r.get("success"):
+            continue
+        cell = out.setdefault(failure_reason(r), {})
+        for feature in r.get("taxonomy") or ["none"]:
+            cell[feature] = cell.get(feature, 0) + 1
+    return out
 
 
 def failure_reason(row: dict) -> str:
     """Why a run failed: its summary reason, or what spoiled a run that reached the goal."""
     reason = str(row.get("reason"))
     if reason == "goal_reached":
-        bad = [what for what, key in (("violations", "cone_violations"), ("collisions", "collisions"))
-               if int(row.get(key, 0) or 0)]
+        bad = [what for what, key in (("violations", "cone_violations"), ("collisions", "collisions"),
+                                      ("gates_missed", "gates_missed")) if row.get(key)]
         return "goal_reached_with_" + "_and_".join(bad) if bad else "goal_reached_not_success"
     return reason
 
@@ -116,6 +160,8 @@ class BenchResult:
             "map": self.map, "scenarios": n, "seed": self.seed, "jobs": self.jobs,
             "wall_time_s": round(self.wall_time_s, 2),
             "successes": len(ok), "success_rate": round(len(ok) / n, 4) if n else 0.0,
+            "success_wilson_lower_95": round(wilson_lower(len(ok), n), 4),
+            "time_ratio_runs": len(ratios),
             "cone_violations": sum(viol), "runs_with_violations": sum(1 for v in viol if v),
             "collisions": sum(coll), "runs_with_collisions": sum(1 for c in coll if c),
             "kidnaps": kid, "kidnaps_recovered": recovered,
@@ -123,6 +169,7 @@ class BenchResult:
             "mean_time_ratio": round(float(np.mean(ratios)), 3) if ratios else None,
             "median_time_ratio": round(float(np.median(ratios)), 3) if ratios else None,
             "failures_by_reason": dict(sorted(fails.items(), key=lambda kv: (-kv[1], kv[0]))),
+            "failure_taxonomy": taxonomy(rows),
         }
 
     def to_json(self) -> str:
@@ -164,11 +211,13 @@ class _Progress:
 
 def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, seed: int = 1,
               jobs: Optional[int] = None, runner: Optional[Runner] = None,
-              out_root: Optional[Union[str, Path]] = None, progress: bool = True) -> BenchResult:
+              out_root: Optional[Union[str, Path]] = None, progress: bool = True,
+              keep: str = "all") -> BenchResult:
     """Generate and run ``scenarios`` random scenarios on the map in ``jobs`` processes.
 
     ``runner(scenario, seed, out_dir, quiet=True) -> summary dict`` (default: the simulator).
     ``out_root``: keep every run folder there (``run_000`` ...); else temporary folders.
+    ``keep``: ``all`` run folders under ``out_root``, or only the ``failures``.
     Rows come back in scenario order; the result is the same for any ``jobs``.
     """
     from planning.maps import default_map_path, load_map
@@ -178,7 +227,9 @@ def run_bench(map_path: Optional[Union[str, Path]] = None, scenarios: int = 50, 
     runner = runner or default_runner
     if out_root is not None:
         Path(out_root).mkdir(parents=True, exist_ok=True)
-    tasks = [(i, map_path, int(seed), str(out_root) if out_root is not None else None, runner)
+    if keep not in ("all", "failures"):
+        raise ValueError(f"keep must be 'all' or 'failures', got {keep!r}")
+    tasks = [(i, map_path, int(seed), str(out_root) if out_root is not None else None, runner, keep)
              for i in range(int(scenarios))]
     bar = _Progress(len(tasks), progress)
     t0 = time.perf_counter()

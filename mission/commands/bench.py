@@ -1,6 +1,6 @@
 """``cone-mission bench``: random scenarios on a map, run in parallel, one table.
 
-    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J] [--json] [--out DIR]
+    cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J] [--json] [--out DIR [--keep failures]]
 
 Exit 0 when the batch ran (whatever the missions' outcomes; see ``--min-success``), 1 when
 the success rate is below ``--min-success``, 2 on bad input.
@@ -27,6 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"worker processes (default: the number of cores, {os.cpu_count()})")
     p.add_argument("--json", action="store_true", help="print the results as JSON (progress stays on stderr)")
     p.add_argument("--out", metavar="DIR", default=None, help="keep every run folder under DIR/run_NNN")
+    p.add_argument("--keep", choices=("all", "failures"), default=None,
+                   help="with --out: keep all run folders (default) or only those of the failed runs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--min-success", metavar="RATE", type=float, default=None,
                    help="exit 1 when the success rate is below RATE (0..1)")
@@ -55,9 +57,11 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("must be >= 0", field="--seed")
     if args.map is not None and not os.path.isfile(args.map):
         raise InputError("map file not found", file=args.map, field="--map")
+    if args.keep is not None and args.out is None:
+        raise InputError("needs --out DIR (where the kept run folders go)", field="--keep")
     runner = _load_runner(args.runner) if args.runner else None
     result = run_bench(args.map, args.scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
-                       progress=not args.quiet)
+                       progress=not args.quiet, keep=args.keep or "all")
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:

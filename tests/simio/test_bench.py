@@ -169,14 +169,21 @@ def test_bench_table_from_a_fake_runner(tmp_path, monkeypatch):
             reason = "time_limit" if s % 2 else "no_legal_path"
             fails[reason] = fails.get(reason, 0) + 1
     assert a["failures_by_reason"] == fails
-    ratios = [r["sim_time_s"] / (r["shortest_m"] / MAX_SPEED) for r in one.rows if r["success"]]
+    ratios = [r["sim_time_s"] / (r["shortest_m"] / MAX_SPEED) for r in one.rows if r["success"] and not r["kidnaps"]]
+    assert a["time_ratio_runs"] == len(ratios) and all("time_ratio" not in r for r in one.rows if r["kidnaps"])
     assert a["mean_time_ratio"] == pytest.approx(np.mean(ratios), abs=1e-3)
+    assert a["success_wilson_lower_95"] < a["success_rate"]
+    for r in one.rows:
+        if not r["success"]:
+            cell = a["failure_taxonomy"][r["reason"]]
+            assert all(cell[f] >= 1 for f in r["taxonomy"])
     assert a["mean_sim_time_s"] == pytest.approx(np.mean([150.0 + s % 7 for s in ok]), abs=0.01)
     kid_ok = sum(r["kidnaps"] for r in one.rows if r["success"])
     assert a["kidnaps_recovered"] == kid_ok and a["kidnaps"] == sum(r["kidnaps"] for r in one.rows)
 
     table = format_table(one)
-    assert f"{len(ok)}/6" in table and "failures by reason" in table
+    assert f"{len(ok)}/6" in table and "failures by reason" in table and "Wilson" in table
+    assert "reason x feature" in table
     for reason, count in fails.items():
         assert reason in table
     assert json.loads(one.to_json())["runs"][0]["seed"] == 2000
@@ -210,3 +217,24 @@ def test_failure_reasons_name_what_spoiled_a_reached_goal():
     assert failure_reason({"reason": "goal_reached", "cone_violations": 2}) == "goal_reached_with_violations"
     assert failure_reason({"reason": "goal_reached", "cone_violations": 1, "collisions": 1}) == \
         "goal_reached_with_violations_and_collisions"
+
+
+def test_wilson_lower_bound():
+    from mission.bench.batch import wilson_lower
+    assert wilson_lower(0, 0) == 0.0
+    assert wilson_lower(97, 100) == pytest.approx(0.9155, abs=1e-3)
+    assert wilson_lower(200, 200) == pytest.approx(0.9812, abs=1e-3)
+    assert wilson_lower(0, 10) == 0.0
+
+
+def test_keep_failures_keeps_only_the_failed_run_folders(tmp_path, monkeypatch):
+    def runner(scenario, seed, out_dir, quiet=True):
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "summary.json").write_text("{}")
+        return fake_runner(scenario, seed, out_dir, quiet)
+    res = run_bench(None, scenarios=6, seed=2, jobs=1, runner=runner, out_root=tmp_path, progress=False,
+                    keep="failures")
+    kept = sorted(p.name for p in tmp_path.iterdir())
+    assert kept == [f"run_{r['index']:03d}" for r in res.rows if not r["success"]] and kept
+    monkeypatch.setattr(batch, "default_runner", fake_runner)
+    assert cli_main(["bench", "-n", "2", "--keep", "failures"]) == 2, "--keep needs --out"
