@@ -337,8 +337,14 @@ def _reserve_cone_features(d: _Draft) -> None:
     d.usable = _away_from(route, [c for sec in d.gate_sections[:n_reversed] for c in sec[:2]])
 
 
+PERSON_SPEED_MAX = 0.30  # m/s: people walk at most this fast (feasible scenarios, issue 9)
+PASSING_ROOM_M = 0.8  # a person's path leaves this much free between its far end and the wall
+
+
 def _place_moving_obstacle(d: _Draft) -> None:
-    """Maybe a moving obstacle crossing the route, ping-pong from wall to wall."""
+    """Maybe a person crossing the route, ping-pong from near one wall to a point that leaves
+    ``PASSING_ROOM_M`` free before the other wall (room for the robot to pass), at 0.15 to
+    ``PERSON_SPEED_MAX`` m/s."""
     rng, route = d.rng, d.route
     if not rng.random() < 0.8:
         return
@@ -350,8 +356,11 @@ def _place_moving_obstacle(d: _Draft) -> None:
         mask[k] = False
         r = float(rng.uniform(0.15, 0.3))
         half = min(route.width[k] / 2.0, 2.5) - r - 0.15
+        far = route.width[k] / 2.0 - PASSING_ROOM_M - r  # b's offset beyond the centre, towards -n
+        if half + far < 0.2:
+            continue
         a = route.centre(k) + route.n[k] * half
-        b = route.centre(k) - route.n[k] * half
+        b = route.centre(k) - route.n[k] * min(far, half)
         seg_mid = (a + b) / 2.0
         if not d.far_from_cones(seg_mid, half + r + 0.6) or min(np.hypot(*(seg_mid - d.start_xy)),
                                                                 np.hypot(*(seg_mid - d.goal_xy))) < half + 2.0:
@@ -359,7 +368,7 @@ def _place_moving_obstacle(d: _Draft) -> None:
         if not d.reserve(k, 1.5):
             continue
         d.obstacles.append(Obstacle(circle=(_r3(a[0]), _r3(a[1]), _r3(r)), path=((_r3(b[0]), _r3(b[1])),),
-                                    speed=_r3(rng.uniform(0.15, 0.35))))
+                                    speed=_r3(rng.uniform(0.15, PERSON_SPEED_MAX))))
         d.features["moving_obstacles"] += 1
         d.placer.cones.append(seg_mid)  # no cone placed later comes close to its track
         break

@@ -106,6 +106,7 @@ class NavigationServer:
         self._plan_cones = self._cone_xy
         self._plan_counts = (0, 0)
         self._path_blocked = False
+        self._walkway: list[tuple[float, np.ndarray]] = []  # (stamp, odom points) of moving tracks
 
     # -- goals -----------------------------------------------------------------------------
     def navigate_to(self, goal: Pose2D, t: float) -> int:
@@ -172,10 +173,43 @@ class NavigationServer:
 
     def clear_local(self) -> None:
         self.layer.clear()
+        self._walkway = []
 
     def on_scan(self, scan: Scan, odom_pose: Pose2D, est_pose: Pose2D) -> None:
         self.view = self.tracker.update(scan, odom_pose, est_pose)
         self.layer.update(scan, est_pose, self.view)
+        keep = scan.stamp - self.p.walkway_memory_s
+        self._walkway = [(t, pts) for t, pts in self._walkway if t >= keep]
+        for tr in self.tracker.tracks:
+            if tr.moving(self.p.moving_speed_min):
+                self._walkway.append((scan.stamp, tr.points))
+
+    def _walkway_bounded(self, t: float) -> bool:
+        """Whether every moving obstacle seen now was seen turning round before: people
+        walked (``walkway_min_age_s`` or longer ago) ahead of it along its way. Only then is its
+        strip known to end, and a plan around the strip's end does not lead into its way."""
+        tracks = [tr for tr in self.tracker.tracks if tr.moving(self.p.moving_speed_min)]
+        older = [p for ts, p in self._walkway if ts <= t - self.p.walkway_min_age_s]
+        if not tracks or not older:
+            return False
+        w = np.vstack(older)
+        for tr in tracks:
+            u = tr.velocity / max(float(np.hypot(*tr.velocity)), 1e-9)
+            rel = w - tr.centroid
+            along = rel @ u
+            lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+            if not np.any((lateral < 0.4) & (along > -0.05)):
+                return False
+        return True
+
+    def _walkway_points(self, est: Pose2D) -> np.ndarray:
+        """Map-frame points where moving obstacles (people) walked in the last
+        ``walkway_memory_s``: a person crossing the way walks back and forth there, so plans
+        go around that strip where a short detour exists (a person who leaves passing room)."""
+        if not self._walkway:
+            return np.zeros((0, 2))
+        pts = np.vstack([p for _, p in self._walkway])
+        return to_frame(est, from_frame(self._odom_pose, pts))
 
     # -- planning -----------------------------------------------------------------------------
     def _doors(self, xy) -> tuple:
@@ -247,7 +281,12 @@ class NavigationServer:
         self._plan_counts = (len(self.constraints.cones), len(self.constraints.gates))
         goal_xy = (g.goal.x, g.goal.y)
         plan = self._plan(cm, xy, goal_xy)
+        walkway = self._walkway_points(est) if self._walkway_bounded(t) else np.zeros((0, 2))
         swept = self._moving_swept_points(est)
+        if walkway.shape[0]:
+            # a person walking back and forth: keep off the whole strip, where they walked and
+            # where they head now (a crossing person too: never around the end they walk to)
+            swept = np.vstack([swept, walkway, self._moving_swept_points(est, crossing=True)])
         if plan is not None and swept.shape[0]:
             # re-route around where moving obstacles are heading, if that costs little
             alt = self._plan(cm.with_obstacle_points(swept), xy, goal_xy)
@@ -308,7 +347,7 @@ class NavigationServer:
         except ValueError:  # non-finite input: no plan (counted by the caller)
             return None
 
-    def _moving_swept_points(self, est: Pose2D) -> np.ndarray:
+    def _moving_swept_points(self, est: Pose2D, crossing: bool = False) -> np.ndarray:
         """Map-frame points where tracked moving obstacles that travel ALONG the way (head-on
         or from behind) will be over the next ``moving_predict_s``: their last hits shifted
         along their velocity. Obstacles that cross the way are left to the wait rule: a
@@ -328,7 +367,7 @@ class NavigationServer:
             cm = to_frame(est, from_frame(self._odom_pose, tr.centroid[None, :]))[0]
             way = self._way_direction(cm, est)
             speed = float(np.hypot(*vm))
-            if speed <= 0.0 or abs(float(vm @ way)) / speed < self.p.along_cos_min:
+            if speed <= 0.0 or (not crossing and abs(float(vm @ way)) / speed < self.p.along_cos_min):
                 continue
             pts = to_frame(est, from_frame(self._odom_pose, tr.points))
             chunks.extend(pts + vm * tau for tau in taus)
@@ -405,7 +444,9 @@ class NavigationServer:
         s = self._plan_s
         g.distance_remaining = off + float(s[-1] - s[near])
         v, w = self._pure_pursuit(est, near, v_now, g)
-        return self._safe(Surroundings(t, self.view, est, odom_pose, self._cone_xy, v_now, w_now), v, w)
+        older = [p for ts, p in self._walkway if ts <= t - self.p.walkway_min_age_s]
+        walkway = np.vstack(older) if older else None
+        return self._safe(Surroundings(t, self.view, est, odom_pose, self._cone_xy, v_now, w_now, walkway), v, w)
 
     def footprint_free(self, t: float, est: Pose2D, odom_pose: Pose2D, xy_base: np.ndarray,
                        margin: float) -> bool:

@@ -37,6 +37,7 @@ class Surroundings(NamedTuple):
     cone_xy: np.ndarray
     v_now: float
     w_now: float
+    walkway: Optional[np.ndarray] = None  # (K, 2) odom-frame points where people walked on earlier passes
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,39 @@ class SafetyLayer:
             near = np.hypot(cb[:, 0], cb[:, 1]) <= reach + CONE_BASE_RADIUS_M
             s_pts = np.vstack([s_pts, cb[near]])
             s_rad = np.concatenate([s_rad, np.full(int(near.sum()), CONE_BASE_RADIUS_M)])
-        return s_pts, s_rad, m_pts, m_vel
+        return s_pts, s_rad, m_pts, m_vel, self._reach(s, m_pts, m_vel)
+
+    def _reach(self, s: Surroundings, m_pts: np.ndarray, m_vel: np.ndarray) -> np.ndarray:
+        """Per moving point: how far (m) it is predicted to go on along its velocity. A person
+        seen walking back and forth turns where they turned before: where people walked on an
+        earlier pass (``walkway``: points at least ``walkway_min_age_s`` old) reaches ahead of
+        the point along its way, the prediction ends ``0.05`` m beyond the farthest such
+        point; where nobody walked ahead before, it does not end (inf)."""
+        out = np.full(m_pts.shape[0], np.inf)
+        if s.walkway is None or s.walkway.shape[0] == 0 or m_pts.shape[0] == 0:
+            return out
+        w = from_frame(s.odom_pose, s.walkway)
+        speed = np.hypot(m_vel[:, 0], m_vel[:, 1])
+        for i in np.nonzero(speed > 1e-6)[0]:
+            u = m_vel[i] / speed[i]
+            rel = w - m_pts[i]
+            along = rel @ u
+            lateral = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+            ahead = along[(lateral < 0.4) & (along > -0.05)]
+            if ahead.size:
+                out[i] = max(float(ahead.max()), 0.0) + 0.05
+        return out
+
+    @staticmethod
+    def passes_cone_backing(cmd_v: float, travel_s: float, cone_base: np.ndarray) -> bool:
+        """Would backing at ``cmd_v`` (< 0) for ``travel_s`` pass a known cone (base-frame
+        points, behind the robot within the 1.5 m pass range, SPEC 1)? Backing past a cone is
+        a pass like any other: evasive back-ups keep short of them."""
+        if cmd_v >= 0.0 or cone_base.shape[0] == 0:
+            return False
+        travel = abs(cmd_v) * travel_s + 0.15
+        behind = -cone_base[:, 0]
+        return bool(np.any((behind > -0.15) & (behind < travel) & (np.abs(cone_base[:, 1]) < 1.6)))
 
     def footprint_free(self, s: Surroundings, xy_base: np.ndarray, margin: float) -> bool:
         """Whether the robot disc at the base-frame positions ``xy_base`` (K, 2) keeps ``margin``
@@ -118,7 +151,7 @@ class SafetyLayer:
         if xy.shape[0] == 0:
             return True
         reach = float(np.hypot(xy[:, 0], xy[:, 1]).max()) + self.radius + margin + 0.1
-        s_pts, s_rad, m_pts, _ = self.obstacles(s, reach, reach)
+        s_pts, s_rad, m_pts, _, _ = self.obstacles(s, reach, reach)
         pts = np.vstack([s_pts, m_pts])
         if pts.shape[0] == 0:
             return True
@@ -142,8 +175,9 @@ class SafetyLayer:
         out[1:, 1] = np.cumsum(vk * np.sin(th)) * dt
         return out
 
-    def clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel, v0=None, w0=None):
-        """Per time: gap to static things and to predicted moving things (m; inf if none)."""
+    def clearances(self, v, w, ts, s_pts, s_rad, m_pts, m_vel, m_reach=None, v0=None, w0=None):
+        """Per time: gap to static things and to predicted moving things (m; inf if none);
+        ``m_reach``: how far each moving point goes on (m, see :meth:`_reach`)."""
         xy = self.rollout(v, w, ts, v0, w0)
         if s_pts.shape[0]:
             d = np.hypot(xy[:, 0:1] - s_pts[None, :, 0], xy[:, 1:2] - s_pts[None, :, 1]) - s_rad[None, :]
@@ -151,8 +185,12 @@ class SafetyLayer:
         else:
             ds = np.full(ts.shape, np.inf)
         if m_pts.shape[0]:
-            px = m_pts[None, :, 0] + m_vel[None, :, 0] * ts[:, None]
-            py = m_pts[None, :, 1] + m_vel[None, :, 1] * ts[:, None]
+            tt = ts[:, None] * np.ones((1, m_pts.shape[0]))
+            if m_reach is not None:
+                speed = np.maximum(np.hypot(m_vel[:, 0], m_vel[:, 1]), 1e-9)
+                tt = np.minimum(tt, (m_reach / speed)[None, :])
+            px = m_pts[None, :, 0] + m_vel[None, :, 0] * tt
+            py = m_pts[None, :, 1] + m_vel[None, :, 1] * tt
             dm = np.hypot(xy[:, 0:1] - px, xy[:, 1:2] - py).min(axis=1) - self.radius
         else:
             dm = np.full(ts.shape, np.inf)
@@ -219,7 +257,10 @@ class SafetyLayer:
         # even standing is unsafe: the evasive command with the best predicted clearance
         best, best_score = (0.0, 0.0), -math.inf
         obs = self.obstacles(s, max_v * he + self.radius + 0.1, self.base.max_v * he + self.radius + 1.5)
+        cones = from_frame(s.est, s.cone_xy) if s.cone_xy.shape[0] else np.zeros((0, 2))
         for cv in (0.0, -0.5 * max_v, 0.5 * max_v, -max_v, max_v):
+            if self.passes_cone_backing(cv, p.evade_commit_s * 2.0, cones):
+                continue  # backs away only where that passes no cone
             for cw in (0.0, -0.5 * max_w, 0.5 * max_w, -max_w, max_w):
                 ds, dm = self.clearances(cv, cw, te, *obs, v0, w0)
                 if not static_ok(ds):

@@ -105,13 +105,15 @@ class NavParams:
     # safety layer (lidar + known cones + tracked moving obstacles)
     safety_horizon_s: float = 1.2
     safety_margin: float = 0.025           # extra clearance to static points (m)
-    moving_margin: float = 0.15            # extra clearance to predicted moving obstacles (m)
+    moving_margin: float = 0.10            # extra clearance to predicted moving obstacles (m)
     moving_speed_min: float = 0.08         # tracked clusters faster than this are moving (m/s)
     evade_horizon_s: float = 2.5           # moving obstacles are predicted this far ahead
     evade_commit_s: float = 0.6            # an evasive command is kept this long (no dithering)
     moving_predict_s: float = 6.0          # replans keep off where moving obstacles head ...
     moving_detour_max_m: float = 3.0       # ... unless that makes the path this much longer
     along_cos_min: float = 0.7             # ... for obstacles moving along the way (|cos| above this)
+    walkway_memory_s: float = 12.0         # ... and off where people walked this recently (if that costs little)
+    walkway_min_age_s: float = 1.5         # a person turns where they turned on a pass this much older
     cluster_gap: float = 0.15
 
 

@@ -1,0 +1,30 @@
+"""People in the way: missions the simulated robot must finish, judged by ``cone-mission judge``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mission.cli import main as cli_main
+from mission.scenario import load_scenario
+from mission.sim.nav_safety import SafetyLayer
+from mission.sim.run import RunOptions, run_scenario
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def test_a_person_crossing_the_corridor_ahead_is_passed_without_contact(tmp_path, capsys):
+    scenario = load_scenario(DATA / "person_crossing.yaml")
+    summary = run_scenario(scenario, RunOptions(out_dir=tmp_path / "run"))
+    assert summary["success"] and summary["reason"] == "goal_reached", summary
+    assert summary["collisions"] == 0
+    assert cli_main(["judge", str(tmp_path / "run")]) == 0
+    assert "CLEAN" in capsys.readouterr().out
+
+
+def test_evasive_backing_keeps_short_of_a_cone_behind():
+    behind = np.array([[-0.4, 0.3]])  # base frame: 0.4 m behind, to the left
+    assert SafetyLayer.passes_cone_backing(-0.26, 1.2, behind)
+    assert not SafetyLayer.passes_cone_backing(0.26, 1.2, behind), "forward motion is the planner's"
+    assert not SafetyLayer.passes_cone_backing(-0.26, 1.2, np.array([[0.5, 0.3]])), "cone ahead"
+    assert not SafetyLayer.passes_cone_backing(-0.26, 1.2, np.array([[-0.4, 2.0]])), "beyond pass range"
