@@ -17,7 +17,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from mission.bench.freespace import FreeSpace
-from mission.bench.generator import generate_scenario
+from mission.bench.generator import MIX_VERSION, generate_scenario
 from mission.scenario import Scenario
 
 Runner = Callable[..., dict]
@@ -157,7 +157,7 @@ class BenchResult:
         ratios = [float(r["time_ratio"]) for r in ok if r.get("time_ratio") is not None]
         fails = Counter(failure_reason(r) for r in rows if not r.get("success"))
         return {
-            "map": self.map, "scenarios": n, "seed": self.seed, "jobs": self.jobs,
+            "map": self.map, "scenarios": n, "seed": self.seed, "jobs": self.jobs, "mix": MIX_VERSION,
             "wall_time_s": round(self.wall_time_s, 2),
             "successes": len(ok), "success_rate": round(len(ok) / n, 4) if n else 0.0,
             "success_wilson_lower_95": round(wilson_lower(len(ok), n), 4),

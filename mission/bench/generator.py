@@ -25,6 +25,22 @@ from planning.geometry import Pose2D, wrap_angle
 from planning.rules import Cone
 
 MAX_SPEED = 0.26  # m/s, the seed's velocity smoother: "shortest possible" time = length / this
+
+#: The frozen scenario class mix: its name is printed with every bench table, so numbers
+#: compare across versions only under the same name; change the rates (or a placer's
+#: geometry) only together with a new name. Rates are per scenario, where the map leaves room.
+MIX_VERSION = "issue9-1"
+CLASS_MIX = {
+    "reversed_gate": "35 % (only where closing its cross-section leaves a detour; the route is the detour)",
+    "slalom": "70 % attempted: 3 single cones 2.8 m apart alternating sides of a straight corridor",
+    "gates": "1-3 across corridors on the route, 0.9-2.5 m wide, legal along it",
+    "person": "80 %: one crossing the route at 0.15-0.30 m/s, back and forth from near one wall to "
+              "0.8 m before the other (passing room)",
+    "single_cones": "0-2 (colour red 30 %, orange 10 %, yellow 30 %, blue 20 %, green 10 %)",
+    "static_obstacles": "0-2 against a wall, leaving >= 1.0 m",
+    "kidnaps": "0 / 1 / 2 with 45 / 45 / 10 %, 80 % of them sensed (lifted 3 s), landing where the goal "
+               "stays legally reachable",
+}
 MIN_CONE_SPACING_M = 2.7  # cones of different features never pair into a gate (max 2.5 m)
 LEFT_COLOURS = ("red", "orange")
 RIGHT_COLOURS = ("yellow", "blue")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mission.bench.batch import TAXONOMY_FEATURES, BenchResult
-from mission.bench.generator import MAX_SPEED
+from mission.bench.generator import MAX_SPEED, MIX_VERSION
 
 
 def format_table(result: BenchResult) -> str:
@@ -18,7 +18,7 @@ def format_table(result: BenchResult) -> str:
 
     lines = [
         f"cone-mission bench: {n} scenarios on {Path(a['map']).name}, seed {a['seed']}, "
-        f"{a['jobs']} jobs, {a['wall_time_s']:.1f} s wall",
+        f"{a['jobs']} jobs, {a['wall_time_s']:.1f} s wall, scenario mix {MIX_VERSION}",
         f"  {'success':<28}{a['successes']}/{n}  ({pct(a['successes'])}; 95 % Wilson lower bound "
         f"{100.0 * a['success_wilson_lower_95']:.1f} %)",
         f"  {'rule violations':<28}{a['cone_violations']}  (in {a['runs_with_violations']} runs)",
