@@ -36,7 +36,8 @@ CLASS_MIX = {
     "gates": "1-3 across corridors on the route, 0.9-2.5 m wide, legal along it",
     "person": "80 %: one crossing the route at 0.15-0.30 m/s, back and forth from near one wall to "
               "0.8 m before the other (passing room)",
-    "single_cones": "0-2 (colour red 30 %, orange 10 %, yellow 30 %, blue 20 %, green 10 %)",
+    "single_cones": "0-2, 2.5 m down a straight stretch (red 30 %, orange 10 %, yellow 30 %, blue 20 %, "
+                    "green 10 %)",
     "static_obstacles": "0-2 against a wall, leaving >= 1.0 m",
     "kidnaps": "0 / 1 / 2 with 45 / 45 / 10 %, 80 % of them sensed (lifted 3 s), landing where the goal "
                "stays legally reachable",
@@ -390,11 +391,27 @@ def _place_moving_obstacle(d: _Draft) -> None:
         break
 
 
+SEEN_AHEAD_M = 2.5  # a single cone stands this far down a straight stretch: the camera sees it coming
+
+
+def _straight_before(route: Route, metres: float) -> np.ndarray:
+    """Route samples with a straight stretch of at least ``metres`` before them (a cone there
+    comes into the camera's view before the robot reaches it, not round a corner)."""
+    n = max(1, int(round(metres / STEP_M)))
+    ok = route.straight.copy()
+    for off in range(1, n + 1):
+        ok[off:] &= route.straight[:-off]
+        ok[:off] = False
+    return ok
+
+
 def _place_single_cones(d: _Draft) -> None:
-    """0 to 2 single cones, each with room on its required passing side."""
+    """0 to 2 single cones, each with room on its required passing side, down a straight
+    stretch of the route (``SEEN_AHEAD_M``)."""
     rng, route = d.rng, d.route
     for _ in range(int(rng.integers(0, 3))):
-        mask = d.usable & route.straight & route.stable & (route.width >= 1.4) & (route.width <= 3.5)
+        mask = (d.usable & route.straight & route.stable & (route.width >= 1.4) & (route.width <= 3.5)
+                & _straight_before(route, SEEN_AHEAD_M))
         for _ in range(8):
             k = _sample_index(rng, mask)
             if k is None:
