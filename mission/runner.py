@@ -175,6 +175,7 @@ def blackboard_summary(namespace: str = blackboard.NAMESPACE) -> dict[str, Any]:
         "known_cones": len(read("known_cones")),
         "gate_tracks": _tracks_summary(read("gate_tracks")),
         "mission_phase": read("mission_phase"),
+        "recovery_rounds": read("recovery_rounds"),
     }
 
 
