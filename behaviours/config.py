@@ -55,7 +55,11 @@ class WaypointConfig:
     queue_size: int = 10  # observations kept (seed)
     observation_max_age_s: float = 15.0  # older observations are dropped (seed)
     outlier_distance_m: float = 2.0  # fusion drops observations farther than this from the mean (seed)
-    goal_beyond_gate_m: float = 0.35  # the goal lies this far past the gate along its direction
+    # The goal lies this far past the gate along its direction: far enough that the robot,
+    # stopping within Nav2's 0.25 m goal tolerance, is through the gate by more than the
+    # simulated server's door margin (0.25 m), so the passed gate is a closed door behind it.
+    # (0.35 m left the robot straddling the line, and the next target led it back through.)
+    goal_beyond_gate_m: float = 0.55
     # A moved target is re-sent only beyond this distance. The seed's 0.03 m re-sent on every
     # observation; 0.25 m equals Nav2's xy goal tolerance, so a smaller shift cannot change
     # where the robot stops, and every re-send restarts Nav2's planner and controller.

@@ -17,7 +17,7 @@ from planning.geometry import Pose2D
 from planning.rules import Cone
 
 SPEC_KEYS = ["success", "reason", "sim_time_s", "wall_time_s", "path_length_m", "collisions",
-             "cone_violations", "gates_passed", "kidnaps", "ticks", "seed"]
+             "cone_violations", "gates_total", "gates_passed", "gates_skipped_by_kidnap", "kidnaps", "ticks", "seed"]
 
 
 def scenario(map_path: Path, cones=None) -> Scenario:
