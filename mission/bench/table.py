@@ -36,7 +36,7 @@ def format_table(result: BenchResult) -> str:
     if a["failures_by_reason"]:
         lines.append("  failures by reason:")
         for reason, count in a["failures_by_reason"].items():
-            lines.append(f"    {reason:<26}{count}")
+            lines.append(f"    {reason:<30} {count}")
         lines += _taxonomy_lines(a["failure_taxonomy"])
     else:
         lines.append("  failures by reason:        none")
@@ -52,7 +52,7 @@ def _taxonomy_lines(tax: dict) -> list[str]:
              "reversed_gate": "reversed", "kidnap_sensed": "kid.sensed", "kidnap_silent": "kid.silent",
              "none": "none"}
     lines = ["  failures by reason x feature (a run counts under each of its features):",
-             "    " + f"{'':<26}" + "".join(f"{short[f]:>11}" for f in features)]
+             "    " + f"{'':<30}" + "".join(f"{short[f]:>11}" for f in features)]
     for reason, row in tax.items():
-        lines.append("    " + f"{reason:<26}" + "".join(f"{row.get(f, 0):>11}" for f in features))
+        lines.append("    " + f"{reason:<30}" + "".join(f"{row.get(f, 0):>11}" for f in features))
     return lines
