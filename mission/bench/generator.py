@@ -25,6 +25,23 @@ from planning.geometry import Pose2D, wrap_angle
 from planning.rules import Cone
 
 MAX_SPEED = 0.26  # m/s, the seed's velocity smoother: "shortest possible" time = length / this
+
+#: The frozen scenario class mix: its name is printed with every bench table, so numbers
+#: compare across versions only under the same name; change the rates (or a placer's
+#: geometry) only together with a new name. Rates are per scenario, where the map leaves room.
+MIX_VERSION = "issue9-1"
+CLASS_MIX = {
+    "reversed_gate": "35 % (only where closing its cross-section leaves a detour; the route is the detour)",
+    "slalom": "70 % attempted: 3 single cones 2.8 m apart alternating sides of a straight corridor",
+    "gates": "1-3 across corridors on the route, 0.9-2.5 m wide, legal along it",
+    "person": "80 %: one crossing the route at 0.15-0.30 m/s, back and forth from near one wall to "
+              "0.8 m before the other (passing room)",
+    "single_cones": "0-2, 2.5 m down a straight stretch (red 30 %, orange 10 %, yellow 30 %, blue 20 %, "
+                    "green 10 %)",
+    "static_obstacles": "0-2 against a wall, leaving >= 1.0 m",
+    "kidnaps": "0 / 1 / 2 with 45 / 45 / 10 %, 80 % of them sensed (lifted 3 s), landing where the goal "
+               "stays legally reachable",
+}
 MIN_CONE_SPACING_M = 2.7  # cones of different features never pair into a gate (max 2.5 m)
 LEFT_COLOURS = ("red", "orange")
 RIGHT_COLOURS = ("yellow", "blue")
@@ -337,8 +354,14 @@ def _reserve_cone_features(d: _Draft) -> None:
     d.usable = _away_from(route, [c for sec in d.gate_sections[:n_reversed] for c in sec[:2]])
 
 
+PERSON_SPEED_MAX = 0.30  # m/s: people walk at most this fast (feasible scenarios, issue 9)
+PASSING_ROOM_M = 0.8  # a person's path leaves this much free between its far end and the wall
+
+
 def _place_moving_obstacle(d: _Draft) -> None:
-    """Maybe a moving obstacle crossing the route, ping-pong from wall to wall."""
+    """Maybe a person crossing the route, ping-pong from near one wall to a point that leaves
+    ``PASSING_ROOM_M`` free before the other wall (room for the robot to pass), at 0.15 to
+    ``PERSON_SPEED_MAX`` m/s."""
     rng, route = d.rng, d.route
     if not rng.random() < 0.8:
         return
@@ -350,8 +373,11 @@ def _place_moving_obstacle(d: _Draft) -> None:
         mask[k] = False
         r = float(rng.uniform(0.15, 0.3))
         half = min(route.width[k] / 2.0, 2.5) - r - 0.15
+        far = route.width[k] / 2.0 - PASSING_ROOM_M - r  # b's offset beyond the centre, towards -n
+        if half + far < 0.2:
+            continue
         a = route.centre(k) + route.n[k] * half
-        b = route.centre(k) - route.n[k] * half
+        b = route.centre(k) - route.n[k] * min(far, half)
         seg_mid = (a + b) / 2.0
         if not d.far_from_cones(seg_mid, half + r + 0.6) or min(np.hypot(*(seg_mid - d.start_xy)),
                                                                 np.hypot(*(seg_mid - d.goal_xy))) < half + 2.0:
@@ -359,17 +385,33 @@ def _place_moving_obstacle(d: _Draft) -> None:
         if not d.reserve(k, 1.5):
             continue
         d.obstacles.append(Obstacle(circle=(_r3(a[0]), _r3(a[1]), _r3(r)), path=((_r3(b[0]), _r3(b[1])),),
-                                    speed=_r3(rng.uniform(0.15, 0.35))))
+                                    speed=_r3(rng.uniform(0.15, PERSON_SPEED_MAX))))
         d.features["moving_obstacles"] += 1
         d.placer.cones.append(seg_mid)  # no cone placed later comes close to its track
         break
 
 
+SEEN_AHEAD_M = 2.5  # a single cone stands this far down a straight stretch: the camera sees it coming
+
+
+def _straight_before(route: Route, metres: float) -> np.ndarray:
+    """Route samples with a straight stretch of at least ``metres`` before them (a cone there
+    comes into the camera's view before the robot reaches it, not round a corner)."""
+    n = max(1, int(round(metres / STEP_M)))
+    ok = route.straight.copy()
+    for off in range(1, n + 1):
+        ok[off:] &= route.straight[:-off]
+        ok[:off] = False
+    return ok
+
+
 def _place_single_cones(d: _Draft) -> None:
-    """0 to 2 single cones, each with room on its required passing side."""
+    """0 to 2 single cones, each with room on its required passing side, down a straight
+    stretch of the route (``SEEN_AHEAD_M``)."""
     rng, route = d.rng, d.route
     for _ in range(int(rng.integers(0, 3))):
-        mask = d.usable & route.straight & route.stable & (route.width >= 1.4) & (route.width <= 3.5)
+        mask = (d.usable & route.straight & route.stable & (route.width >= 1.4) & (route.width <= 3.5)
+                & _straight_before(route, SEEN_AHEAD_M))
         for _ in range(8):
             k = _sample_index(rng, mask)
             if k is None:

@@ -1,7 +1,7 @@
 """``cone-mission bench``: random scenarios on a map, run in parallel, one table.
 
     cone-mission bench [--map MAP] [--scenarios N] [--seed S] [--jobs J | --scheduler ADDRESS]
-                       [--config FILE] [--json] [--out DIR [--mcap]] [--faults [CLASS,...]]
+                       [--config FILE] [--json] [--out DIR [--mcap] [--keep failures]] [--faults [CLASS,...]]
 
 Exit 0 when the batch ran (whatever the missions' outcomes; see ``--min-success``), 1 when
 the success rate is below ``--min-success``, 2 on bad input.
@@ -59,6 +59,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "each scenario's) or the seed's path_config.txt")
     p.add_argument("--out", metavar="DIR", default=None, help="keep every run folder under DIR/run_NNN")
     p.add_argument("--mcap", action="store_true", help="with --out: write run.mcap in each run folder (off: speed)")
+    p.add_argument("--keep", choices=("all", "failures"), default=None,
+                   help="with --out: keep all run folders (default) or only those of the failed runs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--min-success", metavar="RATE", type=rate, default=None,
                    help="exit 1 when the success rate is below RATE (0..1)")
@@ -83,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("map file not found", file=args.map, field="--map")
     if args.out is not None:
         writable_folder(args.out, "--out")
+    if args.keep is not None and args.out is None:
+        raise InputError("needs --out DIR (where the kept run folders go)", field="--keep")
     if args.mcap and args.out is None:
         raise InputError("--mcap needs --out (runs without --out keep no folder)", field="--mcap")
     config = None
@@ -102,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
     scenarios = 50 if args.scenarios is None else args.scenarios
     with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):  # stdout: the JSON alone
         result = run_bench(args.map, scenarios, args.seed, args.jobs, runner=runner, out_root=args.out,
-                           progress=not args.quiet, config=config, mcap=args.mcap, scheduler=args.scheduler)
+                           progress=not args.quiet, config=config, mcap=args.mcap, scheduler=args.scheduler,
+                           keep=args.keep or "all")
     print(result.to_json() if args.json else format_table(result))
     sys.stdout.flush()
     if args.min_success is not None and result.aggregate()["success_rate"] < args.min_success:

@@ -86,7 +86,7 @@ class NavParams:
     local_replan_s: float = 5.0            # replan this often while local obstacles change (shortcuts)
     blocked_check_m: float = 3.0           # a local obstacle on this much of the plan ahead => replan
     cone_replan_m: float = 0.1             # a known cone moved this much => replan (0.03 m near the path)
-    door_margin_m: float = 0.4             # a one-way door closes once the robot is this far through
+    door_margin_m: float = 0.25            # a one-way door closes once the robot is this far through (> radius)
     # local costmap (lidar)
     obstacle_range: float = 2.5
     local_decay_s: float = 3.0             # unseen local obstacle cells are forgotten after this
@@ -105,14 +105,28 @@ class NavParams:
     # safety layer (lidar + known cones + tracked moving obstacles)
     safety_horizon_s: float = 1.2
     safety_margin: float = 0.025           # extra clearance to static points (m)
-    moving_margin: float = 0.15            # extra clearance to predicted moving obstacles (m)
+    moving_margin: float = 0.10            # extra clearance to predicted moving obstacles (m)
     moving_speed_min: float = 0.08         # tracked clusters faster than this are moving (m/s)
     evade_horizon_s: float = 2.5           # moving obstacles are predicted this far ahead
     evade_commit_s: float = 0.6            # an evasive command is kept this long (no dithering)
     moving_predict_s: float = 6.0          # replans keep off where moving obstacles head ...
     moving_detour_max_m: float = 3.0       # ... unless that makes the path this much longer
     along_cos_min: float = 0.7             # ... for obstacles moving along the way (|cos| above this)
+    walkway_memory_s: float = 12.0         # ... and off where people walked this recently (if that costs little)
+    walkway_min_age_s: float = 1.5         # a person turns where they turned on a pass this much older
     cluster_gap: float = 0.15
+
+
+@dataclass
+class ManoeuvreParams:
+    """The simulated behavior server (Nav2 ``behavior_server``: spin, back up, drive on
+    heading, wait; the TurtleBot4 Jazzy nav2.yaml values)."""
+
+    simulate_ahead_time: float = 2.0       # s of motion checked for collision ahead of a back-up
+    max_rotational_vel: float = 1.0        # rad/s
+    min_rotational_vel: float = 0.4        # rad/s
+    rotational_acc_lim: float = 3.2        # rad/s^2
+    collision_margin: float = 0.02         # m between the robot disc and a sensed point
 
 
 @dataclass
@@ -147,6 +161,7 @@ class SimParams:
     camera: CameraSimParams = field(default_factory=CameraSimParams)
     nav: NavParams = field(default_factory=NavParams)
     services: ServiceParams = field(default_factory=ServiceParams)
+    manoeuvres: ManoeuvreParams = field(default_factory=ManoeuvreParams)
     truth_loc: TruthLocalizationParams = field(default_factory=TruthLocalizationParams)
     localization: str = "mcl"     # mission.sim.backend.LOCALIZERS key: "mcl" (Monte Carlo on the scan) | "truth" (mission/sim/localizer.py)
     camera_mode: str = "geometric"  # mission.sim.backend.CAMERAS key: "geometric" | "rendered"

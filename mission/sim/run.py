@@ -293,14 +293,17 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
     kidnaps = recording.kidnaps
     goal_reached = reason == Reason.GOAL_REACHED
     summary = {
-        "success": bool(goal_reached and verdict.collisions == 0 and verdict.cone_violations == 0),
+        "success": bool(goal_reached and verdict.clean and verdict.all_gates_passed),
         "reason": Reason(reason).value,
         "sim_time_s": round(backend.time, 3),
         "wall_time_s": round(times["wall"], 3),
         "path_length_m": round(path_length, 3),
-        "collisions": int(verdict.collisions),
+        # the contact that ended a collision_stop run counts (the judge sees it as touching)
+        "collisions": max(int(verdict.collisions), int(backend.contacts)),
         "cone_violations": int(verdict.cone_violations),
+        "gates_total": int(verdict.gates_total),
         "gates_passed": int(verdict.gates_passed),
+        "gates_skipped_by_kidnap": int(verdict.gates_skipped_by_kidnap),
         "kidnaps": kidnaps,
         "kidnaps_recovered": min(relocalized, kidnaps),
         "ticks": runner.ticks,
@@ -312,6 +315,7 @@ def _summary(scenario: Scenario, backend, runner: MissionRunner, recording: _Rec
         "camera": camera,
         "camera_frames": _camera_counts(backend),
         "map_sha256": map_checksum(grid),
+        "gates_missed": list(verdict.gates_missed),
     }
     faults = getattr(backend, "faults", None)
     if faults is not None and faults.active:
