@@ -34,15 +34,11 @@ from mission.sim.render import (RenderParams, obstacle_shapes, render_layers, re
 from perception.camera import CameraModel  # noqa: E402
 from planning.geometry import Pose2D  # noqa: E402
 from planning.maps import default_map_path, load_map  # noqa: E402
-from planning.rules import Cone  # noqa: E402
 
 # the default mission's route (start -> gates -> goal), map frame (m)
 ROUTE = [(3.5, 12.0), (8.0, 13.0), (11.0, 13.0), (15.0, 13.2), (18.0, 13.3), (22.0, 13.0),
          (24.5, 13.0), (27.95, 12.5), (27.95, 10.3), (27.95, 7.0)]
-FALLBACK_CONES = [Cone(11.0, 13.5, "red"), Cone(11.0, 12.5, "yellow"), Cone(18.0, 12.7, "yellow"),
-                  Cone(24.5, 13.45, "red"), Cone(24.5, 12.55, "blue"), Cone(28.65, 10.3, "orange"),
-                  Cone(27.25, 10.3, "yellow")]
-FALLBACK_OBSTACLES = [("box", (13.0, 12.0, 13.5, 12.5)), ("circle", (20.5, 12.2, 0.25))]
+
 
 
 def machine() -> None:
@@ -58,13 +54,10 @@ def machine() -> None:
 
 
 def scene():
-    """(cones, obstacles as a function of t, where they came from)."""
-    try:
-        from mission.scenario import default_scenario
-        sc = default_scenario()
-        return list(sc.cones), (lambda t: obstacle_shapes(sc.obstacles, t)), "default mission"
-    except Exception as exc:                              # not merged here yet
-        return FALLBACK_CONES, (lambda t: FALLBACK_OBSTACLES), f"built-in copy ({type(exc).__name__})"
+    """(cones, obstacles as a function of t, where they came from): the default mission's."""
+    from mission.scenario import default_scenario
+    sc = default_scenario()
+    return list(sc.cones), (lambda t: obstacle_shapes(sc.obstacles, t)), "default mission"
 
 
 def route_poses(n: int):

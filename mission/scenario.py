@@ -114,12 +114,8 @@ class ScenarioError(InputError):
 
 def bundled_map_path() -> Path:
     """The bundled default map (planning/data/default_map.yaml), absolute."""
-    try:
-        from planning.maps import default_map_path  # the planning helper's pinned API
-        return Path(default_map_path()).resolve()
-    except ImportError:  # pragma: no cover - planning.maps not merged yet
-        import planning
-        return (Path(planning.__file__).resolve().parent / "data" / "default_map.yaml")
+    from planning.maps import default_map_path
+    return Path(default_map_path()).resolve()
 
 
 def _kind(value: Any) -> str:

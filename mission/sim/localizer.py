@@ -10,7 +10,7 @@ the backend:
 * ``request_global()`` / ``request_around(pose, std_xy, std_yaw)``: re-initialise, as Nav2's
   ``reinitialize_global_localization`` / ``initialpose``; return False to refuse.
 
-**Truth mode** (:class:`TruthLocalizer`, the default until localization/ lands): the estimate
+**Truth mode** (:class:`TruthLocalizer`, ``--localization truth``; MCL is the default): the estimate
 is the odometry composed with a map->odom correction, which starts exact (the start pose).
 It drifts as the odometry drifts, and after a kidnap it stays where the robot was (the odom
 pose is not moved by a kidnap). A relocalization request resets the correction so that the

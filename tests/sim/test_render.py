@@ -414,10 +414,7 @@ def test_bad_obstacles_raise_an_input_error_naming_the_field(bad):
 # --- the perception pipeline on rendered frames --------------------------------------------------
 
 def _detector():
-    try:
-        from perception.detectors import make_detector
-    except ImportError:                                            # pragma: no cover
-        pytest.skip("perception.detectors is not merged yet")
+    from perception.detectors import make_detector
     return make_detector("color")
 
 
