@@ -461,9 +461,11 @@ def polyline_cost(costmap: Costmap, points: np.ndarray) -> float:
 _PROBES = 8
 
 
-def _clear_batch(cost: np.ndarray, p0: np.ndarray, ends: np.ndarray, limits: np.ndarray) -> np.ndarray:
+def _clear_batch(cost: np.ndarray, p0: np.ndarray, ends: np.ndarray, limits: np.ndarray,
+                 skip_start: bool = False) -> np.ndarray:
     """For segments p0 -> ends[k] (cell coordinates, floats), whether every cell the segment
-    passes through is in the grid with cost <= limits[k].
+    passes through is in the grid with cost <= limits[k] (``skip_start``: p0's own cell, which
+    every segment shares with the path it replaces, is not checked).
 
     Exact traversal without sorting: a segment's cells are its end cells plus, for each
     crossing of a grid line, the two cells on either side of the crossing point (at a
@@ -502,11 +504,13 @@ def _clear_batch(cost: np.ndarray, p0: np.ndarray, ends: np.ndarray, limits: np.
     inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
     c = np.full(cx.size, LETHAL + 1, dtype=np.int64)
     c[inside] = cost[cy[inside], cx[inside]]
+    if skip_start and 0 <= fx0 < w and 0 <= fy0 < h:
+        c[(cx == fx0) & (cy == fy0)] = 0
     worst = np.maximum.reduceat(c, off)
-    if 0 <= fx0 < w and 0 <= fy0 < h:
-        worst = np.maximum(worst, int(cost[fy0, fx0]))
-    else:
+    if not (0 <= fx0 < w and 0 <= fy0 < h):
         worst[:] = LETHAL + 1
+    elif not skip_start:
+        worst = np.maximum(worst, int(cost[fy0, fx0]))
     return worst <= limits
 
 
@@ -515,8 +519,11 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
 
     Greedy string pulling: from each kept point, jump to the farthest later point whose
     straight segment crosses no cell costlier than ``max_cost`` (default: the highest cost
-    on the replaced stretch of the path, so the pruned path never gets closer to
-    obstacles than the original). Endpoints are kept. Returns an (M, 2) array, map frame.
+    on the replaced stretch of the path after the kept point, so the pruned path never gets
+    closer to obstacles than the original; the kept point's own cell is shared and not
+    counted, else a costly start -- a robot just past a one-way passage that closed behind
+    it -- would license a shortcut as costly anywhere along it, e.g. grazing a corner).
+    Endpoints are kept. Returns an (M, 2) array, map frame.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(pts) <= 2:
@@ -527,11 +534,13 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
     cost = costmap.cost
     own = costmap.costs_at_world(pts[:, 0], pts[:, 1]).astype(np.int64)
     last = len(pts) - 1
+    skip = max_cost is None
     keep = [0]
     i = 0
     while i < last:
         if max_cost is None:
-            lim = np.maximum.accumulate(own[i:])  # lim[j - i]: highest cost on i..j
+            # lim[j - i]: highest cost on i+1..j (lim[0] unused: the next point is accepted)
+            lim = np.concatenate([own[i:i + 1], np.maximum.accumulate(own[i + 1:])])
         else:
             lim = np.full(last - i + 1, int(max_cost), dtype=np.int64)
         # gallop: i+1, i+2, i+4, ... and the last point, in one batch
@@ -540,11 +549,11 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
         if js.size == 0:
             keep.append(last)
             break
-        ok = _clear_batch(cost, cpts[i], cpts[js], lim[js - i])
+        ok = _clear_batch(cost, cpts[i], cpts[js], lim[js - i], skip)
         ok[0] = True  # the next point of the path itself is always accepted
         bad = np.flatnonzero(~ok)
         if bad.size == 0:
-            if _clear_batch(cost, cpts[i], cpts[last:last + 1], lim[last - i:])[0]:
+            if _clear_batch(cost, cpts[i], cpts[last:last + 1], lim[last - i:], skip)[0]:
                 keep.append(last)
                 break
             lo, hi = int(js[-1]), last
@@ -555,7 +564,7 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
                 probe = np.arange(lo + 1, hi)
             else:
                 probe = np.unique(np.linspace(lo, hi, _PROBES + 2).astype(np.int64)[1:-1])
-            okp = _clear_batch(cost, cpts[i], cpts[probe], lim[probe - i])
+            okp = _clear_batch(cost, cpts[i], cpts[probe], lim[probe - i], skip)
             badp = np.flatnonzero(~okp)
             if badp.size == 0:
                 lo = int(probe[-1])

@@ -346,3 +346,21 @@ def test_diem_seed_route(shared_dir):
     p = plan_path(cm, (-19.5, 0.0), (11.8, -9.81))
     assert p is not None and 34.0 < p.length_m < 45.0
     assert np.all(cm.costs_at_world(p.points[:, 0], p.points[:, 1]) < INSCRIBED)
+
+
+def test_prune_from_a_costly_start_keeps_off_a_corner():
+    """A start deep in inflation (a one-way passage just closed behind the robot) does not
+    license shortcuts as costly elsewhere: past the start, the pruned path is never costlier
+    than the path it replaces (else it grazes the block's corner)."""
+    occ = np.zeros((80, 120), dtype=bool)
+    occ[[0, -1], :] = True
+    occ[:, [0, -1]] = True
+    occ[30:50, 70:90] = True  # block 3.5..4.5 x 1.5..2.5
+    occ[16, 60:66] = True     # a wall stub just south of the start (y = 0.8..0.85)
+    cm = build_costmap(OccupancyGrid.from_occupied(occ, RES))
+    path = resample_path(np.array([[3.2, 1.06], [3.2, 2.95], [5.2, 2.95]]), RES)
+    own = cm.costs_at_world(path[:, 0], path[:, 1])
+    assert own[0] > own[2:].max()  # the start is the costliest point of the path
+    pruned = resample_path(prune_path(cm, path), RES / 4.0)
+    far = np.hypot(pruned[:, 0] - 3.2, pruned[:, 1] - 1.06) > 2.0 * RES
+    assert cm.costs_at_world(pruned[far, 0], pruned[far, 1]).max() <= own[1:].max()
