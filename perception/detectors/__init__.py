@@ -1,7 +1,9 @@
 """Cone detectors behind one interface, and ``make_detector(spec)``.
 
 Specs: ``"color"`` (the default; HSV + shape tests, no model file), ``"onnx:PATH"``
-(a YOLOv8 ONNX model through OpenCV DNN). Further backends (a torch one) register a
+(a YOLOv8 ONNX model through OpenCV DNN), ``"learned"`` (the project's own trained model,
+shipped in perception/models/, through OpenCV DNN; ``"learned:PATH.onnx"`` for another
+file of that format). Further backends (a torch one) register a
 constructor with ``register_backend(name, factory)``; ``factory(arg) -> Detector`` gets the
 text after the colon (or None).
 """
@@ -36,7 +38,13 @@ def _onnx(arg: Optional[str]) -> Detector:
     return OnnxDetector(arg)
 
 
+def _learned(arg: Optional[str]) -> Detector:
+    from perception.detectors.learned import LearnedDetector
+    return LearnedDetector(arg or None)
+
+
 register_backend("color", _color)
+register_backend("learned", _learned)
 register_backend("colour", _color)
 register_backend("onnx", _onnx)
 

@@ -1,0 +1,66 @@
+"""``cone-mission train-detector [--out DIR] [--epochs N] [--seed S] [--ship]``
+
+Trains the ``learned`` cone detector (torch, CPU) on ``../shared/data/cones-train`` (real,
+yellow) and synthetic frames of all five colours from the project's renderer, validates each
+epoch on ``../shared/data/cones`` (never trained on) and on held-out rendered frames, and
+exports ONNX. ``--ship`` copies the ONNX and the training summary into perception/models/.
+Needs the ``train`` extra (``pip install ".[train]"``: torch==2.13.0); without it: exit 2.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from mission.detector_training.train import TrainConfig
+    d = TrainConfig()
+    p = subparsers.add_parser("train-detector", help="train the learned cone detector (needs torch)",
+                              description=__doc__.splitlines()[2].strip())
+    p.add_argument("--out", default=d.out, metavar="DIR", help=f"output folder (default {d.out})")
+    p.add_argument("--train-data", default=d.train_data, metavar="DIR", help="YOLO folder of training photos")
+    p.add_argument("--val-data", default=d.val_data, metavar="DIR", help="YOLO folder of the validation photos")
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--samples-per-epoch", type=int, default=d.samples_per_epoch)
+    p.add_argument("--batch", type=int, default=d.batch)
+    p.add_argument("--crop", type=int, default=d.crop, help="training crop size (px, multiple of 32)")
+    p.add_argument("--synth-frames", type=int, default=d.synth_frames, help="synthetic frames rendered")
+    p.add_argument("--heldout-frames", type=int, default=d.heldout_frames)
+    p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 2)")
+    p.add_argument("--real-limit", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--val-limit", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ship", action="store_true",
+                   help="copy the ONNX and summary into perception/models/ (the packaged model)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from perception.errors import PerceptionInputError
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        raise PerceptionInputError('torch is not installed: pip install ".[train]" (torch==2.13.0)',
+                                   field="train-detector") from None
+    from mission.detector_training.train import TrainConfig, train
+    if args.crop % 32 or args.crop < 64:
+        raise PerceptionInputError(f"expected a multiple of 32 >= 64, got {args.crop}", field="--crop")
+    for name in ("epochs", "samples_per_epoch", "batch"):
+        if getattr(args, name) < 1:
+            raise PerceptionInputError(f"expected >= 1, got {getattr(args, name)}", field="--" + name.replace("_", "-"))
+    cfg = TrainConfig(out=args.out, train_data=args.train_data, val_data=args.val_data, seed=args.seed,
+                      epochs=args.epochs, samples_per_epoch=args.samples_per_epoch, batch=args.batch,
+                      crop=args.crop, synth_frames=args.synth_frames, heldout_frames=args.heldout_frames,
+                      threads=args.threads, real_limit=args.real_limit, val_limit=args.val_limit,
+                      progress=not args.no_progress)
+    if not (Path(cfg.train_data) / "images").is_dir():
+        raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
+    summary = train(cfg)
+    if args.ship:
+        from perception.detectors.learned import MODEL_DIR
+        shutil.copyfile(Path(cfg.out) / "cone_detector.onnx", MODEL_DIR / "cone_detector.onnx")
+        shutil.copyfile(Path(cfg.out) / "summary.json", MODEL_DIR / "cone_detector_training.json")
+        print(f"shipped: {MODEL_DIR / 'cone_detector.onnx'}")
+    return 0 if summary else 1

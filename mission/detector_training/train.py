@@ -1,0 +1,328 @@
+"""Training run of the cone detector: data, loop, per-epoch validation, ONNX export.
+
+``train(TrainConfig(...))`` (``cone-mission train-detector`` / ``python -m
+mission.detector_training``) writes into ``out``:
+
+- ``cone_detector.pt`` (state_dict; load with ``torch.load(..., weights_only=True)``) and
+  ``cone_detector.onnx`` (opset 13, torch's TorchScript-based exporter, input ``images``
+  (1, 3, H, W) RGB 0..1 with H, W multiples of 32, output ``out`` (1, 10, H/4, W/4));
+- ``metrics.json``: per epoch the training loss and the validation numbers (AP50, recall,
+  precision, colour accuracy; perception.metrics) on ``ven`` and ``fsc`` of the validation set
+  and on held-out rendered frames (seeds never used in training);
+- ``training_curve.png``: loss and validation AP50 per epoch;
+- ``summary.json``: the configuration, data counts, versions, wall time, the final metrics and
+  the torch/OpenCV agreement of the exported model.
+
+The validation set (``../shared/data/cones``) is only evaluated, never trained on, and the
+shipped model is the last epoch's (no selection on it). Deterministic for a seed and a thread
+count: fixed data order and augmentation (numpy Generators seeded per sample), torch's
+deterministic algorithms, no data-loader workers.
+"""
+from __future__ import annotations
+
+import json
+import math
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence
+
+import cv2
+import numpy as np
+
+from mission.detector_training import data as D
+from mission.detector_training.synth import make_frame
+
+HELDOUT_SEED0 = 1_000_000        # held-out rendered frames: seeds from here (training uses < this)
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class TrainConfig:
+    out: str = "detector-run"
+    train_data: str = str(ROOT.parent / "shared" / "data" / "cones-train")
+    val_data: str = str(ROOT.parent / "shared" / "data" / "cones")
+    seed: int = 13
+    epochs: int = 20
+    samples_per_epoch: int = 1280
+    batch: int = 16
+    crop: int = 256
+    synth_frames: int = 1600
+    real_fraction: float = 0.4
+    real_hue_shift: Sequence[float] = (5.0, 11.0)   # amber -> yellow (OpenCV hue units)
+    lr: float = 2e-3
+    width: int = 16
+    threads: int = 2
+    heldout_frames: int = 100
+    real_limit: int = 0          # only the first N real images (tests)
+    val_limit: int = 0           # only the first N validation images per source (tests)
+    val_every: int = 1
+    progress: bool = True
+
+
+class Progress:
+    """A one-line progress bar on stderr (no dependency)."""
+
+    def __init__(self, total: int, label: str, enabled: bool = True):
+        self.total, self.label, self.enabled = max(int(total), 1), label, enabled
+        self.t0 = time.perf_counter()
+
+    def update(self, done: int, extra: str = "") -> None:
+        if not self.enabled:
+            return
+        frac = min(done / self.total, 1.0)
+        el = time.perf_counter() - self.t0
+        eta = el / frac * (1 - frac) if frac > 0 else 0.0
+        bar = "#" * int(24 * frac) + "." * (24 - int(24 * frac))
+        sys.stderr.write(f"\r{self.label} [{bar}] {done}/{self.total} {extra} {el:5.0f}s eta {eta:4.0f}s ")
+        sys.stderr.flush()
+        if done >= self.total:
+            sys.stderr.write("\n")
+
+
+def _synth_items(cfg: TrainConfig) -> List[D.Item]:
+    bar = Progress(cfg.synth_frames, "rendering synthetic frames", cfg.progress)
+    items = []
+    for i in range(cfg.synth_frames):
+        f = make_frame(cfg.seed * 100_000 + i)
+        ok, png = cv2.imencode(".png", f.bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        items.append(D.Item(png, f.boxes, f.classes, f.ignore, (0.0, 0.0), (0.6, 1.5), f"synth{i}"))
+        bar.update(i + 1)
+    return items
+
+
+def _decode_item(item: D.Item) -> D.Item:
+    if item.bgr.ndim == 1:   # PNG bytes
+        return D.Item(cv2.imdecode(item.bgr, cv2.IMREAD_COLOR), item.boxes, item.classes, item.ignore,
+                      item.hue_shift, item.scale, item.name)
+    return item
+
+
+def validation_sets(cfg: TrainConfig) -> Dict[str, list]:
+    """name -> [(bgr, [GroundTruth])]: ``ven``, ``fsc`` (the validation set), ``rendered``."""
+    from perception.metrics import GroundTruth, yolo_truths
+    out: Dict[str, list] = {"ven": [], "fsc": []}
+    folder = Path(cfg.val_data)
+    if (folder / "images").is_dir():
+        for p in sorted((folder / "images").glob("*.jpg")):
+            src = p.stem.split("_")[0]
+            if src not in out or (cfg.val_limit and len(out[src]) >= cfg.val_limit):
+                continue
+            bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
+            lab = folder / "labels" / (p.stem + ".txt")
+            lines = lab.read_text().splitlines() if lab.is_file() else []
+            out[src].append((bgr, yolo_truths(lines, bgr.shape[1], bgr.shape[0])))
+    names = ("red", "orange", "yellow", "blue", "green")
+    out["rendered"] = []
+    for i in range(cfg.heldout_frames):
+        f = make_frame(HELDOUT_SEED0 + i, kind="oakd")
+        truths = [GroundTruth(tuple(float(v) for v in b), names[int(c)]) for b, c in zip(f.boxes, f.classes)]
+        truths += [GroundTruth(tuple(float(v) for v in b), None) for b in f.ignore]
+        out["rendered"].append((f.bgr, truths))
+    return {k: v for k, v in out.items() if v}
+
+
+def evaluate(detect: Callable[[np.ndarray], list], sets: Dict[str, list]) -> Dict[str, dict]:
+    from perception.metrics import DetectionScore
+    res = {}
+    for name, frames in sets.items():
+        score = DetectionScore()
+        for bgr, truths in frames:
+            score.add(detect(bgr), truths)
+        res[name] = score.summary()
+    return res
+
+
+def _loss(out, heat, weight, colour, reg, reg_mask):
+    import torch
+    import torch.nn.functional as F
+    p = torch.sigmoid(out[:, 0:1]).clamp(1e-4, 1 - 1e-4)
+    pos = (heat >= 1.0).float()
+    n_pos = pos.sum().clamp(min=1.0)
+    focal = -(torch.log(p) * (1 - p) ** 2 * pos + torch.log(1 - p) * p ** 2 * (1 - heat) ** 4 * (1 - pos))
+    l_heat = (focal * weight).sum() / n_pos
+    l_col = F.cross_entropy(out[:, 1:6], colour, ignore_index=-1) if (colour >= 0).any() else out.sum() * 0
+    m = reg_mask[:, None]
+    l_off = (torch.abs(torch.sigmoid(out[:, 6:8]) - reg[:, 0:2]) * m).sum() / n_pos
+    l_size = (torch.abs(out[:, 8:10] - reg[:, 2:4]) * m).sum() / n_pos
+    return l_heat + l_col + l_off + 0.5 * l_size, tuple(float(v.detach()) for v in (l_heat, l_col, l_off, l_size))
+
+
+def torch_detect_fn(model, conf: float = 0.3):
+    """detect(bgr) through the torch model with the runtime's own pre/post-processing."""
+    import torch
+
+    from perception.detectors.learned import decode, prepare
+
+    def detect(bgr):
+        blob, pad = prepare(bgr)
+        with torch.no_grad():
+            out = model(torch.from_numpy(blob)).numpy()
+        return decode(out, pad, conf)
+    return detect
+
+
+def _curve_png(history: List[dict], path: Path) -> None:
+    """Loss and validation AP50 per epoch, drawn with OpenCV (no plotting dependency)."""
+    W, H, m = 720, 360, 50
+    img = np.full((H, W, 3), 255, np.uint8)
+    n = len(history)
+    if n == 0:
+        cv2.imwrite(str(path), img)
+        return
+    xs = lambda i: int(m + (W - 2 * m) * (i / max(n - 1, 1)))  # noqa: E731
+    cv2.rectangle(img, (m, m), (W - m, H - m), (0, 0, 0), 1)
+    losses = [h["loss"] for h in history]
+    lmax = max(losses) * 1.05
+    series = [("loss (left axis, 0..%.2f)" % lmax, [v / lmax for v in losses], (0, 0, 0))]
+    palette = {"ven": (200, 80, 20), "fsc": (0, 140, 255), "rendered": (40, 160, 40)}
+    for name, col in palette.items():
+        vals = [h.get("val", {}).get(name, {}).get("ap50") for h in history]
+        if any(v is not None for v in vals):
+            series.append((f"AP50 {name} (0..1)", [v if v is not None and not math.isnan(v) else None for v in vals], col))
+    for k, (label, vals, col) in enumerate(series):
+        pts = [(xs(i), int(H - m - (H - 2 * m) * v)) for i, v in enumerate(vals) if v is not None]
+        for a, b in zip(pts, pts[1:]):
+            cv2.line(img, a, b, col, 2, cv2.LINE_AA)
+        for p in pts:
+            cv2.circle(img, p, 3, col, -1)
+        cv2.putText(img, label, (m + 10, m + 18 + 18 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.5, col, 1, cv2.LINE_AA)
+    cv2.putText(img, f"epoch 1..{n}", (W // 2 - 40, H - 15), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.imwrite(str(path), img)
+
+
+def export_onnx(model, path: Path, opset: int = 13) -> None:
+    """The ExportModel of ``model`` as ONNX (legacy TorchScript exporter, dynamic H and W)."""
+    import torch
+
+    from mission.detector_training.model import ExportModel
+    exp = ExportModel(model).eval()
+    x = torch.zeros(1, 3, 416, 416)
+    torch.onnx.export(exp, (x,), str(path), opset_version=opset, dynamo=False, input_names=["images"],
+                      output_names=["out"], dynamic_axes={"images": {2: "height", 3: "width"},
+                                                          "out": {2: "out_height", 3: "out_width"}})
+
+
+def onnx_agreement(onnx_path: Path, model, frames: Sequence[np.ndarray]) -> dict:
+    """Max |torch - OpenCV DNN| of the raw outputs, and of the decoded boxes, on frames."""
+    import torch
+
+    from perception.detectors.learned import LearnedDetector, decode, prepare
+    det = LearnedDetector(onnx_path)
+    exp = __import__("mission.detector_training.model", fromlist=["ExportModel"]).ExportModel(model).eval()
+    raw, box = 0.0, 0.0
+    n_diff = 0
+    for bgr in frames:
+        blob, pad = prepare(bgr)
+        with torch.no_grad():
+            t = exp(torch.from_numpy(blob)).numpy()
+        o, _ = det.forward(bgr)
+        raw = max(raw, float(np.abs(t - o).max()))
+        a, b = decode(t, pad), decode(o, pad)
+        if len(a) != len(b) or any(x.colour != y.colour for x, y in zip(a, b)):
+            n_diff += 1
+            continue
+        for x, y in zip(a, b):
+            box = max(box, float(np.abs(np.subtract(x.bbox, y.bbox)).max()))
+    return {"max_abs_output": raw, "max_abs_box_px": box, "frames_with_different_detections": n_diff,
+            "frames": len(frames)}
+
+
+def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
+    import torch
+
+    from mission.detector_training.model import ConeNet, ExportModel
+    t_start = time.perf_counter()
+    torch.manual_seed(cfg.seed)
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(max(1, int(cfg.threads)))
+    cv2.setNumThreads(1)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    real = D.load_yolo_folder(Path(cfg.train_data), hue_shift=tuple(cfg.real_hue_shift), scale=(0.12, 1.1),
+                              limit=cfg.real_limit)
+    if not real:
+        raise ValueError(f"{cfg.train_data}: no training images (expected images/*.jpg and labels/*.txt)")
+    synth = _synth_items(cfg) if cfg.synth_frames > 0 else []
+    sets = validation_sets(cfg)
+    log(f"data: {len(real)} real training images ({sum(len(i.boxes) for i in real)} boxes), "
+        f"{len(synth)} synthetic frames ({sum(len(i.boxes) for i in synth)} boxes); validation: "
+        + ", ".join(f"{k} {len(v)}" for k, v in sets.items()))
+
+    model = ConeNet(cfg.width)
+    n_params = sum(p.numel() for p in model.parameters())
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=1e-4)
+    steps_per_epoch = max(1, cfg.samples_per_epoch // cfg.batch)
+    total_steps = steps_per_epoch * cfg.epochs
+    warm = min(100, total_steps // 10 + 1)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(s, total_steps) / total_steps)))
+    history: List[dict] = []
+    for epoch in range(cfg.epochs):
+        model.train()
+        erng = np.random.default_rng([cfg.seed, epoch])
+        n_real = int(round(cfg.samples_per_epoch * cfg.real_fraction)) if synth else cfg.samples_per_epoch
+        picks = [("r", int(i)) for i in erng.integers(0, len(real), n_real)]
+        if synth:
+            picks += [("s", int(i)) for i in erng.integers(0, len(synth), cfg.samples_per_epoch - n_real)]
+        picks = [picks[i] for i in erng.permutation(len(picks))]
+        bar = Progress(steps_per_epoch, f"epoch {epoch + 1}/{cfg.epochs}", cfg.progress)
+        losses, parts = [], []
+        for step in range(steps_per_epoch):
+            batch = picks[step * cfg.batch:(step + 1) * cfg.batch]
+            xs, hs, ws, cs, rs, ms = [], [], [], [], [], []
+            for k, (src, i) in enumerate(batch):
+                item = real[i] if src == "r" else _decode_item(synth[i])
+                srng = np.random.default_rng([cfg.seed, epoch, step, k])
+                img, boxes, classes, ignore = D.augment(srng, item, cfg.crop)
+                h, w_, c, r, m = D.targets(boxes, classes, ignore, cfg.crop)
+                xs.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1))
+                hs.append(h), ws.append(w_), cs.append(c), rs.append(r), ms.append(m)
+            x = torch.from_numpy(np.stack(xs).astype(np.float32) / 255.0)
+            tgt = [torch.from_numpy(np.stack(a)) for a in (hs, ws, cs, rs, ms)]
+            loss, part = _loss(model(x), *tgt)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            losses.append(float(loss.detach()))
+            parts.append(part)
+            bar.update(step + 1, f"loss {np.mean(losses[-20:]):.3f}")
+        rec = {"epoch": epoch + 1, "loss": float(np.mean(losses)),
+               "loss_parts": dict(zip(("heat", "colour", "offset", "size"), np.mean(parts, axis=0).round(4).tolist())),
+               "lr": float(sched.get_last_lr()[0]), "wall_s": round(time.perf_counter() - t_start, 1)}
+        if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
+            model.eval()
+            rec["val"] = evaluate(torch_detect_fn(ExportModel(model).eval()), sets)
+            log(f"epoch {epoch + 1}: loss {rec['loss']:.3f}; " + "; ".join(
+                f"{k} AP50 {v['ap50']:.3f} R {v['recall']:.2f} P {v['precision']:.2f} colour {v['colour_accuracy']:.3f}"
+                for k, v in rec["val"].items()))
+        history.append(rec)
+        (out / "metrics.json").write_text(json.dumps(history, indent=1))
+        _curve_png(history, out / "training_curve.png")
+
+    model.eval()
+    torch.save(model.state_dict(), out / "cone_detector.pt")
+    export_onnx(model, out / "cone_detector.onnx")
+    probe = [f[0] for f in sets.get("rendered", [])[:10]] + [f[0] for f in sets.get("ven", [])[:3]] \
+        + [f[0] for f in sets.get("fsc", [])[:3]]
+    agree = onnx_agreement(out / "cone_detector.onnx", model, probe)
+    summary = {"config": asdict(cfg), "parameters": int(n_params),
+               "onnx_bytes": (out / "cone_detector.onnx").stat().st_size,
+               "data": {"real_images": len(real), "real_boxes": int(sum(len(i.boxes) for i in real)),
+                        "synthetic_frames": len(synth), "synthetic_boxes": int(sum(len(i.boxes) for i in synth))},
+               "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                            "opencv": cv2.__version__, "numpy": np.__version__},
+               "wall_time_s": round(time.perf_counter() - t_start, 1), "final": history[-1],
+               "onnx_agreement": agree, "onnx_opset": 13}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    log(f"done in {summary['wall_time_s']:.0f} s: {out / 'cone_detector.onnx'} ({summary['onnx_bytes']} bytes); "
+        f"torch vs OpenCV: max |output| diff {agree['max_abs_output']:.2e}, boxes {agree['max_abs_box_px']:.2e} px")
+    return summary
+
+
+__all__ = ["TrainConfig", "train", "export_onnx", "onnx_agreement", "evaluate", "validation_sets",
+           "torch_detect_fn", "HELDOUT_SEED0"]

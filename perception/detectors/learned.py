@@ -1,0 +1,144 @@
+"""The ``learned`` detector: the project's own trained cone model, run by OpenCV's DNN module.
+
+The model (trained by ``cone-mission train-detector``, see perception/models/MODEL_CARD.md)
+is a CenterNet-style detector ("Objects as Points", Zhou, Wang and Kraehenbuehl 2019): a
+fully convolutional network whose output, at stride 4 of its input, holds per cell
+
+    channel 0      cone-centre heatmap (sigmoid, 0..1)
+    channels 1-5   colour probabilities (softmax) red, orange, yellow, blue, green
+    channels 6-7   sub-cell offset of the centre (sigmoid, cells)
+    channels 8-9   log of the box width and height (in cells)
+
+Input: RGB in [0, 1], NCHW, any size that is a multiple of 32 (the image is padded on the
+right and bottom with grey; images whose longer side exceeds ``max_side`` are scaled down
+first; the robot's 400 x 400 preview runs at 416 x 416, native resolution). Decoding: local
+maxima of the heatmap (3 x 3) at least ``conf``, boxes from offset and size, then
+``cv2.dnn.NMSBoxes``. No torch needed; :func:`decode` is shared with the torch path.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import List, Optional, Tuple
+
+import cv2
+import numpy as np
+
+from perception.detection import Detection
+from perception.errors import PerceptionInputError
+
+MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
+DEFAULT_MODEL = MODEL_DIR / "cone_detector.onnx"
+COLOURS = ("red", "orange", "yellow", "blue", "green")
+STRIDE = 4
+MULTIPLE = 32
+OUT_CHANNELS = 10
+PAD_VALUE = 114
+
+
+@dataclass(frozen=True)
+class Padding:
+    """How an image became the network input: scaled by ``scale``, padded right/bottom."""
+
+    scale: float
+    width: int      # original size (px)
+    height: int
+    in_width: int   # network input size (px)
+    in_height: int
+
+
+def prepare(bgr: np.ndarray, max_side: int = 1024) -> Tuple[np.ndarray, Padding]:
+    """BGR uint8 image -> NCHW float32 RGB blob in [0, 1] (padded to a multiple of 32)."""
+    h, w = bgr.shape[:2]
+    scale = min(1.0, float(max_side) / max(h, w))
+    img = bgr
+    if scale < 1.0:
+        img = cv2.resize(bgr, (max(1, int(round(w * scale))), max(1, int(round(h * scale)))),
+                         interpolation=cv2.INTER_AREA)
+    ih, iw = img.shape[:2]
+    ph, pw = -(-ih // MULTIPLE) * MULTIPLE, -(-iw // MULTIPLE) * MULTIPLE
+    if (ph, pw) != (ih, iw):
+        img = cv2.copyMakeBorder(img, 0, ph - ih, 0, pw - iw, cv2.BORDER_CONSTANT, value=(PAD_VALUE,) * 3)
+    blob = cv2.dnn.blobFromImage(img, 1.0 / 255.0, (pw, ph), swapRB=True, crop=False)
+    return blob, Padding(scale, w, h, pw, ph)
+
+
+def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
+           max_detections: int = 100) -> List[Detection]:
+    """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels."""
+    o = np.asarray(out, dtype=np.float32)
+    if o.ndim == 4:
+        o = o[0]
+    if o.ndim != 3 or o.shape[0] != OUT_CHANNELS:
+        raise ValueError(f"expected output (1, {OUT_CHANNELS}, H, W), got {np.shape(out)}")
+    heat = o[0]
+    peaks = (heat >= cv2.dilate(heat, np.ones((3, 3), np.uint8))) & (heat >= conf)
+    ys, xs = np.nonzero(peaks)
+    if ys.size == 0:
+        return []
+    scores = heat[ys, xs]
+    order = np.argsort(-scores, kind="stable")[: 4 * max_detections]
+    ys, xs, scores = ys[order], xs[order], scores[order]
+    cx = (xs + o[6, ys, xs]) * STRIDE
+    cy = (ys + o[7, ys, xs]) * STRIDE
+    bw = np.exp(np.clip(o[8, ys, xs], -4.0, 6.0)) * STRIDE
+    bh = np.exp(np.clip(o[9, ys, xs], -4.0, 6.0)) * STRIDE
+    s = 1.0 / pad.scale
+    x1 = np.clip((cx - bw / 2) * s, 0, pad.width)
+    x2 = np.clip((cx + bw / 2) * s, 0, pad.width)
+    y1 = np.clip((cy - bh / 2) * s, 0, pad.height)
+    y2 = np.clip((cy + bh / 2) * s, 0, pad.height)
+    cls = np.argmax(o[1:6, ys, xs], axis=0)
+    rects = [[float(a), float(b), float(c - a), float(d - b)] for a, b, c, d in zip(x1, y1, x2, y2)]
+    keep = np.asarray(cv2.dnn.NMSBoxes(rects, scores.astype(float).tolist(), float(conf), float(iou)),
+                      dtype=int).reshape(-1)
+    keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))[:max_detections]
+    return [Detection((float(x1[i]), float(y1[i]), float(x2[i]), float(y2[i])), COLOURS[int(cls[i])],
+                      float(scores[i])) for i in keep if x2[i] > x1[i] and y2[i] > y1[i]]
+
+
+class LearnedDetector:
+    """The shipped (or a given) cone model through ``cv2.dnn``. ``detect(bgr) -> list[Detection]``.
+
+    ``conf``: minimum heatmap peak (0.3, chosen on the training data's synthetic hold-out,
+    see the model card); ``max_side``: longer image side above which images are scaled down.
+    A missing, corrupt or wrongly shaped model raises PerceptionInputError naming the file.
+    """
+
+    name = "learned"
+
+    def __init__(self, model_path: Optional[str | Path] = None, conf: float = 0.3, iou: float = 0.5,
+                 max_side: int = 1024):
+        path = Path(model_path) if model_path else DEFAULT_MODEL
+        if not path.is_file():
+            raise PerceptionInputError("model file not found", file=str(path), field="detector")
+        try:
+            net = cv2.dnn.readNetFromONNX(str(path))
+            probe = np.zeros((1, 3, MULTIPLE, MULTIPLE), np.float32)
+            net.setInput(probe)
+            shape = tuple(net.forward().shape)
+        except (cv2.error, SystemError, ValueError) as err:
+            text = str(err).strip()
+            msg = text.splitlines()[-1].strip() if text else "unreadable"
+            raise PerceptionInputError(f"cannot load the ONNX cone model ({msg[:160]})", file=str(path),
+                                       field="detector") from None
+        if shape != (1, OUT_CHANNELS, MULTIPLE // STRIDE, MULTIPLE // STRIDE):
+            raise PerceptionInputError(f"not a cone model of this project: output {shape} for a 32 x 32 input, "
+                                       f"expected (1, {OUT_CHANNELS}, 8, 8)", file=str(path), field="detector")
+        self.net, self.path = net, path
+        self.conf, self.iou, self.max_side = float(conf), float(iou), int(max_side)
+
+    def forward(self, bgr: np.ndarray) -> Tuple[np.ndarray, Padding]:
+        """Raw network output (1, 10, H/4, W/4) and the padding used."""
+        blob, pad = prepare(bgr, self.max_side)
+        self.net.setInput(blob)
+        return self.net.forward(), pad
+
+    def detect(self, bgr: np.ndarray) -> List[Detection]:
+        if bgr is None or bgr.ndim != 3 or bgr.shape[2] != 3 or bgr.size == 0:
+            raise ValueError("LearnedDetector.detect needs a BGR image of shape (H, W, 3)")
+        out, pad = self.forward(bgr)
+        return decode(out, pad, self.conf, self.iou)
+
+
+__all__ = ["LearnedDetector", "decode", "prepare", "Padding", "DEFAULT_MODEL", "COLOURS", "STRIDE"]
