@@ -1,19 +1,27 @@
-"""Accuracy of the cone detector and of the colour classifiers on the shared cone photos.
+"""Accuracy of the cone detectors on the shared cone photos and on held-out rendered frames.
 
 Data: <repo>/../shared/data/cones (YOLO labels ``class cx cy w h`` normalised; classes.txt:
-0 red, 1 orange, 2 yellow, 3 blue, 4 green, 5 cone of unlabelled colour). It is a DEV set:
-the thresholds were tuned on it, so these numbers are optimistic for new scenes.
+0 red, 1 orange, 2 yellow, 3 blue, 4 green, 5 cone of unlabelled colour): the VALIDATION set
+of the learned detector (never trained on) and the DEV set the colour detector's thresholds
+were tuned on. Sources reported apart: ``ven`` (indoor corridor, the robot's view, 360 x 640)
+and ``fsc`` (airfield, wide car camera, 1024 x 252, cones often a few px tall). ``rendered``:
+held-out synthetic OAK-D frames (400 x 400; mission/detector_training/synth.py, seeds never
+used in training; domain-randomised looks, as in training) and ``sim``: held-out frames in
+the simulator's own look (``render_rgbd``'s defaults, what ``--camera rendered`` shows the
+detector; a look never trained on as such). Every image runs at its native resolution.
 
-Prints:
-- detection precision / recall at IoU >= 0.5 of a detector (default: the ``color`` one),
-  overall, per source and for boxes of at least 150 px^2 (the waypoint filter's minimum);
-- colour accuracy on the matched boxes (the detector's own colour, the robust classifier on
-  the detected box, the seed's k-means method on the detected box), and on all labelled
-  boxes (both classifiers on the label's box), also with the image brightened (bright light:
-  ``convertScaleAbs(alpha=1.4, beta=50)``). Orange counts as red (same side).
+For every detector (default: ``color`` and ``learned``) and set, as perception/metrics.py
+defines them: AP50 (class-agnostic, IoU >= 0.5; ground-truth boxes under 16 px tall are
+ignore regions), recall and precision at the detector's operating point, colour accuracy on
+matched boxes, side-flipping colour swaps (red/orange <-> yellow/blue) and ms/frame; then
+the colour confusion matrices, and the time per 400 x 400 frame of each detector side by
+side (OpenCV with its default threads: 2 on this machine).
 
-Usage: python benchmarks/eval_detector.py [--data DIR] [--detector color|onnx:M.onnx] [--limit N]
-       [--pixel-aspect 0.75] [--confusion]
+``--classifiers`` adds the older report: precision/recall of one detector and the colour
+classifiers (robust, the seed's k-means) on matched and labelled boxes, also brightened.
+
+Usage: python benchmarks/eval_detector.py [--data DIR] [--detector SPEC]... [--heldout N]
+       [--limit N] [--timing-frames N] [--markdown] [--classifiers [--pixel-aspect 0.75] [--confusion]]
 Exits 0 with a "skipped" line when the data is absent.
 """
 from __future__ import annotations
@@ -33,6 +41,7 @@ import numpy as np  # noqa: E402
 from perception.colour import classify_colour, seed_colour  # noqa: E402
 from perception.detection import UNKNOWN, iou  # noqa: E402
 from perception.detectors import make_detector  # noqa: E402
+from perception.metrics import DetectionScore, GroundTruth, is_side_flip, yolo_truths  # noqa: E402
 
 CLASS_COLOURS = {0: "red", 1: "orange", 2: "yellow", 3: "blue", 4: "green", 5: None}
 MIN_AREA = 150.0
@@ -99,21 +108,14 @@ class ColourScore:
                 f"wrong {wrong:4d} ({wrong / self.n:5.1%})")
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "cones"))
-    ap.add_argument("--detector", default="color")
-    ap.add_argument("--limit", type=int, default=0, help="only the first N images")
-    ap.add_argument("--confusion", action="store_true", help="print colour confusion counts")
-    ap.add_argument("--pixel-aspect", type=float, default=1.0, metavar="A",
-                    help="scale every image's width by A first: 0.75 gives the OAK-D preview's squashed "
-                         "pixels (fx/fy = 322.03/429.4), so cones look as narrow as on the robot")
-    args = ap.parse_args(argv)
+def classifier_report(args) -> int:
+    """The older report: one detector's precision/recall and the colour classifiers."""
     data = Path(args.data)
     if not (data / "images").is_dir() or not (data / "labels").is_dir():
         print(f"skipped: no cone data at {data} (expected images/ and labels/)")
         return 0
     cv2.setNumThreads(1)
+    args.detector = args.detector[0] if args.detector else "color"
     detector = make_detector(args.detector)
     images = sorted((data / "images").glob("*.jpg"))
     if args.limit:
@@ -191,6 +193,157 @@ def main(argv=None) -> int:
         if args.confusion:
             conf = col[name].confusion
             print("     " + ", ".join(f"{t}->{g}: {n}" for (t, g), n in sorted(conf.items())))
+    return 0
+
+
+
+# ------------------------------------------------------------------------------------------
+# the detector table (the issue's definitions, perception/metrics.py)
+
+SIDE_NAMES = ("red", "orange", "yellow", "blue", "green")
+
+
+def load_sets(data: Path, limit: int, heldout: int):
+    """name -> [(bgr, [GroundTruth])] for ven, fsc and the held-out rendered frames."""
+    sets = {"ven": [], "fsc": []}
+    if (data / "images").is_dir():
+        for path in sorted((data / "images").glob("*.jpg")):
+            src = path.stem.split("_")[0]
+            if src not in sets or (limit and len(sets[src]) >= limit):
+                continue
+            bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if bgr is None:
+                print(f"warning: cannot read {path}")
+                continue
+            lab = data / "labels" / (path.stem + ".txt")
+            sets[src].append((bgr, yolo_truths(lab.read_text().splitlines() if lab.is_file() else [],
+                                               bgr.shape[1], bgr.shape[0])))
+    if heldout > 0:
+        from mission.detector_training.synth import make_frame, make_sim_frame
+        from mission.detector_training.train import HELDOUT_SEED0
+        for name, make in (("rendered", lambda i: make_frame(HELDOUT_SEED0 + i, kind="oakd")),
+                           ("sim", lambda i: make_sim_frame(HELDOUT_SEED0 + i))):
+            frames = []
+            for i in range(heldout):
+                f = make(i)
+                truths = [GroundTruth(tuple(map(float, b)), SIDE_NAMES[int(c)]) for b, c in zip(f.boxes, f.classes)]
+                truths += [GroundTruth(tuple(map(float, b)), None) for b in f.ignore]
+                frames.append((f.bgr, truths))
+            sets[name] = frames
+    return {k: v for k, v in sets.items() if v}
+
+
+def score_detector(detector, sets):
+    """set name -> (DetectionScore, ms per frame list)."""
+    out = {}
+    for name, frames in sets.items():
+        score, times = DetectionScore(), []
+        for bgr, truths in frames:
+            t0 = time.perf_counter()
+            dets = detector.detect(bgr)
+            times.append(1e3 * (time.perf_counter() - t0))
+            score.add(dets, truths)
+        out[name] = (score, times)
+    return out
+
+
+def confusion_lines(score: DetectionScore):
+    cols = list(SIDE_NAMES) + [UNKNOWN]
+    lines = ["      truth \\ said " + " ".join(f"{c:>7s}" for c in cols)]
+    for t in SIDE_NAMES:
+        row = [score.confusion.get((t, g), 0) for g in cols]
+        if sum(row):
+            lines.append(f"      {t:>12s} " + " ".join(f"{n:7d}" for n in row))
+    flips = [(t, g, n) for (t, g), n in sorted(score.confusion.items()) if is_side_flip(t, g) and n]
+    lines.append("      side-flipping swaps: " + (", ".join(f"{t}->{g} {n}" for t, g, n in flips) if flips else "none"))
+    return lines
+
+
+def timing_400(detectors, n_frames: int):
+    """ms per 400 x 400 OAK-D frame of each detector on the same rendered frames."""
+    from mission.detector_training.synth import make_frame
+    frames = [make_frame(2_000_000 + i, kind="oakd").bgr for i in range(n_frames)]
+    res = {}
+    for spec, det in detectors:
+        det.detect(frames[0])                      # warm-up
+        times = []
+        for _ in range(3):
+            for f in frames:
+                t0 = time.perf_counter()
+                det.detect(f)
+                times.append(1e3 * (time.perf_counter() - t0))
+        res[spec] = (float(np.median(times)), float(np.mean(times)), float(np.percentile(times, 95)))
+    return res
+
+
+def pct(v):
+    return "  n/a" if v != v else f"{v:.3f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "cones"))
+    ap.add_argument("--detector", action="append", default=None, metavar="SPEC",
+                    help="a detector spec (repeatable; default: color and learned)")
+    ap.add_argument("--limit", type=int, default=0, help="only the first N images per source")
+    ap.add_argument("--heldout", type=int, default=200, help="held-out rendered frames (default 200)")
+    ap.add_argument("--timing-frames", type=int, default=50, help="400 x 400 frames for the timing")
+    ap.add_argument("--markdown", action="store_true", help="the table as Markdown")
+    ap.add_argument("--classifiers", action="store_true", help="the older detector + colour-classifier report")
+    ap.add_argument("--confusion", action="store_true", help="(--classifiers) print colour confusion counts")
+    ap.add_argument("--pixel-aspect", type=float, default=1.0, metavar="A",
+                    help="(--classifiers) scale every image's width by A first: 0.75 gives the OAK-D preview's "
+                         "squashed pixels (fx/fy = 322.03/429.4), so cones look as narrow as on the robot")
+    args = ap.parse_args(argv)
+    if args.classifiers:
+        return classifier_report(args)
+    data = Path(args.data)
+    if not (data / "images").is_dir() or not (data / "labels").is_dir():
+        print(f"skipped: no cone data at {data} (expected images/ and labels/)")
+        return 0
+    from benchmarks._machine import cpu_name
+    import os
+    import platform
+    specs = args.detector or ["color", "learned"]
+    detectors = [(spec, make_detector(spec)) for spec in specs]
+    sets = load_sets(data, args.limit, args.heldout)
+    print(f"machine: {cpu_name()}; {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}; "
+          f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__} "
+          f"({cv2.getNumThreads()} threads)")
+    print(f"data: {data}: " + ", ".join(f"{k} {len(v)} images" for k, v in sets.items())
+          + "; native resolution (the learned model pads to a multiple of 32)")
+    results = {spec: score_detector(det, sets) for spec, det in detectors}
+    head = ["detector", "set", "images", "boxes >= 16 px", "ignored", "AP50", "recall", "precision",
+            "colour acc.", "side flips", "ms/frame"]
+    rows = []
+    for spec in specs:
+        for name, (score, times) in results[spec].items():
+            s = score.summary()
+            rows.append([spec, name, str(s["images"]), str(s["gt"]), str(s["ignored_gt"]), pct(s["ap50"]),
+                         pct(s["recall"]), pct(s["precision"]), pct(s["colour_accuracy"]), str(s["side_flips"]),
+                         f"{np.mean(times):.1f}"])
+    if args.markdown:
+        print("| " + " | ".join(head) + " |")
+        print("|" + "---|" * len(head))
+        for r in rows:
+            print("| " + " | ".join(r) + " |")
+    else:
+        widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+        print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
+        for r in rows:
+            print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    print("colour confusion on matched boxes (rows: label, columns: the detector's colour):")
+    for spec in specs:
+        for name, (score, _) in results[spec].items():
+            print(f"  {spec} / {name}:")
+            for line in confusion_lines(score):
+                print(line)
+    if args.timing_frames > 0:
+        t = timing_400(detectors, args.timing_frames)
+        print(f"time per 400 x 400 OAK-D frame ({args.timing_frames} rendered frames x 3, OpenCV "
+              f"{cv2.getNumThreads()} threads):")
+        for spec, (med, mean, p95) in t.items():
+            print(f"  {spec:10s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""``cone-mission detect IMAGE... [--depth DEPTH.png] [--detector color|onnx:MODEL.onnx] [--out DIR] [--json]``
+"""``cone-mission detect IMAGE... [--depth DEPTH.png] [--detector color|learned|onnx:MODEL.onnx] [--out DIR] [--json]``
 
 Runs the perception pipeline on image files: prints the detections (box, colour, score)
 and, given the aligned depth image of each RGB image (uint16 PNG in millimetres, or a .npy
@@ -37,7 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--depth", action="append", metavar="DEPTH.png", default=None,
                    help="aligned depth image (uint16 mm PNG or float-metre .npy); give one per IMAGE, in order")
     p.add_argument("--detector", default="color", metavar="SPEC",
-                   help="color (default) or onnx:MODEL.onnx (a YOLOv8 ONNX export)")
+                   help="color (default), learned (the shipped cone model; learned:MODEL.onnx for another), "
+                        "onnx:MODEL.onnx (a YOLOv8 ONNX export) or torch:WEIGHTS.pt (the learned model in torch)")
     p.add_argument("--colour", "--color", dest="colour", default="auto",
                    choices=("auto", "robust", "seed", "detector"),
                    help="colour classification: auto (default: classify what the detector left unknown), "
@@ -105,6 +106,7 @@ def gate_json(gate) -> dict:
 
 
 def run(args) -> int:
+    from mission.detector_training.torch_detector import register as register_torch_backend
     from perception.detectors import make_detector
     from perception.overlay import draw_overlay
 
@@ -112,6 +114,7 @@ def run(args) -> int:
     if depths and len(depths) != len(args.images):
         raise InputError(f"got {len(depths)} depth image(s) for {len(args.images)} image(s): give one per IMAGE",
                          field="--depth")
+    register_torch_backend()            # "torch:WEIGHTS.pt" (imports torch only when used)
     detector = make_detector(args.detector)
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None:

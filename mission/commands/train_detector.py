@@ -31,7 +31,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 2)")
     p.add_argument("--real-limit", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--val-limit", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--cache", default="", metavar="DIR", help="keep the rendered synthetic frames here for later runs")
+    p.add_argument("--val-every", type=int, default=d.val_every, metavar="N", help="validate every N epochs (and the last)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--export-from", metavar="WEIGHTS.pt", default=None,
+                   help="no training: export these weights (a state_dict) to OUT/cone_detector.onnx")
     p.add_argument("--ship", action="store_true",
                    help="copy the ONNX and summary into perception/models/ (the packaged model)")
     p.set_defaults(func=run)
@@ -54,13 +58,29 @@ def run(args: argparse.Namespace) -> int:
                       epochs=args.epochs, samples_per_epoch=args.samples_per_epoch, batch=args.batch,
                       crop=args.crop, synth_frames=args.synth_frames, heldout_frames=args.heldout_frames,
                       threads=args.threads, real_limit=args.real_limit, val_limit=args.val_limit,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every))
     if not (Path(cfg.train_data) / "images").is_dir():
         raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
+    if args.export_from:
+        return export_only(args.export_from, Path(cfg.out))
     summary = train(cfg)
     if args.ship:
         from perception.detectors.learned import MODEL_DIR
-        shutil.copyfile(Path(cfg.out) / "cone_detector.onnx", MODEL_DIR / "cone_detector.onnx")
+        for name in ("cone_detector.onnx", "cone_detector.pt"):
+            shutil.copyfile(Path(cfg.out) / name, MODEL_DIR / name)
         shutil.copyfile(Path(cfg.out) / "summary.json", MODEL_DIR / "cone_detector_training.json")
-        print(f"shipped: {MODEL_DIR / 'cone_detector.onnx'}")
+        print(f"shipped: {MODEL_DIR / 'cone_detector.onnx'} and .pt")
     return 0 if summary else 1
+
+
+def export_only(weights: str, out: Path) -> int:
+    """Re-export a state_dict to ONNX and print the torch/OpenCV agreement."""
+    from mission.detector_training.synth import make_frame
+    from mission.detector_training.torch_detector import TorchDetector
+    from mission.detector_training.train import export_onnx, onnx_agreement
+    det = TorchDetector(weights)
+    out.mkdir(parents=True, exist_ok=True)
+    export_onnx(det.model.net, out / "cone_detector.onnx")
+    agree = onnx_agreement(out / "cone_detector.onnx", det.model.net, [make_frame(1_000_000 + i).bgr for i in range(8)])
+    print(f"exported {out / 'cone_detector.onnx'}: torch vs OpenCV {agree}")
+    return 0

@@ -24,7 +24,8 @@ from typing import List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from mission.sim.render import BAND, CEILING, CONE_MATERIAL0, FLOOR, WALL, RenderParams, render_layers
+from mission.sim.render import (BAND, CEILING, CONE_MATERIAL0, DEFAULT_RENDER_PARAMS, FLOOR, WALL, RenderParams,
+                                render_layers, sensor_rgb)
 from perception.camera import CameraModel
 from planning.geometry import Pose2D
 from planning.maps import OccupancyGrid
@@ -300,4 +301,22 @@ def make_frame(seed: int, kind: Optional[str] = None) -> SynthFrame:
     return SynthFrame(bgr, boxes, cls, ignore, kind)
 
 
-__all__ = ["SynthFrame", "make_frame", "CLASS_NAMES", "CLASS_HUES", "cone_colour", "CAMERA_KINDS"]
+def make_sim_frame(seed: int) -> SynthFrame:
+    """A frame in the simulator's own look (``render_rgbd``'s default RenderParams and sensor
+    noise, the mission's 0.18 m cones) of a random room or corridor with 1-12 cones of the
+    five colours at 0.5-8 m, from the OAK-D: what ``--camera rendered`` shows the detector."""
+    rng = np.random.default_rng([int(seed), 0x73696d])
+    cam = CameraModel()
+    grid = _grid(rng, str(rng.choice(["room", "corridor"])))
+    pose = Pose2D(0.0, 0.0, float(rng.uniform(-0.3, 0.3)))
+    p = DEFAULT_RENDER_PARAMS
+    cones, classes = [], []
+    while not cones:
+        cones, classes = _place_cones(rng, cam, "oakd", grid, pose, p.cone_base_radius_m)
+    layers = render_layers(grid, cones, _obstacles(rng, pose), pose, cam, p)
+    bgr = sensor_rgb(layers, rng, p)
+    boxes, cls, ignore = _labels(layers.object_id, classes)
+    return SynthFrame(bgr, boxes, cls, ignore, "oakd")
+
+
+__all__ = ["SynthFrame", "make_frame", "make_sim_frame", "CLASS_NAMES", "CLASS_HUES", "cone_colour", "CAMERA_KINDS"]

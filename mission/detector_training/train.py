@@ -5,7 +5,7 @@ mission.detector_training``) writes into ``out``:
 
 - ``cone_detector.pt`` (state_dict; load with ``torch.load(..., weights_only=True)``) and
   ``cone_detector.onnx`` (opset 13, torch's TorchScript-based exporter, input ``images``
-  (1, 3, H, W) RGB 0..1 with H, W multiples of 32, output ``out`` (1, 10, H/4, W/4));
+  (1, 3, 416, 416), run by OpenCV at any (1, 3, H, W) RGB 0..1 with H, W multiples of 32, output ``out`` (1, 10, H/4, W/4));
 - ``metrics.json``: per epoch the training loss and the validation numbers (AP50, recall,
   precision, colour accuracy; perception.metrics) on ``ven`` and ``fsc`` of the validation set
   and on held-out rendered frames (seeds never used in training);
@@ -35,6 +35,7 @@ import numpy as np
 from mission.detector_training import data as D
 from mission.detector_training.synth import make_frame
 
+SYNTH_VERSION = 1                # bump when synth.py changes what a seed renders (cache key)
 HELDOUT_SEED0 = 1_000_000        # held-out rendered frames: seeds from here (training uses < this)
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -45,10 +46,10 @@ class TrainConfig:
     train_data: str = str(ROOT.parent / "shared" / "data" / "cones-train")
     val_data: str = str(ROOT.parent / "shared" / "data" / "cones")
     seed: int = 13
-    epochs: int = 20
-    samples_per_epoch: int = 1280
+    epochs: int = 16
+    samples_per_epoch: int = 1024
     batch: int = 16
-    crop: int = 256
+    crop: int = 224
     synth_frames: int = 1600
     real_fraction: float = 0.4
     real_hue_shift: Sequence[float] = (5.0, 11.0)   # amber -> yellow (OpenCV hue units)
@@ -60,6 +61,7 @@ class TrainConfig:
     val_limit: int = 0           # only the first N validation images per source (tests)
     val_every: int = 1
     progress: bool = True
+    cache: str = ""              # folder for the rendered synthetic frames (reused across runs)
 
 
 class Progress:
@@ -83,12 +85,26 @@ class Progress:
 
 
 def _synth_items(cfg: TrainConfig) -> List[D.Item]:
+    """The synthetic training frames (seeds ``seed * 100000 + i``), kept PNG-encoded in memory;
+    with ``cache`` set, also stored there and read back on the next run (same frames)."""
     bar = Progress(cfg.synth_frames, "rendering synthetic frames", cfg.progress)
+    cache = Path(cfg.cache) if cfg.cache else None
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
     items = []
     for i in range(cfg.synth_frames):
-        f = make_frame(cfg.seed * 100_000 + i)
-        ok, png = cv2.imencode(".png", f.bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
-        items.append(D.Item(png, f.boxes, f.classes, f.ignore, (0.0, 0.0), (0.6, 1.5), f"synth{i}"))
+        seed = cfg.seed * 100_000 + i
+        hit = cache / f"synth{SYNTH_VERSION}_{seed}.npz" if cache is not None else None
+        if hit is not None and hit.is_file():
+            z = np.load(hit, allow_pickle=False)
+            png, boxes, classes, ignore = z["png"], z["boxes"], z["classes"], z["ignore"]
+        else:
+            f = make_frame(seed)
+            ok, png = cv2.imencode(".png", f.bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+            boxes, classes, ignore = f.boxes, f.classes, f.ignore
+            if hit is not None:
+                np.savez(hit, png=png, boxes=boxes, classes=classes, ignore=ignore)
+        items.append(D.Item(png, boxes, classes, ignore, (0.0, 0.0), (0.6, 1.5), f"synth{i}"))
         bar.update(i + 1)
     return items
 
@@ -194,15 +210,19 @@ def _curve_png(history: List[dict], path: Path) -> None:
 
 
 def export_onnx(model, path: Path, opset: int = 13) -> None:
-    """The ExportModel of ``model`` as ONNX (legacy TorchScript exporter, dynamic H and W)."""
+    """The ExportModel of ``model`` as ONNX (torch's TorchScript-based exporter, opset 13).
+
+    Exported at a fixed 1 x 3 x 416 x 416: OpenCV's DNN reshapes the fully convolutional net
+    to any input that is a multiple of 32 (checked with OpenCV 4.10 and 5.1), whereas
+    OpenCV 4.10 cannot import the graph exported with dynamic height and width axes.
+    """
     import torch
 
     from mission.detector_training.model import ExportModel
     exp = ExportModel(model).eval()
     x = torch.zeros(1, 3, 416, 416)
     torch.onnx.export(exp, (x,), str(path), opset_version=opset, dynamo=False, input_names=["images"],
-                      output_names=["out"], dynamic_axes={"images": {2: "height", 3: "width"},
-                                                          "out": {2: "out_height", 3: "out_width"}})
+                      output_names=["out"])
 
 
 def onnx_agreement(onnx_path: Path, model, frames: Sequence[np.ndarray]) -> dict:

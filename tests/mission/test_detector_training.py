@@ -1,0 +1,97 @@
+"""Training of the learned detector (torch; skipped where torch is not installed).
+
+One tiny epoch end to end on a few images (synthetic frames written as a YOLO folder, so no
+shared data is needed), determinism for a seed, the torch path agreeing with OpenCV's DNN on
+the shipped model, and safe loading of weights.
+"""
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from mission.cli import main  # noqa: E402
+from mission.detector_training.synth import make_frame  # noqa: E402
+from mission.detector_training.torch_detector import TorchDetector  # noqa: E402
+from perception.detectors.learned import DEFAULT_MODEL, LearnedDetector  # noqa: E402
+from perception.errors import PerceptionInputError  # noqa: E402
+
+SHIPPED_PT = DEFAULT_MODEL.with_suffix(".pt")
+
+
+def yolo_folder(root: Path, n: int = 4, seed0: int = 500) -> Path:
+    (root / "images").mkdir(parents=True)
+    (root / "labels").mkdir()
+    for i in range(n):
+        f = make_frame(seed0 + i)
+        h, w = f.bgr.shape[:2]
+        cv2.imwrite(str(root / "images" / f"s{i}.jpg"), f.bgr)
+        lines = [f"{c} {(b[0] + b[2]) / 2 / w:.6f} {(b[1] + b[3]) / 2 / h:.6f} {(b[2] - b[0]) / w:.6f} "
+                 f"{(b[3] - b[1]) / h:.6f}" for b, c in zip(f.boxes, f.classes)]
+        (root / "labels" / f"s{i}.txt").write_text("\n".join(lines))
+    return root
+
+
+def tiny_args(data: Path, out: Path):
+    return ["train-detector", "--out", str(out), "--train-data", str(data), "--val-data", str(data / "none"),
+            "--epochs", "1", "--samples-per-epoch", "8", "--batch", "4", "--crop", "128",
+            "--synth-frames", "2", "--heldout-frames", "2", "--no-progress"]
+
+
+def test_one_tiny_epoch_end_to_end(tmp_path, capsys):
+    data = yolo_folder(tmp_path / "data")
+    out = tmp_path / "run"
+    assert main(tiny_args(data, out)) == 0
+    history = json.loads((out / "metrics.json").read_text())
+    assert len(history) == 1 and history[0]["epoch"] == 1 and np.isfinite(history[0]["loss"])
+    assert set(history[0]["val"]) == {"rendered"} and "ap50" in history[0]["val"]["rendered"]
+    curve = cv2.imread(str(out / "training_curve.png"))
+    assert curve is not None and curve.shape[2] == 3
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["onnx_opset"] == 13 and summary["data"]["real_images"] == 4
+    assert summary["onnx_agreement"]["max_abs_output"] < 1e-3
+    det = LearnedDetector(out / "cone_detector.onnx")       # the export loads in OpenCV
+    assert isinstance(det.detect(make_frame(7, kind="oakd").bgr), list)
+    # same seed => same weights
+    out2 = tmp_path / "run2"
+    assert main(tiny_args(data, out2)) == 0
+    a = torch.load(out / "cone_detector.pt", weights_only=True)
+    b = torch.load(out2 / "cone_detector.pt", weights_only=True)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_missing_training_data_exits_2(tmp_path, capsys):
+    assert main(["train-detector", "--out", str(tmp_path / "o"), "--train-data", str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nope" in err
+
+
+def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model():
+    """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal."""
+    torch_det, cv_det = TorchDetector(SHIPPED_PT), LearnedDetector()
+    n = 0
+    for seed in range(1_000_000, 1_000_006):
+        bgr = make_frame(seed).bgr
+        a, b = torch_det.detect(bgr), cv_det.detect(bgr)
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            assert x.colour == y.colour
+            assert np.allclose(x.bbox, y.bbox, atol=0.05) and abs(x.score - y.score) < 1e-4
+            n += 1
+    assert n > 0
+
+
+def test_bad_weights_raise_one_clear_error(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a torch file")
+    with pytest.raises(PerceptionInputError, match="bad.pt"):
+        TorchDetector(bad)
+    other = tmp_path / "other.pt"
+    torch.save({"weight": torch.zeros(3)}, other)
+    with pytest.raises(PerceptionInputError, match="other.pt"):
+        TorchDetector(other)
+    with pytest.raises(PerceptionInputError, match="not found"):
+        TorchDetector(tmp_path / "none.pt")

@@ -1,0 +1,140 @@
+"""The ``learned`` detector: the shipped ONNX model through OpenCV's DNN (no torch needed).
+
+Runs the model on a frame of the project's renderer with known cones (boxes and colours
+from the renderer's cone-id layer), checks the decoding on a hand-made output, and that a
+missing, corrupt or foreign model file gives one clear error (exit 2 from the CLI).
+"""
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from mission.cli import main
+from mission.sim.render import RenderParams, render_layers, sensor_rgb
+from perception.camera import CameraModel
+from perception.detection import iou
+from perception.detectors import make_detector
+from perception.detectors.learned import DEFAULT_MODEL, LearnedDetector, Padding, decode, prepare
+from perception.errors import PerceptionInputError
+from planning.geometry import Pose2D
+from planning.rules import Cone
+from tests.sim.worlds import room
+
+CONES = [Cone(3.0, 3.5, "red"), Cone(3.0, 2.5, "yellow"), Cone(4.6, 3.9, "orange"),
+         Cone(4.6, 2.1, "blue"), Cone(2.2, 3.0, "green")]
+
+
+def rendered_frame(cones=CONES, seed=0):
+    """A 400 x 400 OAK-D frame of a room with ``cones`` and their true visible boxes."""
+    grid = room(10.0, 6.0)
+    cam = CameraModel()
+    pose = Pose2D(0.8, 3.0, 0.0)
+    params = RenderParams()
+    layers = render_layers(grid, cones, [], pose, cam, params)
+    bgr = sensor_rgb(layers, np.random.default_rng(seed), params)
+    truth = []
+    for i, c in enumerate(cones):
+        ys, xs = np.nonzero(layers.object_id == i)
+        truth.append(((float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1)), c.colour))
+    return bgr, truth
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return LearnedDetector()
+
+
+def test_shipped_model_is_small_and_registered():
+    assert DEFAULT_MODEL.is_file() and DEFAULT_MODEL.stat().st_size <= 10 * 1024 * 1024
+    assert make_detector("learned").name == "learned"
+
+
+def test_finds_every_cone_of_a_rendered_frame_with_its_colour(detector):
+    bgr, truth = rendered_frame()
+    dets = detector.detect(bgr)
+    for box, colour in truth:
+        best = max(dets, key=lambda d: iou(d.bbox, box))
+        assert iou(best.bbox, box) >= 0.5, (colour, box, best)
+        assert best.colour == colour
+    assert len([d for d in dets if d.score >= 0.5]) == len(truth)
+
+
+def test_empty_room_gives_no_confident_cone(detector):
+    bgr, _ = rendered_frame(cones=[])
+    assert [d for d in detector.detect(bgr) if d.score >= 0.5] == []
+
+
+def test_other_image_sizes_map_back_to_their_pixels(detector):
+    bgr, truth = rendered_frame()
+    wide = cv2.resize(bgr, (600, 300))               # not a multiple of 32, other aspect
+    dets = detector.detect(wide)
+    for (x1, y1, x2, y2), colour in truth:
+        box = (x1 * 1.5, y1 * 0.75, x2 * 1.5, y2 * 0.75)
+        best = max(dets, key=lambda d: iou(d.bbox, box))
+        assert iou(best.bbox, box) >= 0.4 and best.colour == colour
+
+
+def test_prepare_pads_to_a_multiple_of_32_and_scales_big_images():
+    blob, pad = prepare(np.zeros((252, 1024, 3), np.uint8))
+    assert blob.shape == (1, 3, 256, 1024) and pad.scale == 1.0
+    blob, pad = prepare(np.zeros((1000, 2000, 3), np.uint8), max_side=1024)
+    assert blob.shape == (1, 3, 512, 1024) and pad.scale == pytest.approx(0.512)
+
+
+def test_decode_reads_a_peak_as_a_box():
+    out = np.zeros((1, 10, 16, 16), np.float32)
+    out[0, 0, 5, 7] = 0.9                      # heat peak at cell (x 7, y 5)
+    out[0, 1 + 3, 5, 7] = 1.0                  # blue
+    out[0, 6:8, 5, 7] = 0.5                    # centre in the middle of the cell
+    out[0, 8, 5, 7], out[0, 9, 5, 7] = math.log(2.0), math.log(5.0)   # 8 x 20 px
+    dets = decode(out, Padding(1.0, 64, 64, 64, 64))
+    assert len(dets) == 1
+    d = dets[0]
+    assert d.colour == "blue" and d.score == pytest.approx(0.9)
+    assert d.bbox == pytest.approx((26.0, 12.0, 34.0, 32.0))
+    assert decode(out, Padding(1.0, 64, 64, 64, 64), conf=0.95) == []
+    with pytest.raises(ValueError):
+        decode(np.zeros((1, 6, 4, 4), np.float32), Padding(1.0, 16, 16, 16, 16))
+
+
+def test_missing_corrupt_and_foreign_models_raise_one_clear_error(tmp_path):
+    with pytest.raises(PerceptionInputError, match="not found"):
+        LearnedDetector(tmp_path / "none.onnx")
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"\x08\x07garbage" * 100)
+    with pytest.raises(PerceptionInputError, match="bad.onnx"):
+        LearnedDetector(bad)
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper
+    x = helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, 32, 32])
+    y = helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 3, 32, 32])
+    model = helper.make_model(helper.make_graph([helper.make_node("Relu", ["x"], ["y"])], "g", [x], [y]),
+                              opset_imports=[helper.make_opsetid("", 13)])
+    foreign = tmp_path / "foreign.onnx"
+    onnx.save(model, str(foreign))
+    with pytest.raises(PerceptionInputError, match="not a cone model"):
+        LearnedDetector(foreign)
+
+
+def test_cli_detect_with_learned(tmp_path, capsys):
+    bgr, truth = rendered_frame()
+    img = tmp_path / "frame.png"
+    cv2.imwrite(str(img), bgr)
+    assert main(["detect", str(img), "--detector", "learned", "--json"]) == 0
+    import json
+    obj = json.loads(capsys.readouterr().out)
+    assert sorted(d["color"] for d in obj["detections"] if d["score"] >= 0.5) == sorted(c for _, c in truth)
+
+
+def test_cli_corrupt_model_exits_2_with_one_line(tmp_path, capsys):
+    bgr, _ = rendered_frame()
+    img = tmp_path / "frame.png"
+    cv2.imwrite(str(img), bgr)
+    bad = tmp_path / "corrupt.onnx"
+    bad.write_bytes(DEFAULT_MODEL.read_bytes()[:5000])      # a truncated copy
+    assert main(["detect", str(img), "--detector", f"learned:{bad}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "corrupt.onnx" in err and "detector" in err
+    assert main(["detect", str(img), "--detector", f"learned:{tmp_path / 'missing.onnx'}"]) == 2
+    assert "missing.onnx" in capsys.readouterr().err
