@@ -233,15 +233,27 @@ def load_sets(data: Path, limit: int, heldout: int):
     return {k: v for k, v in sets.items() if v}
 
 
+RANK_SCORE = 0.05     # detectors with a ``conf`` threshold are run down to this for AP
+
+
 def score_detector(detector, sets):
-    """set name -> (DetectionScore, ms per frame list)."""
+    """set name -> (DetectionScore, ms per frame list). A detector with a ``conf`` attribute
+    is run with ``conf = RANK_SCORE`` (AP ranks all its candidates) and scored for recall,
+    precision and colour at its own ``conf``; the time is measured at its own ``conf``."""
     out = {}
+    op = float(getattr(detector, "conf", 0.0))
     for name, frames in sets.items():
-        score, times = DetectionScore(), []
+        score, times = DetectionScore(operating_score=op), []
         for bgr, truths in frames:
             t0 = time.perf_counter()
             dets = detector.detect(bgr)
             times.append(1e3 * (time.perf_counter() - t0))
+            if op > RANK_SCORE:
+                detector.conf = RANK_SCORE
+                try:
+                    dets = detector.detect(bgr)
+                finally:
+                    detector.conf = op
             score.add(dets, truths)
         out[name] = (score, times)
     return out

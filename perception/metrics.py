@@ -8,10 +8,12 @@ Definitions (the ones benchmarks/eval_detector.py prints and the model card quot
   that matches one (and no regular box) counts neither as true nor false positive, and
   they are not counted as misses.
 - AP50: area under the precision-recall curve over all images (all-point interpolation, as
-  Pascal VOC since 2010), detections ranked by score.
-- recall / precision: at the detector's own operating point (every detection it returns).
-- colour accuracy: share of matched regular boxes whose colour is the label's (boxes of
-  label class "cone", colour unknown, are left out). The confusion matrix counts
+  Pascal VOC since 2010), detections ranked by score (a detector may be run with a lower
+  score threshold than its operating one, to rank more of its candidates).
+- recall / precision: at the detector's operating point: the detections scoring at least
+  ``operating_score`` (0 = every detection it returns).
+- colour accuracy: share of matched regular boxes (at the operating point) whose colour is
+  the label's (boxes of label class "cone", colour unknown, are left out). The confusion matrix counts
   (truth, predicted) pairs; a *side-flipping swap* is a red/orange cone called yellow/blue
   or the reverse (the robot would pass it on the wrong side). Green has no side.
 """
@@ -52,9 +54,8 @@ class DetectionScore:
     scored: List[Tuple[float, bool]] = field(default_factory=list)   # (score, true positive)
     n_gt: int = 0
     n_ignored_gt: int = 0
-    colour_n: int = 0
-    colour_ok: int = 0
-    confusion: Counter = field(default_factory=Counter)
+    operating_score: float = 0.0
+    colours: List[Tuple[float, str, str]] = field(default_factory=list)   # (score, truth, said)
     images: int = 0
 
     def add(self, detections: Sequence, truths: Sequence[GroundTruth]) -> None:
@@ -76,9 +77,7 @@ class DetectionScore:
                 self.scored.append((float(d.score), True))
                 truth = regular[best].colour
                 if truth is not None:
-                    self.colour_n += 1
-                    self.colour_ok += int(d.colour == truth)
-                    self.confusion[(truth, d.colour)] += 1
+                    self.colours.append((float(d.score), truth, d.colour))
                 continue
             if any(iou(d.bbox, g.box) >= self.iou_thr for g in ignore):
                 continue                     # matches an ignore region: neither way
@@ -103,18 +102,27 @@ class DetectionScore:
         idx = np.nonzero(mrec[1:] != mrec[:-1])[0]
         return float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
 
+    @property
+    def confusion(self) -> Counter:
+        """(truth, said) -> count over matched boxes at the operating point."""
+        return Counter((t, g) for s, t, g in self.colours if s >= self.operating_score)
+
     def side_flips(self) -> int:
         return sum(n for (t, g), n in self.confusion.items() if is_side_flip(t, g))
 
     def summary(self) -> Dict[str, float]:
-        tp = sum(1 for _, ok in self.scored if ok)
-        fp = len(self.scored) - tp
+        op = self.operating_score
+        tp = sum(1 for s, ok in self.scored if ok and s >= op)
+        fp = sum(1 for s, ok in self.scored if not ok and s >= op)
+        conf = self.confusion
+        colour_n = sum(conf.values())
+        colour_ok = sum(n for (t, g), n in conf.items() if t == g)
         nan = float("nan")
         return {"images": self.images, "gt": self.n_gt, "ignored_gt": self.n_ignored_gt,
                 "ap50": self.ap(), "recall": tp / self.n_gt if self.n_gt else nan,
                 "precision": tp / (tp + fp) if tp + fp else nan, "tp": tp, "fp": fp, "fn": self.n_gt - tp,
-                "colour_accuracy": self.colour_ok / self.colour_n if self.colour_n else nan,
-                "colour_n": self.colour_n, "side_flips": self.side_flips()}
+                "colour_accuracy": colour_ok / colour_n if colour_n else nan,
+                "colour_n": colour_n, "side_flips": self.side_flips(), "operating_score": op}
 
 
 def yolo_truths(lines: Sequence[str], width: int, height: int,

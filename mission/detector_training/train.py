@@ -140,11 +140,14 @@ def validation_sets(cfg: TrainConfig) -> Dict[str, list]:
     return {k: v for k, v in out.items() if v}
 
 
-def evaluate(detect: Callable[[np.ndarray], list], sets: Dict[str, list]) -> Dict[str, dict]:
+def evaluate(detect: Callable[[np.ndarray], list], sets: Dict[str, list], operating_score: float = 0.3
+             ) -> Dict[str, dict]:
+    """perception.metrics summaries per set; ``detect`` should return candidates down to a low
+    score (AP ranks them), recall/precision/colour count those >= ``operating_score``."""
     from perception.metrics import DetectionScore
     res = {}
     for name, frames in sets.items():
-        score = DetectionScore()
+        score = DetectionScore(operating_score=operating_score)
         for bgr, truths in frames:
             score.add(detect(bgr), truths)
         res[name] = score.summary()
@@ -316,7 +319,7 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
                "lr": float(sched.get_last_lr()[0]), "wall_s": round(time.perf_counter() - t_start, 1)}
         if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
             model.eval()
-            rec["val"] = evaluate(torch_detect_fn(ExportModel(model).eval()), sets)
+            rec["val"] = evaluate(torch_detect_fn(ExportModel(model).eval(), conf=0.05), sets, operating_score=0.3)
             log(f"epoch {epoch + 1}: loss {rec['loss']:.3f}; " + "; ".join(
                 f"{k} AP50 {v['ap50']:.3f} R {v['recall']:.2f} P {v['precision']:.2f} colour {v['colour_accuracy']:.3f}"
                 for k, v in rec["val"].items()))
