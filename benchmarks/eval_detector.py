@@ -278,13 +278,15 @@ def timing_400(detectors, n_frames: int):
     res = {}
     for spec, det in detectors:
         det.detect(frames[0])                      # warm-up
-        times = []
+        times, cpu = [], []
         for _ in range(3):
             for f in frames:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 det.detect(f)
                 times.append(1e3 * (time.perf_counter() - t0))
-        res[spec] = (float(np.median(times)), float(np.mean(times)), float(np.percentile(times, 95)))
+                cpu.append(1e3 * (time.process_time() - c0))
+        res[spec] = (float(np.median(times)), float(np.mean(times)), float(np.percentile(times, 95)),
+                     float(np.median(cpu)))
     return res
 
 
@@ -353,9 +355,11 @@ def main(argv=None) -> int:
     if args.timing_frames > 0:
         t = timing_400(detectors, args.timing_frames)
         print(f"time per 400 x 400 OAK-D frame ({args.timing_frames} rendered frames x 3, OpenCV "
-              f"{cv2.getNumThreads()} threads):")
-        for spec, (med, mean, p95) in t.items():
-            print(f"  {spec:10s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms")
+              f"{cv2.getNumThreads()} threads; wall clock, and the process's CPU time, which a busy "
+              f"machine inflates less; load average {os.getloadavg()[0]:.1f}):")
+        for spec, (med, mean, p95, cpu) in t.items():
+            print(f"  {spec:10s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms  "
+                  f"CPU median {cpu:6.2f} ms")
     return 0
 
 

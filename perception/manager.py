@@ -123,7 +123,7 @@ class PerceptionManager:
             raise ValueError(f"colour must be one of {COLOUR_MODES}, got {colour!r}")
         if isinstance(processing_time_s, str) and processing_time_s != "measured":
             raise ValueError("processing_time_s must be seconds, a callable or 'measured'")
-        self.detector = detector if detector is not None else make_detector("color")
+        self.detector = detector if detector is not None else make_detector()   # DEFAULT_DETECTOR
         self.camera = camera if camera is not None else CameraModel()
         self.params, self.sides, self.colour_mode = params, sides, colour
         self.processing_time_s = processing_time_s

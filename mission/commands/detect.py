@@ -36,9 +36,10 @@ def register(subparsers) -> None:
     p.add_argument("images", nargs="+", metavar="IMAGE", help="RGB image files (PNG, JPEG)")
     p.add_argument("--depth", action="append", metavar="DEPTH.png", default=None,
                    help="aligned depth image (uint16 mm PNG or float-metre .npy); give one per IMAGE, in order")
-    p.add_argument("--detector", default="color", metavar="SPEC",
-                   help="color (default), learned (the shipped cone model; learned:MODEL.onnx for another), "
-                        "onnx:MODEL.onnx (a YOLOv8 ONNX export) or torch:WEIGHTS.pt (the learned model in torch)")
+    p.add_argument("--detector", default=None, metavar="SPEC",
+                   help="color, learned (the shipped cone model; learned:MODEL.onnx for another), onnx:MODEL.onnx "
+                        "(a YOLOv8 ONNX export) or torch:WEIGHTS.pt (the learned model in torch); default: "
+                        "perception.detectors.DEFAULT_DETECTOR")
     p.add_argument("--colour", "--color", dest="colour", default="auto",
                    choices=("auto", "robust", "seed", "detector"),
                    help="colour classification: auto (default: classify what the detector left unknown), "
@@ -115,7 +116,7 @@ def run(args) -> int:
         raise InputError(f"got {len(depths)} depth image(s) for {len(args.images)} image(s): give one per IMAGE",
                          field="--depth")
     register_torch_backend()            # "torch:WEIGHTS.pt" (imports torch only when used)
-    detector = make_detector(args.detector)
+    detector = make_detector(args.detector) if args.detector else make_detector()
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None:
         writable_folder(out_dir, "--out")

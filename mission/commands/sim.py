@@ -83,6 +83,15 @@ def _run(args: argparse.Namespace, stop: StopOnSignal, started: float) -> int:
         raise InputError("--port needs --live", field="--port")
     realtime = args.realtime
     live = None
+    params = None
+    if args.detector:
+        import dataclasses
+
+        from mission.sim.params import SimParams
+        from perception.detectors import make_detector
+        make_detector(args.detector)          # a bad spec or model file: exit 2 before the run
+        params = SimParams()
+        params.camera = dataclasses.replace(params.camera, detector=args.detector)
     folder = claim_run_folder(Path(args.out) if args.out else None, force=args.force,
                               default=Path("runs") / f"{name}-seed{seed}")
     # with --json, stdout carries the summary alone (py_trees prints its warnings on stdout)
@@ -110,7 +119,7 @@ def _run(args: argparse.Namespace, stop: StopOnSignal, started: float) -> int:
                 show_tree=args.show_tree, localization=args.localization, stream=sys.stderr,
                 camera=args.camera, config=config, mcap=not args.no_mcap, live=live,
                 mcap_image_hz=args.mcap_images, interrupted=stop, started_at=started, grid=grid,
-                precheck=True))
+                precheck=True, params=params))
         except McapUnavailable as err:
             raise InputError(str(err), field="run.mcap") from None
         finally:
@@ -178,4 +187,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="serve the run to the Foxglove app over WebSocket on 127.0.0.1 while it runs")
     parser.add_argument("--port", type=int, default=None, metavar="PORT",
                         help="with --live: TCP port (default 8765; 0 = any free port, printed)")
+    parser.add_argument("--detector", default=None, metavar="SPEC",
+                        help="with --camera rendered: the pipeline's detector (color, learned, onnx:M.onnx; "
+                             "default: perception's default detector)")
     parser.set_defaults(func=run, graceful_stop=True)

@@ -14,7 +14,9 @@ the centre cells, and their mask.
 The real cones of ``cones-train`` are amber on camera (median hue about 34 deg, OpenCV 17:
 between orange and yellow) but labelled yellow; :func:`load_yolo_folder` can shift their hue
 into the yellow band (``hue_shift``), so that the model does not learn amber as yellow and
-confuse orange with yellow (a side-flipping swap).
+confuse orange with yellow (a side-flipping swap). Since they are the only real cones, some
+are repainted into the other four classes (:func:`recolour_cones`, ``recolour``): real cone
+shapes and textures on real backgrounds in every colour.
 """
 from __future__ import annotations
 
@@ -38,6 +40,46 @@ class Item:
     hue_shift: Tuple[float, float] = (0.0, 0.0)   # range of the hue shift applied (OpenCV units)
     scale: Tuple[float, float] = (0.6, 1.5)        # range of the random scale (log-uniform)
     name: str = ""
+    recolour: float = 0.0                          # chance that each yellow cone is repainted
+
+
+#: hue bands (OpenCV 0-179) of the colour classes and a value factor range for repainting
+#: a yellow cone into another class (blue, red and green cones are darker than yellow ones)
+RECOLOUR = {0: ((-7.0, 4.0), (0.7, 0.95)), 1: ((7.0, 17.0), (0.85, 1.0)), 3: ((100.0, 122.0), (0.55, 0.9)),
+            4: ((45.0, 75.0), (0.6, 0.9))}
+
+
+def recolour_cones(rng, bgr: np.ndarray, boxes: np.ndarray, classes: np.ndarray, chance: float):
+    """Repaint some yellow cones (class 2) as another colour class: in each chosen box the
+    saturated yellow-amber pixels (hue 12-40, S >= 70, V >= 50) get a hue of the new class
+    and their value scaled; the class id follows. Returns (bgr, classes)."""
+    if chance <= 0 or boxes.shape[0] == 0:
+        return bgr, classes
+    classes = classes.copy()
+    hsv = None
+    H, W = bgr.shape[:2]
+    for k, (b, c) in enumerate(zip(boxes, classes)):
+        if c != 2 or rng.random() >= chance:
+            continue
+        target = int(rng.choice([0, 1, 3, 4]))
+        (h_lo, h_hi), (v_lo, v_hi) = RECOLOUR[target]
+        x0, y0 = max(int(b[0]), 0), max(int(b[1]), 0)
+        x1, y1 = min(int(np.ceil(b[2])), W), min(int(np.ceil(b[3])), H)
+        if x1 <= x0 or y1 <= y0:
+            continue
+        if hsv is None:
+            hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+        roi = hsv[y0:y1, x0:x1]
+        m = (roi[..., 0] >= 12) & (roi[..., 0] <= 40) & (roi[..., 1] >= 70) & (roi[..., 2] >= 50)
+        if m.sum() < 10:
+            continue
+        roi[..., 0][m] = int(round(rng.uniform(h_lo, h_hi))) % 180
+        v = roi[..., 2][m].astype(np.float32) * rng.uniform(v_lo, v_hi)
+        roi[..., 2][m] = np.clip(v, 0, 255).astype(np.uint8)
+        classes[k] = target
+    if hsv is None:
+        return bgr, classes
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR), classes
 
 
 def read_yolo(image: Path, label: Path, class_map: Optional[dict] = None):
@@ -59,7 +101,8 @@ def read_yolo(image: Path, label: Path, class_map: Optional[dict] = None):
     return (bgr, np.asarray(boxes, np.float32).reshape(-1, 4), np.asarray(classes, np.int64))
 
 
-def load_yolo_folder(folder: Path, hue_shift=(0.0, 0.0), scale=(0.25, 1.3), limit: int = 0) -> List[Item]:
+def load_yolo_folder(folder: Path, hue_shift=(0.0, 0.0), scale=(0.25, 1.3), limit: int = 0,
+                     recolour: float = 0.0) -> List[Item]:
     """Every ``images/*.jpg`` of a YOLO folder (sorted by name) as Items."""
     images = sorted((Path(folder) / "images").glob("*.jpg"))
     if limit:
@@ -67,7 +110,8 @@ def load_yolo_folder(folder: Path, hue_shift=(0.0, 0.0), scale=(0.25, 1.3), limi
     out = []
     for p in images:
         bgr, boxes, classes = read_yolo(p, Path(folder) / "labels" / (p.stem + ".txt"))
-        out.append(Item(bgr, boxes, classes, np.zeros((0, 4), np.float32), tuple(hue_shift), tuple(scale), p.stem))
+        out.append(Item(bgr, boxes, classes, np.zeros((0, 4), np.float32), tuple(hue_shift), tuple(scale), p.stem,
+                        recolour))
     return out
 
 
@@ -117,7 +161,7 @@ def augment(rng: np.random.Generator, item: Item, size: int = 256):
     canvas = _hsv_jitter(rng, canvas, hue)
     off = np.array([x0, y0, x0, y0], np.float32)
     boxes, ignore = boxes - off, ignore - off
-    classes = item.classes.copy()
+    canvas, classes = recolour_cones(rng, canvas, boxes, item.classes, item.recolour)
     if rng.random() < 0.5:
         canvas = canvas[:, ::-1].copy()
         boxes = np.stack([size - boxes[:, 2], boxes[:, 1], size - boxes[:, 0], boxes[:, 3]], axis=1) if boxes.size else boxes

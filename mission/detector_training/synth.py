@@ -33,7 +33,7 @@ from planning.rules import Cone
 
 CLASS_NAMES = ("red", "orange", "yellow", "blue", "green")
 #: hue bands (OpenCV 0-179) each colour class is painted in; red wraps around 0
-CLASS_HUES = {0: (-7.0, 4.0), 1: (8.0, 15.0), 2: (22.0, 32.0), 3: (100.0, 122.0), 4: (45.0, 75.0)}
+CLASS_HUES = {0: (-7.0, 4.0), 1: (7.0, 17.0), 2: (22.0, 33.0), 3: (100.0, 122.0), 4: (45.0, 75.0)}
 CAMERA_KINDS = ("oakd", "wide", "portrait")
 CAMERA_WEIGHTS = (0.6, 0.2, 0.2)
 MIN_VISIBLE_PX = 15          # fewer visible cone pixels (or a box under 4 px tall): an ignore region
@@ -287,7 +287,7 @@ def make_frame(seed: int, kind: Optional[str] = None) -> SynthFrame:
         hc = float(rng.uniform(0.25, 0.5))
     else:
         hc = float(rng.uniform(0.08, 0.3))
-    r0 = hc * float(rng.uniform(0.28, 0.6))
+    r0 = hc * float(rng.uniform(0.28, 0.75))      # traffic cones (narrow) to marker cones (squat)
     band_low = float(rng.uniform(0.3, 0.5))
     params = RenderParams(cone_height_m=hc, cone_base_radius_m=r0, cone_top_radius_m=r0 * float(rng.uniform(0.05, 0.3)),
                           band_low=band_low, band_high=band_low + float(rng.uniform(0.1, 0.25)),

@@ -35,7 +35,7 @@ import numpy as np
 from mission.detector_training import data as D
 from mission.detector_training.synth import make_frame
 
-SYNTH_VERSION = 1                # bump when synth.py changes what a seed renders (cache key)
+SYNTH_VERSION = 3                # bump when synth.py changes what a seed renders (cache key)
 HELDOUT_SEED0 = 1_000_000        # held-out rendered frames: seeds from here (training uses < this)
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -51,7 +51,8 @@ class TrainConfig:
     batch: int = 16
     crop: int = 224
     synth_frames: int = 1600
-    real_fraction: float = 0.4
+    real_fraction: float = 0.5
+    real_recolour: float = 0.5     # chance each real (yellow) cone is repainted another colour
     real_hue_shift: Sequence[float] = (5.0, 11.0)   # amber -> yellow (OpenCV hue units)
     lr: float = 2e-3
     width: int = 16
@@ -266,7 +267,7 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
     out.mkdir(parents=True, exist_ok=True)
 
     real = D.load_yolo_folder(Path(cfg.train_data), hue_shift=tuple(cfg.real_hue_shift), scale=(0.12, 1.1),
-                              limit=cfg.real_limit)
+                              limit=cfg.real_limit, recolour=cfg.real_recolour)
     if not real:
         raise ValueError(f"{cfg.train_data}: no training images (expected images/*.jpg and labels/*.txt)")
     synth = _synth_items(cfg) if cfg.synth_frames > 0 else []

@@ -34,6 +34,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from mission.ros import qos
 from mission.ros.messages import seconds
 from perception.camera import CameraModel
+from perception.detectors import DEFAULT_DETECTOR
 from perception.observation import GateObservation
 from planning.geometry import Pose2D
 
@@ -52,7 +53,7 @@ DEFAULT_PERCEPTION_PARAMETERS: Dict[str, Any] = {
     "perception.camera_frame": "oakd_rgb_camera_frame",   # x forward, y left, z up (not optical)
     "perception.sync_slop_s": 0.5,                         # seed
     "perception.sync_queue": 10,                           # seed
-    "perception.detector": "color",                        # color | onnx:MODEL.onnx
+    "perception.detector": DEFAULT_DETECTOR,               # color | learned | onnx:MODEL.onnx
     "perception.colour_mode": "auto",
     "perception.stats_period_s": 10.0,                     # seed: delay statistics every 10 s
     "perception.publish_markers": True,

@@ -79,7 +79,10 @@ def _geometric_camera(backend: "SimBackend", model: Optional[CameraModel], rng: 
 
 def _rendered_camera(backend: "SimBackend", model: Optional[CameraModel], rng: np.random.Generator):
     from mission.sim.rendered_camera import RenderedCamera   # OpenCV renderer: only when asked for
-    return RenderedCamera(backend.params.camera, backend.grid, model, rng)
+    from perception.detectors import make_detector
+    spec = getattr(backend.params.camera, "detector", "")
+    return RenderedCamera(backend.params.camera, backend.grid, model, rng,
+                          detector=make_detector(spec) if spec else None)
 
 
 #: camera modes by name (``SimParams.camera_mode``): factory(backend, camera model, the camera's

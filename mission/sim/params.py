@@ -70,6 +70,7 @@ class CameraSimParams:
     gates_per_frame: int = 1      # the seed used only the nearest gate; 0 = all
     cone_base_radius: float = 0.075
     cone_height: float = 0.18
+    detector: str = ""            # rendered camera: a perception.detectors spec ("" = the default detector)
 
 
 @dataclass

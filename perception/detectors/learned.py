@@ -13,7 +13,7 @@ Input: RGB in [0, 1], NCHW, any size that is a multiple of 32 (the image is padd
 right and bottom with grey; images whose longer side exceeds ``max_side`` are scaled down
 first; the robot's 400 x 400 preview runs at 416 x 416, native resolution). Decoding: local
 maxima of the heatmap (3 x 3) at least ``conf``, boxes from offset and size, then
-``cv2.dnn.NMSBoxes``. No torch needed; :func:`decode` is shared with the torch path.
+``cv2.dnn.NMSBoxes`` and the removal of boxes lying mostly inside a better one. No torch needed; :func:`decode` is shared with the torch path.
 """
 from __future__ import annotations
 
@@ -63,9 +63,30 @@ def prepare(bgr: np.ndarray, max_side: int = 1024) -> Tuple[np.ndarray, Padding]
     return blob, Padding(scale, w, h, pw, ph)
 
 
+def _drop_contained(order: List[int], x1, y1, x2, y2, share: float) -> List[int]:
+    """Greedy, best first: drop a box whose area lies at least ``share`` inside a kept box
+    (a cone's top or bottom found as a cone of its own; NMS's IoU misses those)."""
+    kept: List[int] = []
+    for i in order:
+        a = max((x2[i] - x1[i]) * (y2[i] - y1[i]), 1e-9)
+        inside = False
+        for j in kept:
+            iw = min(x2[i], x2[j]) - max(x1[i], x1[j])
+            ih = min(y2[i], y2[j]) - max(y1[i], y1[j])
+            if iw > 0 and ih > 0 and iw * ih >= share * a:
+                inside = True
+                break
+        if not inside:
+            kept.append(i)
+    return kept
+
+
 def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
-           max_detections: int = 100) -> List[Detection]:
-    """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels."""
+           max_detections: int = 100, contained: float = 0.7) -> List[Detection]:
+    """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels.
+
+    Peaks >= ``conf``; NMS at ``iou``; then a box lying ``contained`` (share of its area)
+    inside a better one is dropped."""
     o = np.asarray(out, dtype=np.float32)
     if o.ndim == 4:
         o = o[0]
@@ -92,7 +113,8 @@ def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
     rects = [[float(a), float(b), float(c - a), float(d - b)] for a, b, c, d in zip(x1, y1, x2, y2)]
     keep = np.asarray(cv2.dnn.NMSBoxes(rects, scores.astype(float).tolist(), float(conf), float(iou)),
                       dtype=int).reshape(-1)
-    keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))[:max_detections]
+    keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))
+    keep = _drop_contained(keep, x1, y1, x2, y2, contained)[:max_detections]
     return [Detection((float(x1[i]), float(y1[i]), float(x2[i]), float(y2[i])), COLOURS[int(cls[i])],
                       float(scores[i])) for i in keep if x2[i] > x1[i] and y2[i] > y1[i]]
 
