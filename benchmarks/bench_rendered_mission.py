@@ -9,7 +9,10 @@ time. On a shared machine the wall figure moves with the load; the CPU figure is
 (run_scenario puts OpenCV on one thread for a rendered run, so CPU <= wall there).
 Also checks that a second run with the same seed writes the same trajectory.csv.
 
-    python benchmarks/bench_rendered_mission.py [--seed 7] [--no-geometric]
+    python benchmarks/bench_rendered_mission.py [--seed 7] [--no-geometric] [--detector SPEC]
+
+``--detector`` sets the rendered camera's detector (e.g. ``color`` or ``learned``; default:
+perception's default detector).
 """
 from __future__ import annotations
 
@@ -45,9 +48,16 @@ def machine() -> str:
             f"load average {load}")
 
 
-def one(camera: str, seed: int, out: Path) -> dict:
+def one(camera: str, seed: int, out: Path, detector: str = "") -> dict:
+    params = None
+    if detector:
+        import dataclasses
+
+        from mission.sim.params import SimParams
+        params = SimParams()
+        params.camera = dataclasses.replace(params.camera, detector=detector)
     w0, c0 = time.perf_counter(), time.process_time()
-    s = run_scenario(default_scenario(), RunOptions(seed=seed, out_dir=out, camera=camera))
+    s = run_scenario(default_scenario(), RunOptions(seed=seed, out_dir=out, camera=camera, params=params))
     s["_wall"], s["_cpu"] = time.perf_counter() - w0, time.process_time() - c0
     return s
 
@@ -69,16 +79,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--no-geometric", action="store_true", help="skip the geometric camera's run")
+    ap.add_argument("--detector", default="", metavar="SPEC", help="the rendered camera's detector")
     args = ap.parse_args(argv)
+    from perception.detectors import DEFAULT_DETECTOR
     print(f"machine: {machine()}")
-    print(f"scenario: bundled default mission, seed {args.seed}")
+    print(f"scenario: bundled default mission, seed {args.seed}; rendered camera's detector: "
+          f"{args.detector or DEFAULT_DETECTOR}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         if not args.no_geometric:
             show("geometric", one("geometric", args.seed, tmp / "geometric"))
-        first = one("rendered", args.seed, tmp / "r1")
+        first = one("rendered", args.seed, tmp / "r1", args.detector)
         show("rendered", first)
-        again = one("rendered", args.seed, tmp / "r2")
+        again = one("rendered", args.seed, tmp / "r2", args.detector)
         show("rendered", again)
         same = (tmp / "r1" / "trajectory.csv").read_bytes() == (tmp / "r2" / "trajectory.csv").read_bytes()
         print(f"same seed, second rendered run: trajectory.csv {'identical' if same else 'DIFFERENT'}")

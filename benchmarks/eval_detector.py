@@ -274,7 +274,8 @@ def confusion_lines(score: DetectionScore):
 def timing_400(detectors, n_frames: int):
     """ms per 400 x 400 OAK-D frame of each detector on the same rendered frames."""
     from mission.detector_training.synth import make_frame
-    frames = [make_frame(2_000_000 + i, kind="oakd").bgr for i in range(n_frames)]
+    from mission.detector_training.train import HELDOUT_SEED0
+    frames = [make_frame(HELDOUT_SEED0 + 500_000 + i, kind="oakd").bgr for i in range(n_frames)]
     res = {}
     for spec, det in detectors:
         det.detect(frames[0])                      # warm-up

@@ -51,6 +51,9 @@ def run(args: argparse.Namespace) -> int:
     from mission.detector_training.train import TrainConfig, train
     if args.crop % 32 or args.crop < 64:
         raise PerceptionInputError(f"expected a multiple of 32 >= 64, got {args.crop}", field="--crop")
+    if not 0 <= args.seed <= 9999:
+        raise PerceptionInputError(f"expected 0..9999 (held-out rendered frames use other seeds), got {args.seed}",
+                                   field="--seed")
     for name in ("epochs", "samples_per_epoch", "batch"):
         if getattr(args, name) < 1:
             raise PerceptionInputError(f"expected >= 1, got {getattr(args, name)}", field="--" + name.replace("_", "-"))
@@ -81,6 +84,7 @@ def export_only(weights: str, out: Path) -> int:
     det = TorchDetector(weights)
     out.mkdir(parents=True, exist_ok=True)
     export_onnx(det.model.net, out / "cone_detector.onnx")
-    agree = onnx_agreement(out / "cone_detector.onnx", det.model.net, [make_frame(1_000_000 + i).bgr for i in range(8)])
+    from mission.detector_training.train import HELDOUT_SEED0
+    agree = onnx_agreement(out / "cone_detector.onnx", det.model.net, [make_frame(HELDOUT_SEED0 + i).bgr for i in range(8)])
     print(f"exported {out / 'cone_detector.onnx'}: torch vs OpenCV {agree}")
     return 0

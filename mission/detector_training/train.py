@@ -36,7 +36,7 @@ from mission.detector_training import data as D
 from mission.detector_training.synth import make_frame
 
 SYNTH_VERSION = 3                # bump when synth.py changes what a seed renders (cache key)
-HELDOUT_SEED0 = 1_000_000        # held-out rendered frames: seeds from here (training uses < this)
+HELDOUT_SEED0 = 1_000_000_000    # held-out rendered frames: seeds from here; training uses seed * 100000 + i below it
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -258,6 +258,8 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
     import torch
 
     from mission.detector_training.model import ConeNet, ExportModel
+    if not 0 <= cfg.seed * 100_000 + cfg.synth_frames <= HELDOUT_SEED0:
+        raise ValueError(f"seed {cfg.seed}: training frames would reach the held-out seeds (use 0..9999)")
     t_start = time.perf_counter()
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(True)

@@ -16,6 +16,7 @@ torch = pytest.importorskip("torch")
 from mission.cli import main  # noqa: E402
 from mission.detector_training.synth import make_frame  # noqa: E402
 from mission.detector_training.torch_detector import TorchDetector  # noqa: E402
+from mission.detector_training.train import HELDOUT_SEED0  # noqa: E402
 from perception.detectors.learned import DEFAULT_MODEL, LearnedDetector  # noqa: E402
 from perception.errors import PerceptionInputError  # noqa: E402
 
@@ -73,7 +74,7 @@ def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model():
     """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal."""
     torch_det, cv_det = TorchDetector(SHIPPED_PT), LearnedDetector()
     n = 0
-    for seed in range(1_000_000, 1_000_006):
+    for seed in range(HELDOUT_SEED0, HELDOUT_SEED0 + 6):
         bgr = make_frame(seed).bgr
         a, b = torch_det.detect(bgr), cv_det.detect(bgr)
         assert len(a) == len(b)

@@ -21,8 +21,8 @@ from planning.geometry import Pose2D
 from planning.rules import Cone
 from tests.sim.worlds import room
 
-CONES = [Cone(3.0, 3.5, "red"), Cone(3.0, 2.5, "yellow"), Cone(4.6, 3.9, "orange"),
-         Cone(4.6, 2.1, "blue"), Cone(2.2, 3.0, "green")]
+CONES = [Cone(3.0, 3.6, "red"), Cone(3.0, 2.4, "yellow"), Cone(4.5, 4.4, "orange"),
+         Cone(4.5, 1.6, "blue"), Cone(2.2, 3.0, "green")]        # none hides another
 
 
 def rendered_frame(cones=CONES, seed=0):
@@ -138,3 +138,11 @@ def test_cli_corrupt_model_exits_2_with_one_line(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "corrupt.onnx" in err and "detector" in err
     assert main(["detect", str(img), "--detector", f"learned:{tmp_path / 'missing.onnx'}"]) == 2
     assert "missing.onnx" in capsys.readouterr().err
+
+
+def test_sim_with_a_bad_detector_exits_2_before_the_run(tmp_path, capsys):
+    assert main(["sim", "--camera", "rendered", "--detector", f"learned:{tmp_path / 'none.onnx'}",
+                 "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "none.onnx" in err
+    assert not (tmp_path / "run").exists()
