@@ -1,7 +1,6 @@
 """Training run of the cone detector: data, loop, per-epoch validation, ONNX export.
 
-``train(TrainConfig(...))`` (``cone-mission train-detector`` / ``python -m
-mission.detector_training``) writes into ``out``:
+``train(TrainConfig(...))`` (``cone-mission train-detector``) writes into ``out``:
 
 - ``cone_detector.pt`` (state_dict; load with ``torch.load(..., weights_only=True)``) and
   ``cone_detector.onnx`` (opset 13, torch's TorchScript-based exporter, input ``images``
