@@ -36,6 +36,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--export-from", metavar="WEIGHTS.pt", default=None,
                    help="no training: export these weights (a state_dict) to OUT/cone_detector.onnx")
+    p.add_argument("--finish-from", metavar="WEIGHTS.pt", default=None,
+                   help="no epochs: run the final stage (precise BN, validation, export) on these last-epoch weights")
+    p.add_argument("--bn-batches", type=int, default=d.bn_batches, help="precise-BN batches after training")
     p.add_argument("--ship", action="store_true",
                    help="copy the ONNX and summary into perception/models/ (the packaged model)")
     p.set_defaults(func=run)
@@ -61,12 +64,17 @@ def run(args: argparse.Namespace) -> int:
                       epochs=args.epochs, samples_per_epoch=args.samples_per_epoch, batch=args.batch,
                       crop=args.crop, synth_frames=args.synth_frames, heldout_frames=args.heldout_frames,
                       threads=args.threads, real_limit=args.real_limit, val_limit=args.val_limit,
-                      progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every))
+                      progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every),
+                      bn_batches=max(0, args.bn_batches))
     if not (Path(cfg.train_data) / "images").is_dir():
         raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
     if args.export_from:
         return export_only(args.export_from, Path(cfg.out))
-    summary = train(cfg)
+    if args.finish_from:
+        from mission.detector_training.train import finish_from
+        summary = finish_from(cfg, args.finish_from)
+    else:
+        summary = train(cfg)
     if args.ship:
         from perception.detectors.learned import MODEL_DIR
         for name in ("cone_detector.onnx", "cone_detector.pt"):

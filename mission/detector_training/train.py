@@ -45,7 +45,7 @@ class TrainConfig:
     train_data: str = str(ROOT.parent / "shared" / "data" / "cones-train")
     val_data: str = str(ROOT.parent / "shared" / "data" / "cones")
     seed: int = 13
-    epochs: int = 16
+    epochs: int = 10
     samples_per_epoch: int = 1024
     batch: int = 16
     crop: int = 224
@@ -62,6 +62,7 @@ class TrainConfig:
     val_every: int = 1
     progress: bool = True
     cache: str = ""              # folder for the rendered synthetic frames (reused across runs)
+    bn_batches: int = 64         # precise-BN batches after the last epoch (0: none)
 
 
 class Progress:
@@ -167,6 +168,54 @@ def _loss(out, heat, weight, colour, reg, reg_mask):
     l_off = (torch.abs(torch.sigmoid(out[:, 6:8]) - reg[:, 0:2]) * m).sum() / n_pos
     l_size = (torch.abs(out[:, 8:10] - reg[:, 2:4]) * m).sum() / n_pos
     return l_heat + l_col + l_off + 0.5 * l_size, tuple(float(v.detach()) for v in (l_heat, l_col, l_off, l_size))
+
+
+def _batch(cfg: TrainConfig, real, synth, picks, key):
+    """Input tensor (N, 3, crop, crop) and target tensors of the picked items; sample k of the
+    batch is augmented with the Generator seeded by ``(*key, k)``."""
+    import torch
+    xs, hs, ws, cs, rs, ms = [], [], [], [], [], []
+    for k, (src, i) in enumerate(picks):
+        item = real[i] if src == "r" else _decode_item(synth[i])
+        img, boxes, classes, ignore = D.augment(np.random.default_rng([*key, k]), item, cfg.crop)
+        h, w_, c, r, m = D.targets(boxes, classes, ignore, cfg.crop)
+        xs.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1))
+        hs.append(h), ws.append(w_), cs.append(c), rs.append(r), ms.append(m)
+    x = torch.from_numpy(np.stack(xs).astype(np.float32) / 255.0)
+    return x, [torch.from_numpy(np.stack(a)) for a in (hs, ws, cs, rs, ms)]
+
+
+def _picks(rng, cfg: TrainConfig, n_real_items: int, n_synth_items: int, n: int):
+    """n (source, index) pairs, ``real_fraction`` of them real, in a random order."""
+    n_real = int(round(n * cfg.real_fraction)) if n_synth_items else n
+    picks = [("r", int(i)) for i in rng.integers(0, n_real_items, n_real)]
+    if n_synth_items:
+        picks += [("s", int(i)) for i in rng.integers(0, n_synth_items, n - n_real)]
+    return [picks[i] for i in rng.permutation(len(picks))]
+
+
+def precise_bn(model, cfg: TrainConfig, real, synth) -> None:
+    """Recompute the BatchNorm statistics as plain averages over ``cfg.bn_batches`` fresh
+    training batches, weights unchanged ("precise BN": Wu and Johnson, Rethinking "Batch" in
+    BatchNorm, 2021): the running averages of the last steps follow the last few batches'
+    mix of real and rendered crops, which made the validation numbers jump between epochs."""
+    import torch
+    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    saved = [m.momentum for m in bns]
+    for m in bns:
+        m.reset_running_stats()
+        m.momentum = None                      # cumulative average
+    model.train()
+    rng = np.random.default_rng([cfg.seed, 0x626E])
+    bar = Progress(cfg.bn_batches, "precise BN", cfg.progress)
+    with torch.no_grad():
+        for b in range(cfg.bn_batches):
+            x, _ = _batch(cfg, real, synth, _picks(rng, cfg, len(real), len(synth), cfg.batch), (cfg.seed, 0x626E, b))
+            model(x)
+            bar.update(b + 1)
+    for m, mom in zip(bns, saved):
+        m.momentum = mom
+    model.eval()
 
 
 def torch_detect_fn(model, conf: float = 0.3):
@@ -288,26 +337,12 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
     history: List[dict] = []
     for epoch in range(cfg.epochs):
         model.train()
-        erng = np.random.default_rng([cfg.seed, epoch])
-        n_real = int(round(cfg.samples_per_epoch * cfg.real_fraction)) if synth else cfg.samples_per_epoch
-        picks = [("r", int(i)) for i in erng.integers(0, len(real), n_real)]
-        if synth:
-            picks += [("s", int(i)) for i in erng.integers(0, len(synth), cfg.samples_per_epoch - n_real)]
-        picks = [picks[i] for i in erng.permutation(len(picks))]
+        picks = _picks(np.random.default_rng([cfg.seed, epoch]), cfg, len(real), len(synth), cfg.samples_per_epoch)
         bar = Progress(steps_per_epoch, f"epoch {epoch + 1}/{cfg.epochs}", cfg.progress)
         losses, parts = [], []
         for step in range(steps_per_epoch):
             batch = picks[step * cfg.batch:(step + 1) * cfg.batch]
-            xs, hs, ws, cs, rs, ms = [], [], [], [], [], []
-            for k, (src, i) in enumerate(batch):
-                item = real[i] if src == "r" else _decode_item(synth[i])
-                srng = np.random.default_rng([cfg.seed, epoch, step, k])
-                img, boxes, classes, ignore = D.augment(srng, item, cfg.crop)
-                h, w_, c, r, m = D.targets(boxes, classes, ignore, cfg.crop)
-                xs.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1))
-                hs.append(h), ws.append(w_), cs.append(c), rs.append(r), ms.append(m)
-            x = torch.from_numpy(np.stack(xs).astype(np.float32) / 255.0)
-            tgt = [torch.from_numpy(np.stack(a)) for a in (hs, ws, cs, rs, ms)]
+            x, tgt = _batch(cfg, real, synth, batch, (cfg.seed, epoch, step))
             loss, part = _loss(model(x), *tgt)
             opt.zero_grad()
             loss.backward()
@@ -329,19 +364,38 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
         (out / "metrics.json").write_text(json.dumps(history, indent=1))
         _curve_png(history, out / "training_curve.png")
 
+    return finish(cfg, model, real, synth, sets, history, t_start, log)
+
+
+def finish(cfg: TrainConfig, model, real, synth, sets, history: List[dict], t_start: float,
+           log: Callable[[str], None] = print) -> dict:
+    """After the last epoch: precise BN, a last validation, weights, ONNX, agreement, summary."""
+    import torch
+
+    from mission.detector_training.model import ExportModel
+    out = Path(cfg.out)
+    if cfg.bn_batches > 0:
+        precise_bn(model, cfg, real, synth)
+        rec = {"epoch": cfg.epochs, "stage": "precise-bn", "wall_s": round(time.perf_counter() - t_start, 1),
+               "val": evaluate(torch_detect_fn(ExportModel(model).eval(), conf=0.05), sets, operating_score=0.3)}
+        log("after precise BN: " + "; ".join(
+            f"{k} AP50 {v['ap50']:.3f} R {v['recall']:.2f} P {v['precision']:.2f} colour {v['colour_accuracy']:.3f}"
+            for k, v in rec["val"].items()))
+        history.append(rec)
+        (out / "metrics.json").write_text(json.dumps(history, indent=1))
     model.eval()
     torch.save(model.state_dict(), out / "cone_detector.pt")
     export_onnx(model, out / "cone_detector.onnx")
     probe = [f[0] for f in sets.get("rendered", [])[:10]] + [f[0] for f in sets.get("ven", [])[:3]] \
         + [f[0] for f in sets.get("fsc", [])[:3]]
     agree = onnx_agreement(out / "cone_detector.onnx", model, probe)
-    summary = {"config": asdict(cfg), "parameters": int(n_params),
+    summary = {"config": asdict(cfg), "parameters": int(sum(p.numel() for p in model.parameters())),
                "onnx_bytes": (out / "cone_detector.onnx").stat().st_size,
                "data": {"real_images": len(real), "real_boxes": int(sum(len(i.boxes) for i in real)),
                         "synthetic_frames": len(synth), "synthetic_boxes": int(sum(len(i.boxes) for i in synth))},
                "versions": {"python": platform.python_version(), "torch": torch.__version__,
                             "opencv": cv2.__version__, "numpy": np.__version__},
-               "wall_time_s": round(time.perf_counter() - t_start, 1), "final": history[-1],
+               "wall_time_s": round(time.perf_counter() - t_start, 1), "final": history[-1] if history else None,
                "onnx_agreement": agree, "onnx_opset": 13}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     log(f"done in {summary['wall_time_s']:.0f} s: {out / 'cone_detector.onnx'} ({summary['onnx_bytes']} bytes); "
@@ -349,5 +403,28 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
     return summary
 
 
-__all__ = ["TrainConfig", "train", "export_onnx", "onnx_agreement", "evaluate", "validation_sets",
+def finish_from(cfg: TrainConfig, weights: str, log: Callable[[str], None] = print) -> dict:
+    """:func:`finish` for the weights a run's last epoch saved (a run stopped before its final
+    stage, or trained by an earlier version without it): the same data and seeds as
+    :func:`train`, the run's ``metrics.json`` in ``cfg.out`` kept and extended."""
+    import torch
+
+    from mission.detector_training.model import ConeNet
+    t_start = time.perf_counter()
+    torch.manual_seed(cfg.seed)
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(max(1, int(cfg.threads)))
+    cv2.setNumThreads(1)
+    model = ConeNet(cfg.width)
+    model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
+    real = D.load_yolo_folder(Path(cfg.train_data), hue_shift=tuple(cfg.real_hue_shift), scale=(0.12, 1.1),
+                              limit=cfg.real_limit, recolour=cfg.real_recolour)
+    synth = _synth_items(cfg) if cfg.synth_frames > 0 else []
+    sets = validation_sets(cfg)
+    path = Path(cfg.out) / "metrics.json"
+    history = [h for h in json.loads(path.read_text()) if h.get("stage") != "precise-bn"] if path.is_file() else []
+    return finish(cfg, model, real, synth, sets, history, t_start, log)
+
+
+__all__ = ["TrainConfig", "train", "finish", "finish_from", "precise_bn", "export_onnx", "onnx_agreement", "evaluate", "validation_sets",
            "torch_detect_fn", "HELDOUT_SEED0"]

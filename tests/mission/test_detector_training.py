@@ -39,7 +39,7 @@ def yolo_folder(root: Path, n: int = 4, seed0: int = 500) -> Path:
 def tiny_args(data: Path, out: Path):
     return ["train-detector", "--out", str(out), "--train-data", str(data), "--val-data", str(data / "none"),
             "--epochs", "1", "--samples-per-epoch", "8", "--batch", "4", "--crop", "128",
-            "--synth-frames", "2", "--heldout-frames", "2", "--no-progress"]
+            "--synth-frames", "2", "--heldout-frames", "2", "--bn-batches", "2", "--no-progress"]
 
 
 def test_one_tiny_epoch_end_to_end(tmp_path, capsys):
@@ -47,7 +47,8 @@ def test_one_tiny_epoch_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(tiny_args(data, out)) == 0
     history = json.loads((out / "metrics.json").read_text())
-    assert len(history) == 1 and history[0]["epoch"] == 1 and np.isfinite(history[0]["loss"])
+    assert len(history) == 2 and history[0]["epoch"] == 1 and np.isfinite(history[0]["loss"])
+    assert history[1]["stage"] == "precise-bn"            # the BatchNorm statistics recomputed
     assert set(history[0]["val"]) == {"rendered"} and "ap50" in history[0]["val"]["rendered"]
     curve = cv2.imread(str(out / "training_curve.png"))
     assert curve is not None and curve.shape[2] == 3
