@@ -114,4 +114,4 @@ def test_onnx_errors(tmp_path):
     with pytest.raises(PerceptionInputError, match="onnx:MODEL.onnx"):
         make_detector("onnx")
     with pytest.raises(PerceptionInputError, match="unknown detector"):
-        make_detector("torch:cone.pt")
+        make_detector("nosuch:cone.pt")      # ("torch:" is the learned model in torch, registered by the CLI)
