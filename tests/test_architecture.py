@@ -46,13 +46,22 @@ def test_leaves_import_nothing_above_them():
     assert offenders == []
 
 
+# the detector's training code needs the optional `train` extra (torch); nothing else may
+TORCH_PACKAGE = "mission.detector_training"
+
+
 def test_every_module_outside_the_ros_adapter_imports_without_ros():
     for package in CORE:
         module = importlib.import_module(package)
         for info in pkgutil.walk_packages(module.__path__, prefix=f"{package}."):
             if info.name.startswith("mission.ros"):
                 continue
-            importlib.import_module(info.name)
+            try:
+                importlib.import_module(info.name)
+            except ModuleNotFoundError as err:
+                # without torch installed, only the training package may miss it
+                if not (err.name == "torch" and info.name.startswith(TORCH_PACKAGE + ".")):
+                    raise
 
 
 # --- Floors and cycles -------------------------------------------------------------------------
