@@ -179,9 +179,18 @@ def _quiesce(executor, node, timeout_s: float = 2.0) -> None:
 
 
 def _spin_for(executor, seconds: float) -> None:
+    """Spin ``executor`` for ``seconds`` of wall time (after a signal or at the end: a timer
+    canceled while it was already due makes rclpy raise "timer is canceled"; that one is
+    harmless here and skipped)."""
+    from rclpy._rclpy_pybind11 import RCLError
+
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
+        try:
+            executor.spin_once(timeout_sec=0.02)
+        except RCLError as err:
+            if "timer is canceled" not in str(err):
+                raise
 
 
 def run_sim_ros(args: argparse.Namespace, scenario) -> dict:
