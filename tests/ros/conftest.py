@@ -28,6 +28,27 @@ ros_env.apply_localhost(DOMAIN_ID)
 _default_prefix = Path(os.environ.get("TMPDIR", tempfile.gettempdir())) / "cone_mission_ros_ifaces"
 ros_env.add_interface_prefix(os.environ.get(ros_env.IFACES_ENV) or str(_default_prefix))
 
+#: consecutive domains the tests rotate through (see _fresh_domain)
+DOMAIN_ROTATION = 16
+_domains_used = [0]
+
+
+def domain_of_test(n: int) -> int:
+    """The ``n``-th test's domain: DOMAIN_ID, DOMAIN_ID + 1, ... wrapping inside 50-101."""
+    return 50 + (DOMAIN_ID - 50 + n % DOMAIN_ROTATION) % 52
+
+
+@pytest.fixture(autouse=True)
+def _fresh_domain(monkeypatch):
+    """Each test in the next domain of the rotation (ROS_DOMAIN_ID, read by rclpy.init and by
+    the CLI processes a test starts). A participant just destroyed can linger in a live
+    participant's discovery data until its lease ends (10 s); a test right after would then
+    match the previous test's action servers, send its goals to a ghost and wait in vain."""
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_of_test(_domains_used[0])))
+    _domains_used[0] += 1
+    yield
+
+
 #: seconds one ROS test may take before the watchdog dumps the stacks and ends the run
 TEST_TIME_LIMIT_S = float(os.environ.get("CONE_MISSION_ROS_TEST_LIMIT_S", 60))
 
