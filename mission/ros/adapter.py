@@ -46,7 +46,6 @@ from typing import Any, Callable, Dict, List, Optional, Protocol, Tuple
 import numpy as np
 
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
@@ -59,6 +58,7 @@ from std_srvs.srv import Empty
 
 from behaviours.robot import (GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                               ServiceCall)
+from mission.ros.action_client import LockedActionClient
 from mission.ros import behaviors, qos
 from mission.ros.calls import CallQueue
 from mission.ros.constraints import ConstraintParams, DoorState, GridView, constraint_points
@@ -199,8 +199,8 @@ class RosRobot:
         if DockStatus is not None:
             n.create_subscription(DockStatus, self._p["dock_status_topic"], self._on_dock,
                                   qos.SENSOR, callback_group=self.io_group)
-            self._undock = ActionClient(n, Undock, self._p["undock_action"],
-                                        callback_group=self.io_group)
+            self._undock = LockedActionClient(n, Undock, self._p["undock_action"],
+                                              callback_group=self.io_group)
 
     def _setup_scan_and_map(self) -> None:
         self._scan: Optional[ScanView] = None

@@ -12,13 +12,13 @@ from __future__ import annotations
 import threading
 from typing import Any, Dict, List
 
-from rclpy.action import ActionClient
 from rclpy.duration import Duration
 from rclpy.task import Future
 
 from action_msgs.msg import GoalStatus as RosGoalStatus
 
 from behaviours.robot import ServiceCall
+from mission.ros.action_client import LockedActionClient
 from mission.ros.calls import CallQueue
 
 try:
@@ -46,11 +46,11 @@ class BehaviorClient:
         self.node = node
         self.calls = calls
         self._clients = {
-            "spin": ActionClient(node, Spin, names["spin"], callback_group=callback_group),
-            "backup": ActionClient(node, BackUp, names["backup"], callback_group=callback_group),
-            "drive_on_heading": ActionClient(node, DriveOnHeading, names["drive_on_heading"],
-                                             callback_group=callback_group),
-            "wait": ActionClient(node, Wait, names["wait"], callback_group=callback_group),
+            "spin": LockedActionClient(node, Spin, names["spin"], callback_group=callback_group),
+            "backup": LockedActionClient(node, BackUp, names["backup"], callback_group=callback_group),
+            "drive_on_heading": LockedActionClient(node, DriveOnHeading, names["drive_on_heading"],
+                                                   callback_group=callback_group),
+            "wait": LockedActionClient(node, Wait, names["wait"], callback_group=callback_group),
         }
         self._lock = threading.Lock()
         self._running: List[Any] = []  # goal handles of behaviours not ended

@@ -13,11 +13,10 @@ import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, Optional
 
-from rclpy.action import ActionClient
-
 from action_msgs.msg import GoalStatus as RosGoalStatus
 
 from behaviours.robot import GoalState, GoalStatus
+from mission.ros.action_client import LockedActionClient
 from mission.ros.messages import pose_stamped
 from planning.geometry import Pose2D
 
@@ -56,7 +55,8 @@ class NavigationClient:
                  now: Callable[[], float], stamp: Callable[[], Any],
                  accept_timeout_s: float, lost_timeout_s: float):
         self.node = node
-        self.action = ActionClient(node, NavigateToPose, action_name, callback_group=callback_group)
+        self.action = LockedActionClient(node, NavigateToPose, action_name,
+                                         callback_group=callback_group)
         self.map_frame = map_frame
         self._now, self._stamp = now, stamp
         self.accept_timeout_s = float(accept_timeout_s)
