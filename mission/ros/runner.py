@@ -83,6 +83,7 @@ class RosMission:
         self._t0: Optional[float] = None
         self.outcome = Outcome(False, False, Reason.RUNNING)
         self.done = threading.Event()
+        self._tick_lock = threading.RLock()  # a tick and halt() exclude each other
         self._tree_pub = self.node.create_publisher(String, "cone_mission/tree", qos.STATE)
         self._status_pub = self.node.create_publisher(String, "cone_mission/status", qos.LATCHED)
         self._events_pub = self.node.create_publisher(String, "cone_mission/events", qos.COMMAND)
@@ -153,8 +154,12 @@ class RosMission:
         self.armed = True
 
     def _on_timer(self) -> None:
-        if self.done.is_set() or not self.armed:
-            return
+        with self._tick_lock:
+            if self.done.is_set() or not self.armed:
+                return
+            self._tick_once()
+
+    def _tick_once(self) -> None:
         try:
             if not self.started:
                 self._start_sequence()
@@ -187,9 +192,12 @@ class RosMission:
             self._ticks.write(json.dumps(self.runner.tick_record(), default=str) + "\n")
 
     def halt(self) -> None:
-        """Stop ticking now (on a signal), leaving the goal and the base to the caller."""
-        self._timer.cancel()
-        self.done.set()
+        """Stop ticking now (on a signal), leaving the goal and the base to the caller. Waits
+        for a tick in flight, so that none acts (e.g. retries a goal the caller then cancels)
+        after this returns."""
+        with self._tick_lock:
+            self._timer.cancel()
+            self.done.set()
 
     def _finish(self) -> None:
         self.robot.stop()

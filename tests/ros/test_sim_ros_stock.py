@@ -133,4 +133,9 @@ def test_missing_camera_exit_2_then_no_camera_runs_then_sigint_stops_the_base(st
     assert any(st["kidnap_status"] == "missing" for st in status), status[-3:]  # the state, published
     assert any(t > t_signal and v == 0.0 and w == 0.0 for t, v, w in seen), seen[-5:]
     assert "Traceback" not in err and "never retrieved" not in err
-    assert events.read_text().count("goal_requested") == goals_before  # no tick after the signal
+    # ticking stopped at the signal: no tick saw the goal the stop canceled (and retried it);
+    # a tick between reading goals_before and the signal may still have asked for one
+    records = [json.loads(line) for line in events.read_text().splitlines()]
+    assert not [r for r in records if r["type"] == "final_goal_attempt_failed"
+                and r.get("status") == "canceled"], records[-3:]
+    assert events.read_text().count("goal_requested") <= goals_before + 1
