@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Dict, List, Tuple
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Tuple
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
@@ -37,6 +38,28 @@ except ImportError:  # pragma: no cover - an older nav2_msgs: no behaviour serve
 SPIN_SPEED_RAD_S = 0.5  # rad/s: the behaviour server's turn rate (within TB4's 0.4-1.0)
 
 
+@dataclass(eq=False)
+class Manoeuvre:
+    """A behaviour being carried out: started at sim time ``t0`` (s) from odometry pose
+    ``start``; ``turned`` is the accumulated |yaw change| (rad); ``outcome`` None while running,
+    then succeeded | timeout | canceled | stopped."""
+
+    name: str
+    req: Any
+    t0: float
+    start: Pose2D
+    allowance: float
+    v: float
+    w: float
+    prev: Optional[Pose2D] = None
+    turned: float = 0.0
+    elapsed: float = 0.0
+    outcome: Optional[str] = None
+
+    def __post_init__(self):
+        self.prev = self.prev or self.start
+
+
 class SimNav2:
     """Nav2's servers for sim-ros. ``sim`` is the :class:`mission.ros.sim_node.SimRosServer`
     (its lock, backend, scenario, stop event and goal bookkeeping)."""
@@ -47,6 +70,7 @@ class SimNav2:
         self._active_handle = None
         self._sim_goal: Dict[Any, int] = {}
         self._pending_calls: List[Tuple[Any, Future]] = []
+        self._manoeuvres: List[Manoeuvre] = []
         node.create_service(ClearEntireCostmap, "local_costmap/clear_entirely_local_costmap",
                             self._on_clear, callback_group=group)
         node.create_service(Empty, "reinitialize_global_localization", self._on_reinit,
@@ -154,39 +178,55 @@ class SimNav2:
 
     # ------------------------------------------------------------------ behaviours
     def _behave(self, kind, name: str, handle):
-        """Carry out one behaviour on the simulated base (open loop on its odometry)."""
+        """Serve one behaviour: hand it to :meth:`control_manoeuvres` (which steers it on every
+        sim step) and answer when it ends, is canceled or the sim stops."""
         sim, b = self.sim, self.sim.backend
-        req = handle.request
         result = kind.Result()
+        req = handle.request
         with sim.lock:
-            t0, start = b.time, self._odom()
-        prev, turned = start, 0.0
-        allowance = seconds(req.time) if name == "wait" else seconds(req.time_allowance)
-        v, w = self._command(name, req)
+            allowance = seconds(req.time) if name == "wait" else seconds(req.time_allowance)
+            m = Manoeuvre(name, req, b.time, self._odom(), allowance, *self._command(name, req))
+            self._manoeuvres.append(m)
         while True:
             with sim.lock:
-                now, odom = b.time, self._odom()
-                turned += abs(wrap_angle(odom.yaw - prev.yaw))
-                prev = odom
-                done = self._reached(name, req, start, odom, turned, now - t0)
-                if done or handle.is_cancel_requested or sim.stop_event.is_set() or \
-                        (name != "wait" and now - t0 > allowance):
+                if m.outcome is None and (handle.is_cancel_requested or sim.stop_event.is_set()):
+                    m.outcome = "canceled" if handle.is_cancel_requested else "stopped"
                     b.drive(0.0, 0.0)
-                else:
-                    b.drive(*self._slowed(name, req, v, w, start, odom, turned))
-            if done:
-                result.total_elapsed_time.sec = int(now - t0)
+                if m.outcome is not None and m in self._manoeuvres:
+                    self._manoeuvres.remove(m)
+                outcome, elapsed = m.outcome, m.elapsed
+            if outcome == "succeeded":
+                result.total_elapsed_time.sec = int(elapsed)
                 handle.succeed()
                 return result
-            if handle.is_cancel_requested:
+            if outcome == "canceled":
                 handle.canceled()
                 return result
-            if sim.stop_event.is_set() or (name != "wait" and now - t0 > allowance):
+            if outcome is not None:
                 result.error_code = getattr(kind.Result, "TIMEOUT", 0)
-                result.error_msg = "time allowance exceeded" if not sim.stop_event.is_set() else "stopped"
+                result.error_msg = "time allowance exceeded" if outcome == "timeout" else "stopped"
                 handle.abort()
                 return result
             time.sleep(0.01)
+
+    def control_manoeuvres(self) -> None:
+        """Steer the running behaviours before a sim step (under the sim's lock), so that a
+        behaviour ends within one step of its target whatever the wall-clock timing."""
+        b = self.sim.backend
+        for m in self._manoeuvres:
+            if m.outcome is not None:
+                continue
+            now, odom = b.time, self._odom()
+            m.turned += abs(wrap_angle(odom.yaw - m.prev.yaw))
+            m.prev, m.elapsed = odom, now - m.t0
+            if self._reached(m.name, m.req, m.start, odom, m.turned, m.elapsed):
+                m.outcome = "succeeded"
+            elif m.name != "wait" and m.elapsed > m.allowance:
+                m.outcome = "timeout"
+            if m.outcome is not None:
+                b.drive(0.0, 0.0)
+            else:
+                b.drive(*self._slowed(m.name, m.req, m.v, m.w, m.start, odom, m.turned))
 
     def _odom(self) -> Pose2D:
         b = self.sim.backend

@@ -365,6 +365,7 @@ class SimRosServer:
         goal_t: Optional[float] = None
         while not self.stop_event.is_set():
             with self.lock:
+                self.nav2.control_manoeuvres()
                 b.step()
                 t = b.time
                 self._record()
