@@ -146,8 +146,10 @@ def test_cli_robot_command_completes_against_fake_nav2(tmp_path):
         fake.publish_tf("map", "base_link", 0.0, 0.0, 0.0, 0.0, static=True)
         fake.publish_map()
         while not stop.wait(0.05):
-            # stamped now: an old amcl_pose without TF is rightly treated as "not localized"
-            fake.publish_amcl(time.time(), 0.0, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
+            # stamped now: an old amcl_pose without TF is rightly treated as "not localized".
+            # Like AMCL at start-up, it is elsewhere until the config's start comes on initialpose
+            x = 0.0 if fake.initialposes else 1.5
+            fake.publish_amcl(time.time(), x, 0.0, 0.0, std_xy=0.05, std_yaw=0.05)
             fake.publish_scan([5.0] * 90, frame="base_link")
             if fake.goals and fake.active_goal is not None:
                 fake.mode = "succeed"
