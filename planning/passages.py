@@ -1,8 +1,9 @@
 """One-way passages: the rules of SPEC section 1 as segments the planner may cross one way only.
 
 Owns :class:`Passage`, :func:`one_way_passages`, :func:`single_cone_passages`,
-:class:`PassageState` (which passages are closed, with hysteresis) and
-:func:`passage_points` (closed passages as obstacle points). Used alike by the simulator's
+:class:`PassageState` (which passages are closed, with hysteresis),
+:func:`passage_points` (closed passages as obstacle points) and the checks of a planned path
+against them (:func:`distance_to_passage`, :func:`crosses_against`). Used alike by the simulator's
 navigation server (``mission.sim.nav``) and the ROS constraint cloud
 (``mission.ros.constraints``), so the robot and the simulator plan by the same rules.
 
@@ -215,6 +216,37 @@ class PassageState:
     def reset(self) -> None:
         """Forget every state (a new map or a kidnap)."""
         self._prev = []
+
+
+def distance_to_passage(p: Passage, x: float, y: float) -> float:
+    """Distance (m) from (x, y) to the passage's segment a-b."""
+    ax, ay, bx, by = p.a.x, p.a.y, p.b.x, p.b.y
+    dx, dy = bx - ax, by - ay
+    den = dx * dx + dy * dy
+    f = 0.0 if den <= 0.0 else min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / den))
+    return math.hypot(x - (ax + f * dx), y - (ay + f * dy))
+
+
+def crosses_against(p: Passage, points: np.ndarray) -> bool:
+    """Whether the polyline ``points`` ((N, 2), map frame) crosses the passage's segment
+    against its direction (from its exit side to its entry side) anywhere."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return False
+    ux, uy = math.cos(p.direction), math.sin(p.direction)
+    depth = (pts[:, 0] - p.a.x) * ux + (pts[:, 1] - p.a.y) * uy
+    back = np.flatnonzero((depth[:-1] > 0.0) & (depth[1:] <= 0.0))  # exit side -> entry side
+    if back.size == 0:
+        return False
+    d0, d1 = depth[back], depth[back + 1]
+    f = d0 / (d0 - d1)
+    cx = pts[back, 0] + f * (pts[back + 1, 0] - pts[back, 0])
+    cy = pts[back, 1] + f * (pts[back + 1, 1] - pts[back, 1])
+    # where the step meets the passage's line: within the segment?
+    tx, ty = p.b.x - p.a.x, p.b.y - p.a.y
+    length2 = tx * tx + ty * ty
+    along = ((cx - p.a.x) * tx + (cy - p.a.y) * ty) / max(length2, 1e-12)
+    return bool(np.any((along >= 0.0) & (along <= 1.0)))
 
 
 def passage_points(passages: Sequence[Passage], closed: Sequence[bool], spacing: float) -> np.ndarray:

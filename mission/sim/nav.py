@@ -36,7 +36,8 @@ from mission.sim.params import BaseParams, NavParams
 from mission.sim.world import StaticMap
 from planning.costmap import build_costmap
 from planning.geometry import Pose2D
-from planning.passages import PassageState, one_way_passages, passage_points
+from planning.passages import (PassageState, crosses_against, distance_to_passage, one_way_passages,
+                               passage_points)
 from planning.planner import plan_path
 from planning.rules import CONE_BASE_RADIUS_M
 
@@ -276,7 +277,7 @@ class NavigationServer:
         self._plan_cones = self._cone_xy.copy()
         self._plan_counts = (len(self.constraints.cones), len(self.constraints.gates))
         goal_xy = (g.goal.x, g.goal.y)
-        plan = self._plan(cm, xy, goal_xy)
+        plan, cm = self._legal_plan(cm, xy, goal_xy, key[1])
         walkway = self._walkway_points(est) if self._walkway_bounded(t) else np.zeros((0, 2))
         swept = self._moving_swept_points(est)
         if walkway.shape[0]:
@@ -302,6 +303,49 @@ class NavigationServer:
         self._path_blocked = False
         self.plans_made += 1
         return True
+
+    def _legal_plan(self, cm, xy, goal_xy, closed: tuple):
+        """(plan, costmap it was made on): a plan that crosses no one-way door against its
+        direction, or (None, cm). Which side of a door the robot is on is judged by the
+        door's line, which says little far from the door: in a loop of corridors a door may be
+        open although the way to it comes round to its exit side, or closed although the robot
+        can come round to its entry side. So a plan that crosses an open door against its
+        direction is made again with that door closed; and when there is no plan, the doors the
+        line closed farther than ``far_door_m`` from the robot are opened (once), under the
+        same check."""
+        passages = self._passages()
+        plan = self._plan(cm, xy, goal_xy)
+        if not passages or (plan is not None and not self._crossed_against(plan, passages, closed)):
+            return plan, cm
+        state, opened_far = list(closed), False
+        base = build_costmap(self.grid, self.constraints.cones, list(self.constraints.gates), robot_xy=None)
+        for _ in range(len(passages) + 2):
+            if plan is None:
+                far = [i for i, (p, shut) in enumerate(zip(passages, closed))
+                       if shut and distance_to_passage(p, xy[0], xy[1]) > self.p.far_door_m]
+                if opened_far or not far:
+                    return None, cm
+                opened_far = True
+                for i in far:
+                    state[i] = False
+            else:
+                against = self._crossed_against(plan, passages, state)
+                if not against:
+                    return plan, cm
+                for i in against:
+                    state[i] = True
+            cm = base.with_obstacle_points(passage_points(passages, state, 0.25 * self.map.res)) \
+                if any(state) else base
+            if self.layer.cells.size:
+                cm = cm.with_obstacle_points(self.layer.points())
+            plan = self._plan(cm, xy, goal_xy)
+        return None, cm
+
+    @staticmethod
+    def _crossed_against(plan, passages, closed) -> list:
+        """Indices of the open passages that ``plan`` crosses against their direction."""
+        pts = np.asarray(plan.points, dtype=float).reshape(-1, 2)
+        return [i for i, p in enumerate(passages) if not closed[i] and crosses_against(p, pts)]
 
     def _constraints_matter(self, cm_key: tuple, near: int) -> bool:
         """Whether new constraints call for a new plan: other cones or gates, a one-way door

@@ -88,6 +88,7 @@ class NavParams:
     blocked_check_m: float = 3.0           # a local obstacle on this much of the plan ahead => replan
     cone_replan_m: float = 0.1             # a known cone moved this much => replan (0.03 m near the path)
     door_margin_m: float = 0.25            # a one-way door closes once the robot is this far through (> radius)
+    far_door_m: float = 3.0                # with no plan, closed doors this far away may open (nav.py)
     # local costmap (lidar)
     obstacle_range: float = 2.5
     local_decay_s: float = 3.0             # unseen local obstacle cells are forgotten after this

@@ -144,3 +144,18 @@ def test_passage_points_lie_on_closed_passages_only():
     pts = passage_points([north, south], [True, False], 0.05)
     assert len(pts) >= 20 and np.all(pts[:, 1] >= 1.0 - 1e-9) and np.allclose(pts[:, 0], 5.0)
     assert passage_points([north], [False], 0.05).shape == (0, 2)
+
+
+def test_crossing_against_a_passage_is_found_only_within_its_segment():
+    from planning.passages import crosses_against, distance_to_passage, gate_passage
+    gate = make_gate(Cone(5.0, 1.45, "red"), Cone(5.0, 0.55, "yellow"))  # legal +x
+    door = gate_passage(gate)
+    west = np.array([[7.0, 1.0], [3.0, 1.0]])
+    assert crosses_against(door, west)
+    assert not crosses_against(door, west[::-1]), "eastwards is its direction"
+    assert not crosses_against(door, np.array([[7.0, 3.0], [3.0, 3.0]])), "beside the segment"
+    assert crosses_against(door, np.array([[6.0, 3.0], [6.0, 1.0], [4.0, 1.0], [4.0, 3.0]]))
+    assert not crosses_against(door, np.array([[6.0, 1.0]]))
+    assert distance_to_passage(door, 5.0, 1.0) == pytest.approx(0.0)
+    assert distance_to_passage(door, 5.0, 3.45) == pytest.approx(2.0)
+    assert distance_to_passage(door, 8.0, 1.0) == pytest.approx(3.0)

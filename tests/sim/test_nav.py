@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from behaviours.robot import GoalStatus, PlanningConstraints
@@ -283,3 +284,44 @@ def test_non_finite_goal_is_rejected():
     for _ in range(10):
         b.step()
     assert b.velocity[0] == pytest.approx(0.1)
+
+
+def _ring_with_gates(bottom_direction_west: bool):
+    """A ring of 2 m corridors round an island (x 2-8, y 2-4) in a 10 x 6 m room: a gate in
+    the top corridor at x = 5, legal eastwards, and one in the bottom corridor at x = 6.5,
+    legal westwards (or eastwards)."""
+    from planning.rules import make_gate
+    grid = room(10.0, 6.0, walls=[(2.0, 2.0, 8.0, 4.0)])
+    top = make_gate(Cone(5.0, 5.45, "red"), Cone(5.0, 4.55, "yellow"))
+    if bottom_direction_west:
+        bottom = make_gate(Cone(6.5, 0.55, "red"), Cone(6.5, 1.45, "yellow"))
+    else:
+        bottom = make_gate(Cone(6.5, 1.45, "red"), Cone(6.5, 0.55, "yellow"))
+    assert top is not None and bottom is not None
+    return grid, PlanningConstraints(cones=(), gates=(top, bottom))
+
+
+def test_a_far_door_closed_by_its_line_opens_when_the_robot_can_come_round_to_its_entry():
+    # the robot just went east through the top gate; the goal is west, in the bottom corridor.
+    # The bottom gate's line (x = 6.5) says the robot is on its exit side, yet the legal way
+    # is round the east end and west through that gate.
+    grid, constraints = _ring_with_gates(bottom_direction_west=True)
+    b = backend(grid, scenario(start=(6.0, 5.0, 0.0), goal=(3.0, 1.0, math.pi)))
+    b.set_planning_constraints(constraints)
+    gid = b.navigate_to(Pose2D(3.0, 1.0, math.pi))
+    xs = []
+    assert run_until(b, lambda bb: xs.append((bb.true_pose.x, bb.true_pose.y)) or done(gid)(bb), 120.0)
+    assert b.goal_state(gid).status is GoalStatus.SUCCEEDED and b.contacts == 0
+    path = np.array(xs)
+    assert path[:, 0].max() > 8.0, "went round the east end"
+    low = path[path[:, 1] < 2.0]
+    assert low[:, 0].max() > 6.5 and low[-1, 0] < 6.5, "through the bottom gate westwards"
+
+
+def test_a_far_door_stays_closed_when_the_only_way_crosses_it_against_its_direction():
+    grid, constraints = _ring_with_gates(bottom_direction_west=False)
+    b = backend(grid, scenario(start=(6.0, 5.0, 0.0), goal=(3.0, 1.0, math.pi)))
+    b.set_planning_constraints(constraints)
+    gid = b.navigate_to(Pose2D(3.0, 1.0, math.pi))
+    assert run_until(b, done(gid), 10.0)
+    assert b.goal_state(gid).status is GoalStatus.FAILED and b.nav.goal_reason(gid) == "no_path"
