@@ -88,6 +88,11 @@ class WaypointConfig:
     # tracks: after a silent kidnap (noticed late), passings this long before the detection are
     # forgotten (they were judged with a wrong pose); a sensed kidnap is noticed at once.
     track_silent_rewind_s: float = 10.0
+    # tracks: a gate is a target only if passing it adds at most this much to the way to the
+    # goal (straight to the gate + path from it, against the path from the robot; the static
+    # map, behaviours.way). A gate seen down a side corridor is not chased (with one-way
+    # gates, chasing one could leave no legal way back). A large value (1000): every gate, as the seed.
+    detour_max_m: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -113,6 +118,9 @@ class RelocalizeConfig:
     pause_fraction: float = 1.0 / 3.0  # pause = this x circle time (seed: a third)
     turn_rate_rad_s: float = 0.6  # turn in place when there is no room for the circle
     room_margin_m: float = 0.1  # clearance needed beyond circle diameter + robot radius
+    # no circle where a known cone lies this near (m): a circle passes every cone within
+    # 1.5 m (SPEC 1) on alternating sides; a turn in place passes none
+    cone_clear_m: float = 2.0
     robot_radius_m: float = 0.175
     max_attempts: int = 6  # failed manoeuvres before the mission ends `localization_lost`
     time_limit_s: float = 120.0  # ... or this long relocalizing, whatever the attempts

@@ -8,7 +8,8 @@ Two policies, chosen by ``waypoints.fusion`` in the config:
   of (the tracker's ``targets_ahead``: ``selectable`` in the snapshot), never one reached or
   failed before (same track id, or within ``finished_radius_m``). A pursued target is kept, its point
   and direction following the track's estimate, until it is finished (reached or given up)
-  or its track is gone (a kidnap); a gate passed on the way to it is never targeted.
+  or its track is gone (a kidnap); a gate passed on the way to it is never targeted, nor
+  one off the way to the goal (``waypoints.detour_max_m``, :mod:`behaviours.way`).
 * ``seed``: the seed averaged the queued observations after dropping those farther than
   2 m from their mean (:func:`fuse_observations`, replaceable with ``SelectWaypoint(fuse=...)``).
 
@@ -24,6 +25,7 @@ from py_trees.common import Status
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.blackboard import FinishedTarget, Target, TrackedGate
 from behaviours.config import FusionPolicy, WaypointConfig
+from behaviours.way import WayToGoal
 from perception.observation import GateObservation
 from planning.geometry import Point2D, Pose2D
 
@@ -88,12 +90,13 @@ class SelectWaypoint(MissionBehaviour):
     (``observation_clear_request``). SUCCESS when there is a target, FAILURE otherwise.
 
     Blackboard:
-        reads: ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``
+        reads: ``observations``, ``gate_tracks``, ``finished_targets``, ``observation_clear_request``,
+            ``pose``, ``goal``
         writes: ``current_target``
     """
 
     NAME = "select waypoint"
-    READS = ("observations", "gate_tracks", "finished_targets", "observation_clear_request")
+    READS = ("observations", "gate_tracks", "finished_targets", "observation_clear_request", "pose", "goal")
     WRITES = ("current_target",)
 
     def __init__(self, context: MissionContext, name: Optional[str] = None, fuse: Fusion = fuse_observations):
@@ -102,6 +105,8 @@ class SelectWaypoint(MissionBehaviour):
         self._next_id = 0
         self._target: Optional[Target] = None
         self._cleared_at = float("-inf")
+        self._way = WayToGoal(context.grid, self.config.waypoints.detour_max_m)
+        self._off_way_said: dict[int, float] = {}
 
     def update(self) -> Status:
         cfg = self.config.waypoints
@@ -129,7 +134,7 @@ class SelectWaypoint(MissionBehaviour):
                 current = None
         chosen = current
         if chosen is None:
-            candidates = track_candidates(tracks, finished, cfg)
+            candidates = [t for t in track_candidates(tracks, finished, cfg) if self._on_the_way(t)]
             if not candidates:
                 return None
             chosen = candidates[0]
@@ -139,6 +144,20 @@ class SelectWaypoint(MissionBehaviour):
         return Target(chosen.track_id, chosen.point, chosen.direction,
                       goal_beyond(chosen.point, chosen.direction, cfg.goal_beyond_gate_m),
                       chosen.observations, chosen.single_cone)
+
+    def _on_the_way(self, track: TrackedGate) -> bool:
+        """Whether passing the track's gate keeps to the way to the goal (behaviours.way);
+        a gate off it is not targeted (an event says so once per judgement)."""
+        estimate, goal = self.bb.pose, self.bb.goal
+        if estimate is None or goal is None:
+            return True
+        robot = (estimate.pose.x, estimate.pose.y)
+        ok, detour = self._way.on_the_way(track.track_id, robot, (track.point.x, track.point.y), (goal.x, goal.y))
+        if not ok and self._off_way_said.get(track.track_id) != round(detour, 1):
+            self._off_way_said[track.track_id] = round(detour, 1)
+            self.context.event("target_off_the_way", target_id=track.track_id, detour_m=round(detour, 2),
+                               x=round(track.point.x, 3), y=round(track.point.y, 3))
+        return ok
 
     def _from_observations(self, cfg: WaypointConfig, finished: Sequence[FinishedTarget]) -> Optional[Target]:
         pending = pending_observations(self.bb.observations, finished, cfg)
