@@ -41,8 +41,8 @@ class Relocalize(MissionBehaviour):
 
     One attempt: ask the backend for a re-initialisation (bounded by ``request_timeout_s``),
     then the seed's manoeuvre -- a circle of radius ``circle_radius_m`` at
-    ``circle_speed_m_s`` (one full turn) where the scan shows room for it, otherwise one turn
-    in place -- then stand still for ``pause_fraction`` of the manoeuvre's time to look for
+    ``circle_speed_m_s`` (one full turn) where the scan shows room for it and no known cone
+    is within ``cone_clear_m`` (the circle would pass it), otherwise one turn in place -- then stand still for ``pause_fraction`` of the manoeuvre's time to look for
     cones. Which re-initialisation (:class:`AttemptKind`):
 
     * a loss of health with no sensed kidnap (``kidnap_sensed`` False) and not within
@@ -62,12 +62,12 @@ class Relocalize(MissionBehaviour):
     reason ``localization_lost`` instead of driving blind) and holds the robot still.
 
     Blackboard:
-        reads: ``lost``, ``clearance_m``, ``pose``, ``kidnap_sensed``
+        reads: ``lost``, ``clearance_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``, ``known_cones``
         writes: ``relocalization_done``, ``relocalization_failed``
     """
 
     NAME = "relocalize"
-    READS = ("lost", "clearance_m", "pose", "kidnap_sensed")
+    READS = ("lost", "clearance_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones")
     WRITES = ("relocalization_done", "relocalization_failed")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -85,10 +85,22 @@ class Relocalize(MissionBehaviour):
 
     # -- manoeuvre geometry ----------------------------------------------------------
     def room_for_circle(self) -> bool:
+        """Whether the scan shows room for the circle and no known cone is within
+        ``cone_clear_m`` of the estimate (the circle would pass it, on either side)."""
         cfg = self.config.relocalize
         needed = 2.0 * cfg.circle_radius_m + cfg.robot_radius_m + cfg.room_margin_m
         clearance = self.bb.clearance_m
-        return clearance is not None and clearance >= needed
+        return clearance is not None and clearance >= needed and not self.cone_near(cfg.cone_clear_m)
+
+    def cone_near(self, reach_m: float) -> bool:
+        """Whether a cone known in the map frame (the gate tracks' cones, the seed fusion's
+        known cones) lies within ``reach_m`` of the estimated position."""
+        estimate = self.bb.pose
+        if estimate is None:
+            return False
+        p = estimate.pose
+        cones = [c for track in self.bb.gate_tracks for c in track.cones] + list(self.bb.known_cones)
+        return any(math.hypot(c.x - p.x, c.y - p.y) <= reach_m for c in cones)
 
     def manoeuvre_time(self) -> float:
         cfg = self.config.relocalize

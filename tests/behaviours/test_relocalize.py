@@ -52,6 +52,28 @@ def test_turn_in_place_without_room():
     assert math.hypot(robot.pose.x, robot.pose.y) == 0.0
 
 
+def test_turn_in_place_next_to_a_known_cone_though_the_scan_shows_room():
+    from behaviours.robot import PoseEstimate
+    from planning.geometry import Pose2D
+    from planning.rules import Cone
+
+    robot = ScriptedRobot(clearance=2.0)  # cones are below the lidar: room by the scan
+    node = make(robot)
+    set_bb(pose=PoseEstimate(Pose2D(0.0, 0.0, 0.0), health=0.2, localized=False),
+           known_cones=(Cone(1.2, 0.6, "red"),))
+    run(node, robot)
+    drives = {(v, w) for _, v, w in robot.commands if (v, w) != (0.0, 0.0)}
+    assert drives and all(v == 0.0 and w > 0 for v, w in drives), "a circle would pass the cone"
+    assert math.hypot(robot.pose.x, robot.pose.y) == 0.0
+    # the same cone farther than cone_clear_m: the circle
+    robot = ScriptedRobot(clearance=2.0)
+    node = make(robot)
+    set_bb(pose=PoseEstimate(Pose2D(0.0, 0.0, 0.0), health=0.2, localized=False),
+           known_cones=(Cone(2.5, 0.6, "red"),))
+    run(node, robot)
+    assert {(round(v, 3), round(w, 3)) for _, v, w in robot.commands if (v, w) != (0.0, 0.0)} == {(0.2, 1.0)}
+
+
 def test_retries_then_succeeds_when_health_comes_back():
     robot, events = ScriptedRobot(), []
     node = make(robot, events)
