@@ -151,6 +151,21 @@ class GlobalMatcher:
         xs, ys = self.field.cell_centre(rx, ry)
         return _nms(xs, ys, rt, rs, p)
 
+    def score_at(self, scan, pose: Pose2D) -> float | None:
+        """The match score of ``scan`` at ``pose`` (base_link, map frame), on the same grid and
+        beams as :meth:`match` (the pose snapped to its cell); None when the scan has too few
+        beams or ``pose`` is outside the map."""
+        p = self.params
+        pts, _ = beam_endpoints_base(scan, max_beams=p.n_beams, max_range=p.max_range)
+        if len(pts) < p.min_beams:
+            return None
+        ix, iy = self.field.to_cell(pose.x, pose.y)
+        if not self.field.inside(ix, iy):
+            return None
+        off = self._offsets(pts, np.array([pose.yaw]))[0]
+        corner = (int(iy) + self._pad) * self._wp + (int(ix) + self._pad)
+        return float(self._levels[0][corner + off].mean())
+
     # ------------------------------------------------------------------------------
     def _offsets(self, pts: np.ndarray, angles: np.ndarray) -> np.ndarray:
         """Flat padded-grid offsets (A, B) of the beam endpoints for each heading."""

@@ -70,6 +70,21 @@ def test_matcher_returns_nothing_for_an_empty_scan():
         GlobalMatcher(field, MatcherParams(top_level=9))
 
 
+def test_score_at_a_pose_is_the_matchers_own_score_there():
+    field = DistanceField(asymmetric_room())
+    matcher = GlobalMatcher(field)
+    truth = Pose2D(1.0, 2.0, 0.3)
+    scan = simulate_scan(field, truth, lidar_pose(), noise_std=0.03, rng=np.random.default_rng(1))
+    hyps = matcher.match(scan)
+    for h in hyps[:3]:
+        assert matcher.score_at(scan, h.pose) == pytest.approx(h.score, abs=1e-6)
+    wrong = Pose2D(truth.x + 1.5, truth.y - 0.5, truth.yaw + 1.0)
+    assert matcher.score_at(scan, wrong) < 0.6 * hyps[0].score
+    assert matcher.score_at(scan, Pose2D(-50.0, 0.0, 0.0)) is None  # off the map
+    empty = Scan(np.full(360, np.inf), -math.pi, 2 * math.pi / 360)
+    assert matcher.score_at(empty, truth) is None
+
+
 def test_matcher_on_the_diem_map():
     grid = load_diem_or_skip()
     field = DistanceField(grid)
