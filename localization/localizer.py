@@ -19,8 +19,12 @@ odometry deltas (so the backend need not expose its odom pose); times are the ba
   ``RIVAL_DISTANCE_M`` (1 m) or ``RIVAL_YAW_RAD`` (0.5 rad) from the estimate that scores at
   least ``AMBIGUITY_RATIO`` (0.98) of the best hypothesis near the estimate -- a twin corridor
   -- keeps the localizer relocalizing (``relocalization_ambiguous`` event, the check starts
-  over); the tree bounds how long. A re-initialisation *around* a pose trusts its prior and
-  is not checked against far rivals;
+  over); the tree bounds how long. A re-initialisation *around* a pose trusts its prior in a
+  tie (a twin far away does not stop it) but not against better evidence: when a far
+  hypothesis scores more than the tie margin above the estimate (the estimate's score below
+  ``AMBIGUITY_RATIO`` of it -- the filter settled on a look-alike near the prior while the
+  scan fits another place clearly better, as after a silent kidnap into a similar corridor),
+  it is not relocalized either (``relocalization_contradicted``, the check starts over);
 * ``drain_events()``: ``localization_lost`` / ``relocalized`` records for events.jsonl.
 
 ``make_estimate`` builds what ``estimate()`` returns from (pose, health, localized, stamp)
@@ -108,11 +112,12 @@ class MclLocalizer:
                                  "health": None if self.monitor.smoothed is None else round(self.monitor.smoothed, 4),
                                  "estimate": _pose_list(pose)})
         if self.relocalizing and self.check.update_from_estimate(t, self.monitor.smoothed, est):
-            rival = self._rival(pose, scan) if self._mode == "global" else None
+            rival = self._rival(pose, scan) if self._mode == "global" else self._better_elsewhere(pose, scan)
             if rival is not None:  # not unambiguous: keep relocalizing (the tree bounds it)
                 self.check.reset()
                 self.ambiguous += 1
-                self._events.append({"t": self.t, "type": "relocalization_ambiguous",
+                kind = "relocalization_ambiguous" if self._mode == "global" else "relocalization_contradicted"
+                self._events.append({"t": self.t, "type": kind,
                                      "estimate": _pose_list(pose), "rival": _pose_list(rival.pose),
                                      "rival_score": round(float(rival.score), 4)})
                 return
@@ -125,11 +130,33 @@ class MclLocalizer:
         """A global scan-match hypothesis that rivals ``pose``: farther than ``RIVAL_DISTANCE_M``
         or ``RIVAL_YAW_RAD`` from it and scoring at least ``AMBIGUITY_RATIO`` of the best
         hypothesis near it (none near: the best far one). None when ``pose`` is unambiguous."""
+        split = self._near_far(pose, scan)
+        if split is None:
+            return None
+        best_near, best_far = split
+        if best_near is None:
+            return best_far
+        return best_far if best_far.score >= AMBIGUITY_RATIO * best_near else None
+
+    def _better_elsewhere(self, pose: Pose2D, scan):
+        """A far global scan-match hypothesis (as in :meth:`_rival`) that the scan fits clearly
+        better than ``pose``: the best score near ``pose`` (the hypotheses near it, or the score
+        at ``pose`` itself) below ``AMBIGUITY_RATIO`` of it. A tie is no contradiction (the
+        prior decides it). None when nothing far beats ``pose``."""
+        split = self._near_far(pose, scan)
+        if split is None:
+            return None
+        best_near, best_far = split
+        here = self._matcher.score_at(scan, pose)
+        near = max(s for s in (best_near, here, 0.0) if s is not None)
+        return best_far if near < AMBIGUITY_RATIO * best_far.score else None
+
+    def _near_far(self, pose: Pose2D, scan):
+        """(best score of the hypotheses near ``pose`` or None, best far hypothesis) of a
+        global match of ``scan``; None when no hypothesis is far from ``pose``."""
         if self._matcher is None:
             self._matcher = GlobalMatcher(self.field, self.params.matcher)
         hyps = self._matcher.match(scan)
-        if not hyps:
-            return None
         near, far = [], []
         for h in hyps:
             d = math.hypot(h.pose.x - pose.x, h.pose.y - pose.y)
@@ -137,11 +164,7 @@ class MclLocalizer:
             (far if d > RIVAL_DISTANCE_M or dyaw > RIVAL_YAW_RAD else near).append(h)
         if not far:
             return None
-        best_far = max(far, key=lambda h: h.score)
-        if not near:
-            return best_far
-        best_near = max(h.score for h in near)
-        return best_far if best_far.score >= AMBIGUITY_RATIO * best_near else None
+        return (max(h.score for h in near) if near else None), max(far, key=lambda h: h.score)
 
     def estimate(self):
         """The current estimate (map frame) or None before the first filter update."""

@@ -106,3 +106,74 @@ def test_a_global_relocalization_in_twin_rooms_does_not_commit_to_either():
                      drive.truth.y, drive.truth.yaw)
     scan_a = Drive(DistanceField(room), truth_a, np.random.default_rng(6)).scan()
     assert single._rival(truth_a, scan_a) is None
+
+
+def _twin_rooms(box_in_second: bool):
+    """Two copies of the asymmetric room side by side (the second ``width`` m east of the
+    first); with ``box_in_second`` the second has one more box, 0.6 m square, at (4.6-5.2,
+    1.0-1.6) of its own frame: the one thing that tells the copies apart."""
+    from tests.localization.loc_helpers import StubGrid
+
+    room = asymmetric_room()
+    occ = np.hstack([room.occupied, room.occupied])
+    unknown = np.hstack([room.unknown, room.unknown])
+    width = room.occupied.shape[1] * room.resolution
+    if box_in_second:
+        ox, oy = room.origin
+        ix0, ix1 = (int(round((x + width - ox) / room.resolution)) for x in (4.6, 5.2))
+        iy0, iy1 = (int(round((y - oy) / room.resolution)) for y in (1.0, 1.6))
+        occ[iy0:iy1, ix0:ix1] = True
+        unknown[iy0:iy1, ix0:ix1] = False
+    return StubGrid(occ, room.resolution, room.origin, unknown=unknown, source="twins"), width
+
+
+def _relocalize(loc, drive, steps=60):
+    for _ in range(steps):
+        _step(loc, drive)
+        if not loc.relocalizing:
+            break
+    return [e["type"] for e in loc.drain_events()]
+
+
+def test_a_relocalization_around_a_pose_takes_the_prior_in_a_tie_with_a_twin():
+    # identical twin rooms: a re-initialisation around the (right) prior commits, the twin far
+    # away does not stop it (a global one would: the twin is a rival there)
+    twins, width = _twin_rooms(box_in_second=False)
+    drive = Drive(DistanceField(twins), Pose2D(0.5, 0.5, 0.0), np.random.default_rng(3))
+    loc = MclLocalizer(twins, drive.truth, rng=4, truth=lambda: drive.truth)
+    for _ in range(5):
+        _step(loc, drive)
+    loc.drain_events()
+    prior = Pose2D(drive.truth.x + 0.3, drive.truth.y - 0.2, drive.truth.yaw + 0.1)
+    assert loc.request_around(prior, 0.5, 0.3)
+    events = _relocalize(loc, drive)
+    assert events == ["relocalization_started", "relocalized"]
+    assert loc.estimate().localized and pose_error(loc.estimate().pose, drive.truth)[0] < 0.2
+    scan = drive.scan()
+    assert loc._rival(drive.truth, scan) is not None and loc._better_elsewhere(drive.truth, scan) is None
+
+
+def test_a_relocalization_around_a_look_alike_is_not_believed_when_the_scan_fits_elsewhere_better():
+    # the robot is in the second room by its box; the prior is the same spot of the first room
+    # (a silent kidnap into the twin): the filter settles on the look-alike there (the box's
+    # beams are a short occluder to the health value), but the scan fits the truth clearly
+    # better, so the localizer keeps relocalizing; a global re-initialisation then commits to
+    # the truth, the only pose that explains the box
+    twins, width = _twin_rooms(box_in_second=True)
+    start = Pose2D(width + 3.6, 1.3, 0.0)
+    drive = Drive(DistanceField(twins), start, np.random.default_rng(3), v=0.1, w=0.3)
+    loc = MclLocalizer(twins, start, rng=4, truth=lambda: drive.truth)
+    _step(loc, drive)
+    loc.drain_events()
+    look_alike = Pose2D(drive.truth.x - width, drive.truth.y, drive.truth.yaw)
+    assert loc.request_around(look_alike, 0.2, 0.1)
+    events = _relocalize(loc, drive, steps=40)
+    assert "relocalization_contradicted" in events and "relocalized" not in events, events
+    est = loc.estimate()
+    assert loc.relocalizing and not est.localized
+    assert pose_error(est.pose, drive.truth)[0] > width - 1.0, "the filter sits on the look-alike"
+    assert est.health >= 0.6, "which the health value alone would have believed"
+    assert loc.request_global()
+    events = _relocalize(loc, drive)
+    assert events[0] == "relocalization_started" and events[-1] == "relocalized", events
+    assert pose_error(loc.estimate().pose, drive.truth)[0] < 0.2
