@@ -253,12 +253,17 @@ class NavigationServer:
     def _global_costmap(self, xy):
         key = self._costmap_key(xy)
         if key != self._cm_key:
-            cm = build_costmap(self.grid, self.constraints.cones, list(self.constraints.gates), robot_xy=None)
-            if any(key[1]):
-                cm = cm.with_obstacle_points(passage_points(self._passages(), key[1], 0.25 * self.map.res))
-            self._cm = cm
+            self._cm = self._rules_costmap(key[1])
             self._cm_key = key
         return self._cm, key
+
+    def _rules_costmap(self, closed) -> object:
+        """The map's costmap with the known cones and gates, and the passages ``closed``
+        (one flag per :meth:`_passages` entry) as obstacles."""
+        cm = build_costmap(self.grid, self.constraints.cones, list(self.constraints.gates), robot_xy=None)
+        if any(closed):
+            cm = cm.with_obstacle_points(passage_points(self._passages(), closed, 0.25 * self.map.res))
+        return cm
 
     def local_costmap(self, xy):
         """The planner's costmap now: global (map + rules) plus the local obstacle cells."""
@@ -318,7 +323,6 @@ class NavigationServer:
         if not passages or (plan is not None and not self._crossed_against(plan, passages, closed)):
             return plan, cm
         state, opened_far = list(closed), False
-        base = build_costmap(self.grid, self.constraints.cones, list(self.constraints.gates), robot_xy=None)
         for _ in range(len(passages) + 2):
             if plan is None:
                 far = [i for i, (p, shut) in enumerate(zip(passages, closed))
@@ -334,8 +338,7 @@ class NavigationServer:
                     return plan, cm
                 for i in against:
                     state[i] = True
-            cm = base.with_obstacle_points(passage_points(passages, state, 0.25 * self.map.res)) \
-                if any(state) else base
+            cm = self._rules_costmap(state)
             if self.layer.cells.size:
                 cm = cm.with_obstacle_points(self.layer.points())
             plan = self._plan(cm, xy, goal_xy)
