@@ -5,7 +5,9 @@ the running one, which ends CANCELED; results by goal id), global planning with
 ``planning.plan_path`` on ``planning.build_costmap`` (the map + the known cones and gates,
 one-way passages -- gate doors and the sides of single cones, planning.passages -- closed as
 seen from the estimated pose) plus the lidar's local obstacles,
-replanning at ``replan_hz`` when something changed and at once when blocked, a regulated
+replanning at ``replan_hz`` when something changed -- also when a person walking along the
+way (head-on or from behind) is heading onto the plan ahead, so that the new plan steps aside
+while they are still metres away -- and at once when blocked, a regulated
 pure-pursuit follower with rotate-to-heading, Nav2's goal checker (xy tolerance, yaw
 ignored) and progress checker (``progress_min_m`` within ``progress_window_s``).
 
@@ -90,6 +92,7 @@ class NavigationServer:
         self.plan_failures = 0
         self._odom_pose = Pose2D(0.0, 0.0, 0.0)
         self._checked_layer = -1
+        self._checked_view: Optional[ScanView] = None
         self._doors_cache = None
         self._passages_cache = None
         self._door_state = PassageState(params.door_margin_m)
@@ -337,6 +340,22 @@ class NavigationServer:
         lim = self.radius + 0.71 * self.map.res + self.p.safety_margin
         return bool(d2.min() < lim * lim)
 
+    def _moving_blocks_path(self, near: int, est: Pose2D) -> bool:
+        """Whether a person walking along the way (head-on or from behind) is heading onto
+        the plan's next ``blocked_check_m``: their sweep over ``moving_predict_s`` comes within
+        the robot's radius and the safety margin of it."""
+        if self.current_plan is None:
+            return False
+        swept = self._moving_swept_points(est)
+        if swept.shape[0] == 0:
+            return False
+        s = self._plan_s
+        end = int(np.searchsorted(s, s[near] + self.p.blocked_check_m))
+        ahead = self.current_plan[near:end + 1]
+        d2 = (ahead[:, None, 0] - swept[None, :, 0]) ** 2 + (ahead[:, None, 1] - swept[None, :, 1]) ** 2
+        lim = self.radius + self.p.safety_margin
+        return bool(d2.min() < lim * lim)
+
     def _plan(self, cm, xy, goal_xy):
         try:
             return plan_path(cm, xy, goal_xy, tolerance=self.p.plan_tolerance, use_astar=self.p.use_astar)
@@ -422,6 +441,9 @@ class NavigationServer:
         if self.layer.version != self._checked_layer:
             self._checked_layer = self.layer.version
             self._path_blocked = self._path_blocked or self._local_blocks_path(near)
+        if self.view is not self._checked_view:
+            self._checked_view = self.view
+            self._path_blocked = self._path_blocked or self._moving_blocks_path(near, est)
         since = t - self._last_plan_t
         period = 1.0 / self.p.replan_hz
         if cm_key != self._plan_key[0] and not self._constraints_matter(cm_key, near):

@@ -195,6 +195,29 @@ def test_moving_obstacle_head_on_is_evaded():
         assert b.goal_state(gid).status is GoalStatus.SUCCEEDED
 
 
+def test_a_person_walking_head_on_down_a_corridor_is_let_by():
+    # a 2 m corridor, the person on the robot's own line, not yielding; room to pass only on
+    # the north side (1.0 m; 0.4 m to the south). The robot steps aside while they are still
+    # metres away, instead of waiting until it has to flee (seeds 0, 4 and 7 ran into them so)
+    grid = room(12.0, 2.0)
+    mover = Obstacle(circle=(10.5, 0.7, 0.25), path=((0.5, 0.7),), speed=0.3)
+    sc = scenario(start=(1.0, 0.7, 0.0), goal=(11.0, 0.7, 0.0), obstacles=[mover])
+    for seed in (0, 4, 7):
+        b = backend(grid, sc, seed=seed)
+        gid = b.navigate_to(Pose2D(11.0, 0.7, 0.0))
+        closest, off_line = math.inf, None
+        while b.time < 80.0 and not b.goal_state(gid).status.done:
+            b.step()
+            _, x, y, r = b.obstacle_states()[0]
+            d = math.hypot(x - b.true_pose.x, y - b.true_pose.y)
+            closest = min(closest, d - r - 0.17)
+            if off_line is None and d < 1.5:
+                off_line = abs(b.true_pose.y - 0.7)
+        assert b.goal_state(gid).status is GoalStatus.SUCCEEDED
+        assert b.contacts == 0 and closest > 0.1
+        assert off_line > 0.2, "off the person's line before they came within 1.5 m"
+
+
 def test_blocked_corridor_fails():
     grid = room(10.0, 2.0)
     sc = scenario(start=(1.0, 1.0, 0.0), goal=(8.0, 1.0, 0.0), obstacles=[Obstacle(box=(4.0, 0.0, 4.4, 2.0))])
