@@ -102,7 +102,7 @@ def landing_cells(grid, start: Pose2D) -> np.ndarray:
     start's connected free space (8-connected on the generator's passable grid)."""
     import cv2
 
-    from mission.bench import FreeSpace
+    from planning.freespace import FreeSpace
 
     fs = FreeSpace(grid)
     n, labels = cv2.connectedComponents(fs.passable.astype(np.uint8), connectivity=8)

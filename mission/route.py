@@ -1,7 +1,7 @@
 """Gates on the route (SPEC section 1): which gates the shortest legal route passes through.
 
 The judge's view of what a run had to do. On the bench generator's coarse free-space grid
-(:class:`mission.bench.freespace.FreeSpace`: cells where the robot fits), every gate's
+(:class:`planning.freespace.FreeSpace`: cells where the robot fits), every gate's
 cross-section is closed from wall to wall (the free distance along the gate's line beyond
 each cone, at most 5 m: going around a gate's outside within pass range breaks a cone rule),
 static obstacles of the scenario are closed too, and each gate becomes a one-way edge from a
@@ -18,7 +18,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from mission.bench.freespace import ROBOT_CLEARANCE_M, FreeSpace, block_box, block_disc, block_line
+from planning.freespace import ROBOT_CLEARANCE_M, FreeSpace, block_box, block_disc, block_line
 from planning.rules import Gate
 
 SIDE_M = 0.45  # the gate's entry and exit points lie this far before and after its midpoint

@@ -221,6 +221,32 @@ def test_no_import_cycle_between_packages():
     assert cycles(packages) == []
 
 
+def room_of(module):
+    """The folder a module lies in, or the module itself when it lies at a package's top:
+    ``mission.bench.batch`` -> ``mission.bench``, ``mission.judge`` -> ``mission.judge``."""
+    return ".".join(module.split(".")[:2])
+
+
+def test_no_import_cycle_between_folders():
+    """A sub-folder counts as one room, as a structure drawing shows it: a file beside it that
+    imports it may not be imported back by anything inside it."""
+    rooms = {}
+    for src, out in import_graph().items():
+        rooms.setdefault(room_of(src), []).extend(
+            (room_of(dst), where) for dst, where in out if room_of(dst) != room_of(src))
+    for out in list(rooms.values()):
+        for dst, _ in out:
+            rooms.setdefault(dst, [])
+    assert cycles(rooms) == []
+
+
+def test_rooms_are_folders_or_top_level_files():
+    assert room_of("mission.bench.batch") == "mission.bench"
+    assert room_of("mission.bench") == "mission.bench"
+    assert room_of("mission.judge") == "mission.judge"
+    assert room_of("perception.detectors.color") == "perception.detectors"
+
+
 def test_the_cycle_finder_finds_a_cycle():
     edges = {"a": [("b", "a.py:1")], "b": [("c", "b.py:2")], "c": [("a", "c.py:3")], "d": [("a", "d.py:1")]}
     assert cycles(edges) == ["cycle ['a', 'b', 'c']: a.py:1: a -> b; b.py:2: b -> c; c.py:3: c -> a"]

@@ -1,7 +1,7 @@
 """Batch runs (`cone-mission bench`): random scenarios on a map, run in parallel, one table.
 
 The generator (:func:`generate_scenario`, in ``mission.bench.generator``) works on the map's
-free space only (``mission.bench.freespace``: clearance, coarse grid, routes, masks):
+free space only (``planning.freespace``: clearance, coarse grid, routes, masks):
 
 - a coarse grid (about 0.1 m) of cells where the robot fits (clearance >= 0.22 m to any
   non-free cell); shortest paths on it by Dijkstra (8-connected, sqrt(2) diagonals),
@@ -25,11 +25,9 @@ failures by reason. Map frame, metres, radians, sim seconds.
 """
 
 from mission.bench.batch import BenchResult, Runner, default_runner, failure_reason, run_bench, scenario_seed
-from mission.bench.freespace import FreeSpace, Route, make_route
 from mission.bench.generator import MAX_SPEED, Generated, generate_scenario
 from mission.bench.legality import legal_reachability
 from mission.bench.table import format_table
 
-__all__ = ["MAX_SPEED", "BenchResult", "FreeSpace", "Generated", "Route", "Runner", "default_runner",
-           "failure_reason", "format_table", "generate_scenario", "legal_reachability", "make_route",
-           "run_bench", "scenario_seed"]
+__all__ = ["MAX_SPEED", "BenchResult", "Generated", "Runner", "default_runner", "failure_reason",
+           "format_table", "generate_scenario", "legal_reachability", "run_bench", "scenario_seed"]

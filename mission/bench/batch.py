@@ -16,7 +16,7 @@ from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
-from mission.bench.freespace import FreeSpace
+from planning.freespace import FreeSpace
 from mission.bench.generator import MIX_VERSION, generate_scenario, scenario_seed
 from mission.scenario import Scenario
 

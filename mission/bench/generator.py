@@ -18,7 +18,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from mission.bench.freespace import STEP_M, FreeSpace, Route, block_line, make_route
+from planning.freespace import STEP_M, FreeSpace, Route, block_line, make_route
 from mission.bench.legality import crosses, legal_mask, legal_reachability, segment_distance
 from mission.scenario import Kidnap, Obstacle, Scenario
 from planning.geometry import Pose2D, wrap_angle

@@ -8,7 +8,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from mission.bench.freespace import ROBOT_CLEARANCE_M, FreeSpace, block_box, block_disc, block_line
+from planning.freespace import ROBOT_CLEARANCE_M, FreeSpace, block_box, block_disc, block_line
 from mission.scenario import Obstacle
 
 

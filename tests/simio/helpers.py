@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mission.bench.freespace import FreeSpace, block_disc, make_route
+from planning.freespace import FreeSpace, block_disc, make_route
 from mission.bench.legality import legal_mask
 from mission.judge import pair_gates
 

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from mission.bench import MAX_SPEED, FreeSpace, format_table, generate_scenario, legal_reachability, run_bench
+from mission.bench import MAX_SPEED, format_table, generate_scenario, legal_reachability, run_bench
 from mission.bench import batch
-from mission.bench.freespace import block_box, block_disc, block_line
+from planning.freespace import FreeSpace, block_box, block_disc, block_line
 from mission.cli import main as cli_main
 from mission.judge import judge_run, pair_gates
 from mission.scenario import load_scenario, scenario_to_yaml

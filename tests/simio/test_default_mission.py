@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mission.bench.freespace import FreeSpace, block_box
+from planning.freespace import FreeSpace, block_box
 from mission.bench.legality import crosses
 from mission.judge import judge_run
 from mission.scenario import default_scenario

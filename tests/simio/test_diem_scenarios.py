@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mission.bench import FreeSpace, make_route
+from planning.freespace import FreeSpace, make_route
 from mission.bench.legality import crosses
 from mission.judge import judge_run, pair_gates
 from mission.scenario import load_scenario

@@ -1,6 +1,7 @@
-"""The map's free space for the scenario generator: clearance, a coarse passable grid (about
-0.1 m cells where the robot fits), Dijkstra shortest paths on it, corridor cross-sections, the
-smoothed route with its widths, and masks that close lines, discs and boxes on the coarse grid.
+"""The map's free space for the scenario generator and the judge's legal route: clearance, a
+coarse passable grid (about 0.1 m cells where the robot fits), Dijkstra shortest paths on it,
+corridor cross-sections, the smoothed route with its widths, and masks that close lines, discs
+and boxes on the coarse grid.
 Map frame, metres, radians."""
 from __future__ import annotations
 
