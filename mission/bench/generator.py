@@ -29,11 +29,12 @@ MAX_SPEED = 0.26  # m/s, the seed's velocity smoother: "shortest possible" time 
 #: The frozen scenario class mix: its name is printed with every bench table, so numbers
 #: compare across versions only under the same name; change the rates (or a placer's
 #: geometry) only together with a new name. Rates are per scenario, where the map leaves room.
-MIX_VERSION = "issue9-1"
+MIX_VERSION = "issue9-2"
 CLASS_MIX = {
     "reversed_gate": "35 % (only where closing its cross-section leaves a detour; the route is the detour)",
     "slalom": "70 % attempted: 3 single cones 2.8 m apart alternating sides of a straight corridor",
-    "gates": "1-3 across corridors on the route, 0.9-2.5 m wide, legal along it",
+    "gates": "1-3 across corridors on the route, 0.9-2.5 m wide, legal along it, each on the way: "
+             "closing its corridor makes the legal way at least 10 % longer (or leaves none)",
     "person": "80 %: one crossing the route at 0.15-0.30 m/s, back and forth from near one wall to "
               "0.8 m before the other (passing room)",
     "single_cones": "0-2, 2.5 m down a straight stretch (red 30 %, orange 10 %, yellow 30 %, blue 20 %, "
@@ -42,6 +43,10 @@ CLASS_MIX = {
     "kidnaps": "0 / 1 / 2 with 45 / 45 / 10 %, 80 % of them sensed (lifted 3 s), landing where the goal "
                "stays legally reachable",
 }
+#: A gate is on the way when closing its corridor lengthens the legal way start -> goal at least
+#: this much (or leaves none): with a near-equal way round it, a robot that knows only the map
+#: has no reason to come by the gate (issue9-1's gates_missed runs were all such gates).
+ON_THE_WAY_RATIO = 1.10
 MIN_CONE_SPACING_M = 2.7  # cones of different features never pair into a gate (max 2.5 m)
 LEFT_COLOURS = ("red", "orange")
 RIGHT_COLOURS = ("yellow", "blue")
@@ -285,8 +290,23 @@ def _place_slalom(d: _Draft) -> None:
         break
 
 
+def _on_the_way(d: _Draft, wall_a: np.ndarray, wall_b: np.ndarray) -> bool:
+    """Does closing the cross-section wall_a-wall_b lengthen the legal way start -> goal (the
+    gates so far in place) by at least ON_THE_WAY_RATIO, or leave none? (A section through the
+    start or goal cell is on the way.)"""
+    fs = d.fs
+    mask = legal_mask(fs, d.gate_sections, d.features["reversed_gates"])
+    src, goal = fs.to_coarse(*d.start_xy), fs.to_coarse(*d.goal_xy)
+    before = fs.dijkstra(src, mask)[0][goal[1], goal[0]]
+    block_line(fs, mask, wall_a, wall_b)
+    if not (mask[src[1], src[0]] and mask[goal[1], goal[0]]):
+        return True
+    after = fs.dijkstra(src, mask)[0][goal[1], goal[0]]
+    return not np.isfinite(after) or after >= ON_THE_WAY_RATIO * before
+
+
 def _place_gates(d: _Draft) -> None:
-    """1 to 3 gates across corridors, legal along the route."""
+    """1 to 3 gates across corridors, legal along the route, each on the way (_on_the_way)."""
     rng, route = d.rng, d.route
     n_gates = int(rng.integers(1, 4))
     mask = d.usable & route.straight & route.stable & (route.width <= 3.3) & (route.width >= 1.2)
@@ -303,12 +323,14 @@ def _place_gates(d: _Draft) -> None:
         left_pos, right_pos = pos
         if not (d.placer.cone_ok(left_pos) and d.placer.cone_ok(right_pos)):
             continue
+        wa, wb = _section_ends(route, k)
+        if not _on_the_way(d, wa, wb):
+            continue
         if not d.reserve(k, 1.5):
             continue
         d.cones.append(Cone(float(left_pos[0]), float(left_pos[1]), str(rng.choice(LEFT_COLOURS))))
         d.cones.append(Cone(float(right_pos[0]), float(right_pos[1]), str(rng.choice(RIGHT_COLOURS))))
         d.placer.cones += [left_pos, right_pos]
-        wa, wb = _section_ends(route, k)
         d.gate_sections.append((left_pos, right_pos, wa, wb, math.atan2(route.t[k][1], route.t[k][0])))
         d.features["gates"] += 1
 
