@@ -81,7 +81,7 @@ class ConstraintParams:
     spacing_m: float = 0.05
     cone_radius_m: float = CONE_BASE_RADIUS_M
     flank_max_m: float = 3.0
-    door_margin_m: float = 0.4
+    door_margin_m: float = 0.25  # as the simulator's nav server (mission.sim.params.NavParams)
 
 
 def _segment(ax: float, ay: float, bx: float, by: float, spacing: float) -> np.ndarray:

@@ -30,7 +30,7 @@
     constraint_z: 0.19  # m: in the lidar's voxel row, so scan raytracing clears stale points
     constraint_spacing: 0.05  # m
     flank_max_m: 3.0
-    door_margin_m: 0.4  # m: a passed gate closes this far beyond its line (hysteresis)
+    door_margin_m: 0.25  # m: a passed gate closes this far beyond its line (hysteresis; the simulator's)
     service_timeout_s: 5.0  # ROS-clock s to wait for a server and its answer
     goal_accept_timeout_s: 5.0  # ROS-clock s for Nav2 to accept a goal
     goal_lost_timeout_s: 10.0  # ROS-clock s: an accepted goal whose server is gone fails
