@@ -18,7 +18,7 @@ aside), so a namespace (and the ``/tf`` remaps) applies as on a namespaced robot
   (unless ``amcl_needs_initial_pose`` is off); ``amcl_pose`` is transient local with covariance
   std = (1 - health) x 0.5 m / rad, so the adapter's covariance health reads the sim's back;
 - ``tf`` (map -> odom from the estimate, odom -> base_link from the odometry), ``tf_static``
-  (base_link -> laser, base_link -> the camera's x-forward frame), ``map`` (transient local),
+  (base_link -> rplidar_link as on the robot, base_link -> the camera's x-forward frame), ``map`` (transient local),
   ``scan`` (best effort), ``dock_status`` (never docked); ``kidnap_status`` only with
   ``kidnap_status=True`` (the stock TurtleBot4 republisher does not relay it);
 - the camera, only with ``camera="rendered"``: RGB preview + aligned depth on
@@ -55,6 +55,7 @@ from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 
 from behaviours.robot import PlanningConstraints
 from localization import se2
+from mission.mcap.topics import CAMERA_FRAME, LASER_FRAME
 from mission.ros import qos
 from mission.ros.messages import (clock_msg, cloud_xy, covariance_std, kidnap_status, kidnap_type,
                                   laser_scan, pose2d_of, pose_with_covariance, time_msg,
@@ -73,8 +74,6 @@ except ImportError:
 
 log = logging.getLogger("cone_mission.sim_ros")
 
-CAMERA_FRAME = "oakd_rgb_camera_frame"
-LASER_FRAME = "laser"
 
 
 class SimRosServer:
