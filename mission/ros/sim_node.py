@@ -75,7 +75,6 @@ except ImportError:
 log = logging.getLogger("cone_mission.sim_ros")
 
 
-
 class SimRosServer:
     """The simulator as ROS 2 nodes. Call :meth:`run` (blocking) or :meth:`start` (a thread).
 
