@@ -83,6 +83,7 @@ class MissionRunner:
         self.errors = 0
         self._consecutive_errors = 0
         self._outcome = Outcome(False, False, Reason.RUNNING)
+        self._ended = False  # mission_end emitted
         self.last_phase = ""
         self.phase_changed = False
         self.tick_time = float("nan")
@@ -122,9 +123,19 @@ class MissionRunner:
         self._outcome = self._read_outcome()
         if self._outcome.done:
             self.robot.stop()
-            self.emit({"t": self.robot.now(), "type": "mission_end", "success": self._outcome.success,
-                       "reason": self._outcome.reason.value})
+            self._emit_end(self._outcome.success, self._outcome.reason)
         return self._outcome
+
+    def end(self, reason: Reason) -> None:
+        """The run ended outside the tree (the time limit, a contact, a signal, an experiment's
+        stop): the ``mission_end`` event with ``success`` False, unless the tree ended it first."""
+        self._emit_end(False, Reason(reason))
+
+    def _emit_end(self, success: bool, reason: Reason) -> None:
+        if self._ended:
+            return
+        self._ended = True
+        self.emit({"t": self.robot.now(), "type": "mission_end", "success": success, "reason": reason.value})
 
     def _tick_tree(self) -> None:
         """``tree.tick()``; without visitors or tick handlers the root alone is ticked (what

@@ -21,6 +21,7 @@ from behaviours.config import MissionConfig
 from mission.ros.adapter import RosRobot, RosSetupError
 from mission.ros.readiness import WaitSettings, WorldWait
 from mission.ros.runner import RosMission, spin_until_done
+from mission.runner import Reason
 
 NODE_NAME = "cone_mission"
 
@@ -114,10 +115,11 @@ def run_robot(args: argparse.Namespace, config: MissionConfig) -> int:
             mission.halt()  # no tick after the signal: it would send the next goal
             robot.emergency_stop()  # cancel the goal, zero velocity: the context is still valid
             _spin_for(executor, 0.3)
-            outcome = type(outcome)(True, False, "interrupted")
+            outcome = type(outcome)(True, False, Reason.INTERRUPTED)
         elif not outcome.done:
-            outcome = type(outcome)(True, False, "interrupted")
-        summary = {"success": outcome.success, "reason": outcome.reason,
+            outcome = type(outcome)(True, False, Reason.INTERRUPTED)
+        mission.runner.end(outcome.reason)  # no-op when the tree ended the mission
+        summary = {"success": outcome.success, "reason": Reason(outcome.reason).value,
                    "ticks": mission.runner.ticks, "ros_time_s": round(robot.now(), 3)}
         if signals.caught is not None:
             summary["signal"] = signal.Signals(signals.caught).name

@@ -169,7 +169,7 @@ class RosMission:
                 self._t0 = now
             if self.time_limit_s is not None and now - self._t0 > self.time_limit_s:
                 self.outcome = Outcome(True, False, Reason.TIME_LIMIT)
-                self._emit({"t": now, "type": "mission_end", "success": False, "reason": "time_limit"})
+                self.runner.end(Reason.TIME_LIMIT)
                 self._finish()
                 return
             self._check_kidnap_sensor(now)

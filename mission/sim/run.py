@@ -362,6 +362,7 @@ def run_scenario(scenario: Scenario, options: RunOptions = RunOptions()) -> dict
             recording.record_state()
         else:
             reason = _run_loop(scenario, backend, runner, recording, options, pacer, stream, params.dt)
+            runner.end(reason)  # time limit, contact, signal, stop_when: the tree did not end it
     except BaseException:
         if recording.messages is not None:
             recording.messages.close()  # a readable run.mcap up to the interruption

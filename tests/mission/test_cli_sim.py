@@ -88,6 +88,9 @@ def test_time_limit_fails_with_exit_1(tmp_path):
     done = cli("sim", str(scenario), "--out", str(tmp_path / "run"), "--json")
     assert done.returncode == 1
     assert json.loads(done.stdout)["reason"] == "time_limit"
+    events = [json.loads(line) for line in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
+    assert [(e["success"], e["reason"]) for e in events if e["type"] == "mission_end"] == [(False, "time_limit")]
+    assert events[-1]["type"] == "mission_end"
 
 
 def test_bad_scenario_is_one_line_and_exit_2(tmp_path):

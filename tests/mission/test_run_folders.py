@@ -148,6 +148,8 @@ def test_an_interrupted_run_leaves_a_complete_record_judged_incomplete(short_sce
     assert abs(float(rows[-1].split(",")[0]) - summary["sim_time_s"]) < 0.06
     for line in (out / "ticks.jsonl").read_text().splitlines():
         json.loads(line)  # every record whole
+    ends = [e for e in map(json.loads, (out / "events.jsonl").read_text().splitlines()) if e["type"] == "mission_end"]
+    assert ends == [{"t": ends[0]["t"], "type": "mission_end", "success": False, "reason": "interrupted"}]
     judged = subprocess.run([sys.executable, "-m", "mission.cli", "judge", str(out)], capture_output=True,
                             text=True, cwd=ROOT, timeout=120)
     assert judged.returncode == 3 and "INCOMPLETE" in judged.stdout
