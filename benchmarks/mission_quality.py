@@ -33,6 +33,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine_line  # noqa: E402
+from benchmarks._readme import replace_section, section_body  # noqa: E402,F401 (re-exported)
 
 DIEM_MAP = ROOT.parent / "shared" / "maps" / "diem_map.yaml"
 
@@ -66,22 +67,6 @@ def targets(batch: Batch, aggregate: dict) -> list[tuple[str, bool]]:
         out.append((f"median time ratio <= {batch.max_median_ratio}",
                     ratio is not None and ratio <= batch.max_median_ratio))
     return out
-
-
-def replace_section(text: str, name: str, body: str) -> str:
-    """``text`` with the lines between ``<!-- name:begin -->`` and ``<!-- name:end -->``
-    replaced by ``body``; ValueError naming the marker when either is missing."""
-    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
-    if begin not in text or end not in text or text.index(begin) > text.index(end):
-        raise ValueError(f"README has no '{begin}' ... '{end}' section")
-    head, rest = text.split(begin, 1)
-    _, tail = rest.split(end, 1)
-    return f"{head}{begin}\n{body.rstrip()}\n{end}{tail}"
-
-
-def section_body(machine: str, table: str, checks: list[tuple[str, bool]]) -> str:
-    met = "; ".join(f"{what}: {'met' if ok else 'NOT met'}" for what, ok in checks)
-    return f"```\nmachine: {machine}\n{table}\ntargets: {met}\n```"
 
 
 def run_or_load(batch: Batch, jobs: int, save: Optional[Path]):
