@@ -18,3 +18,9 @@ def test_readme_tree_matches_the_cli():
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert block(readme, "tree") == done.stdout.strip()
+
+
+def test_readme_scenario_mix_is_the_generators():
+    from mission.bench.generator import mix_table
+
+    assert block((ROOT / "README.md").read_text(), "mix") == mix_table().strip()

@@ -43,6 +43,14 @@ CLASS_MIX = {
     "kidnaps": "0 / 1 / 2 with 45 / 45 / 10 %, 80 % of them sensed (lifted 3 s), landing where the goal "
                "stays legally reachable",
 }
+
+
+def mix_table() -> str:
+    """The frozen mix as a Markdown table (the README's copy is checked against it)."""
+    rows = [f"| {name.replace('_', ' ')} | {rate} |" for name, rate in CLASS_MIX.items()]
+    return "\n".join([f"Scenario mix `{MIX_VERSION}`:", "", "| feature | rate and placement |", "|---|---|"] + rows)
+
+
 #: A gate is on the way when closing its corridor lengthens the legal way start -> goal at least
 #: this much (or leaves none): with a near-equal way round it, a robot that knows only the map
 #: has no reason to come by the gate (issue9-1's gates_missed runs were all such gates).
