@@ -54,7 +54,7 @@ import numpy as np
 
 from localization.se2 import compose
 from planning.geometry import Point2D, Pose2D
-from planning.rules import Cone, Gate
+from planning.rules import GATE_MAX_WIDTH_M, GATE_MIN_WIDTH_M, Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
 GATE_SIGHT_MAX_RAD, CONE_CLEARANCE_M = math.radians(60.0), 0.25  # SPEC 1 gate sight; cone base + robot (m)
@@ -192,13 +192,7 @@ class GateTrack:
     def faces(self, pose: Pose2D) -> bool:
         """Whether the gate crosses the robot's way from ``pose`` (SPEC section 1): its normal
         within ``GATE_SIGHT_MAX_RAD`` (60 deg) of the line of sight to its midpoint."""
-        t = self.target
-        dx, dy = t.x - pose.x, t.y - pose.y
-        dist = math.hypot(dx, dy)
-        if dist <= 1e-9:
-            return True
-        along = abs(dx * math.cos(self.direction) + dy * math.sin(self.direction)) / dist
-        return along > math.cos(GATE_SIGHT_MAX_RAD)
+        return _crosses_way(self.target, self.direction, pose)
 
     def position_std(self) -> float:
         """Standard deviation (m) of the target estimate (sqrt of the larger variance)."""
@@ -257,8 +251,58 @@ class GateTracker:
         track.history.append(obs)
         while len(track.history) > self.params.history:
             track.history.popleft()
+        track = self._pair_singles(track, obs.stamp)
         self._check_legal(track)
         return track
+
+    def _pair_singles(self, tr: GateTrack, stamp: float) -> GateTrack:
+        """A gate seen one cone at a time: a single-cone track and a single track of the other
+        side that make a gate (``GATE_MIN_WIDTH_M``-``GATE_MAX_WIDTH_M`` apart, crossing the
+        robot's way as perception pairs cones, :func:`_crosses_way`) become one gate track; the
+        older keeps its id; it is passed when either was (a single cone of it went by; the gate
+        still constrains the path, a one-way door from its exit side). Returns the track that
+        holds ``tr``'s cone."""
+        if tr.kind != TrackKind.SINGLE:
+            return tr
+        mine = tr.anchor
+        best, best_d = None, GATE_MAX_WIDTH_M
+        for other in self.tracks:
+            if other is tr or other.kind != TrackKind.SINGLE:
+                continue
+            if (other.left_kf is None) == (tr.left_kf is None):
+                continue  # the same side: no gate
+            c = other.anchor
+            d = math.hypot(c.x - mine.x, c.y - mine.y)
+            if GATE_MIN_WIDTH_M <= d <= best_d:
+                best, best_d = other, d
+        if best is None:
+            return tr
+        left, right = (tr, best) if tr.left_kf is not None else (best, tr)
+        gate = Gate(Cone(left.anchor.x, left.anchor.y, left.left_colour),
+                    Cone(right.anchor.x, right.anchor.y, right.right_colour))
+        if self._prev_pose is not None and not _crosses_way(gate.midpoint, gate.direction, self._prev_pose):
+            return tr
+        keep, gone = (tr, best) if tr.id < best.id else (best, tr)
+        var = float(max(keep.target_kf.P[0, 0], gone.target_kf.P[0, 0]))
+        keep.left_kf, keep.right_kf = left.left_kf, right.right_kf
+        keep.left_colour, keep.right_colour = left.left_colour, right.right_colour
+        keep.kind = TrackKind.GATE
+        mid = gate.midpoint
+        keep.target_kf = _new_kf(mid.x, mid.y, var)
+        keep.n_obs += gone.n_obs
+        keep.confirmed = keep.confirmed or gone.confirmed
+        keep.first_seen, keep.last_seen = min(keep.first_seen, gone.first_seen), max(keep.last_seen, gone.last_seen)
+        keep.seen_reversed += gone.seen_reversed
+        if gone.passed and not keep.passed:
+            keep.passed, keep.passed_at, keep.passed_through = True, gone.passed_at, gone.passed_through
+        keep._dir_c, keep._dir_s = math.cos(gate.direction), math.sin(gate.direction)
+        keep.history = deque(sorted(list(keep.history) + list(gone.history), key=lambda o: o.stamp))
+        while len(keep.history) > self.params.history:
+            keep.history.popleft()
+        keep._aim, keep.aimable = None, True
+        self.tracks.remove(gone)
+        self._event(stamp, keep, "became_gate", merged=gone.id)
+        return keep
 
     @staticmethod
     def _valid_observation(obs) -> bool:
@@ -581,6 +625,17 @@ class GateTracker:
         """``gate_track`` records for events.jsonl since the last call."""
         out, self._events = self._events, []
         return out
+
+
+def _crosses_way(midpoint: Point2D, direction: float, pose: Pose2D) -> bool:
+    """Whether a gate (``midpoint``, legal ``direction``) crosses the way seen from ``pose``
+    (SPEC section 1): its normal within ``GATE_SIGHT_MAX_RAD`` of the line of sight to it."""
+    dx, dy = midpoint.x - pose.x, midpoint.y - pose.y
+    dist = math.hypot(dx, dy)
+    if dist <= 1e-9:
+        return True
+    along = abs(dx * math.cos(direction) + dy * math.sin(direction)) / dist
+    return along > math.cos(GATE_SIGHT_MAX_RAD)
 
 
 def _transform_observation(obs, c: Pose2D):

@@ -306,3 +306,63 @@ def test_single_cone_without_room_on_its_side_is_a_constraint_not_a_target():
     assert tr.legal and not tr.aimable
     assert tracker.targets_ahead(Pose2D(0.0, 0.0, 0.0)) == []
     assert [c.colour for c in tracker.planning_constraints().cones] == ["red"]
+
+
+def _single(cone, colour, stamp, partner_offset=-0.9):
+    """A single-cone sighting of ``cone`` (red/orange: left; else right), virtual partner across y."""
+    x, y = cone
+    if colour in ("red", "orange"):
+        return gate_obs((x, y), (x, y + partner_offset), stamp, left_colour=colour, virtual="right")
+    return gate_obs((x, y - partner_offset), (x, y), stamp, right_colour=colour, virtual="left")
+
+
+def test_a_gate_seen_one_cone_at_a_time_becomes_one_gate_track():
+    tracker = GateTracker(TrackParams(confirm_after=1))
+    tracker.observe_robot(0.0, Pose2D(-1.0, 0.0, 0.0))  # looking along +x at the gate at x = 2
+    tracker.update([_single((2.0, 0.8), "red", 0.0)])
+    (first,) = tracker.tracks
+    tracker.update([_single((2.0, -0.8), "yellow", 1.0, partner_offset=0.9)])
+    (tr,) = tracker.tracks
+    assert tr is first and tr.kind == "gate" and tr.left_colour == "red" and tr.right_colour == "yellow"
+    assert tr.target.x == pytest.approx(2.0) and tr.target.y == pytest.approx(0.0)
+    assert tr.direction == pytest.approx(0.0)  # red on the left going +x
+    assert tr.n_obs == 2 and [len(tr.history)] == [2]
+    merged = [e for e in tracker.drain_events() if e["event"] == "became_gate"]
+    assert merged and merged[-1]["merged"] == 2
+    assert len(tracker.planning_constraints().gates) == 1
+    # seen from its exit side it is a one-way door, never a target
+    assert tr.reversed_for(Pose2D(3.0, 0.0, math.pi)) and nearest_ahead(tracker, Pose2D(3.0, 0.0, math.pi)) is None
+
+
+def test_a_single_passed_before_its_partner_is_seen_makes_a_passed_gate():
+    tracker = GateTracker(TrackParams(confirm_after=1))
+    tracker.update([_single((2.0, 0.8), "red", 0.0)])
+    _drive(tracker, [Pose2D(0.1 * k, 0.0, 0.0) for k in range(31)])  # drives by the red cone
+    assert tracker.tracks[0].passed
+    tracker.update([_single((2.0, -0.8), "yellow", 5.0, partner_offset=0.9)])
+    (tr,) = tracker.tracks
+    assert tr.kind == "gate" and tr.passed
+    assert tracker.planning_constraints().passed_gates == tracker.planning_constraints().gates
+
+
+@pytest.mark.parametrize("second, colour", [
+    ((2.0, -0.8), "red"),        # the same side: two single cones, no gate
+    ((2.0, -2.0), "yellow"),     # 2.8 m apart: wider than any gate
+    ((2.3, 0.8), "yellow"),      # 0.3 m apart: narrower than any gate
+])
+def test_singles_that_make_no_gate_stay_singles(second, colour):
+    tracker = GateTracker(TrackParams(confirm_after=1))
+    tracker.update([_single((2.0, 0.8), "red", 0.0)])
+    offset = -0.9 if colour in ("red", "orange") else 0.9
+    tracker.update([_single(second, colour, 1.0, partner_offset=offset)])
+    assert [t.kind for t in tracker.tracks] == ["single", "single"]
+
+
+def test_singles_along_the_robots_way_are_no_gate():
+    """Two cones of opposite sides one behind the other as the robot looks (a slalom's pair):
+    their segment runs along the line of sight, so they are not one gate (as in perception)."""
+    tracker = GateTracker(TrackParams(confirm_after=1))
+    tracker.observe_robot(0.0, Pose2D(-1.0, 0.0, 0.0))
+    tracker.update([_single((2.0, 0.1), "red", 0.0)])
+    tracker.update([_single((4.0, -0.1), "yellow", 1.0, partner_offset=0.9)])
+    assert [t.kind for t in tracker.tracks] == ["single", "single"]
