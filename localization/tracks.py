@@ -53,11 +53,13 @@ from typing import TYPE_CHECKING, Iterable, NamedTuple, Optional
 import numpy as np
 
 from localization.se2 import compose
-from planning.geometry import Point2D, Pose2D
+from planning.geometry import Point2D, Pose2D, wrap_angle
+from planning.passages import cut_direction
 from planning.rules import GATE_MAX_WIDTH_M, GATE_MIN_WIDTH_M, Cone, Gate
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
 GATE_SIGHT_MAX_RAD, CONE_CLEARANCE_M = math.radians(60.0), 0.25  # SPEC 1 gate sight; cone base + robot (m)
+CUT_ALIGN_RAD = math.radians(30.0)  # two single cones pair into a gate only this near a corridor's cross-section
 
 
 class TrackKind(str, Enum):
@@ -258,7 +260,8 @@ class GateTracker:
     def _pair_singles(self, tr: GateTrack, stamp: float) -> GateTrack:
         """A gate seen one cone at a time: a single-cone track and a single track of the other
         side that make a gate (``GATE_MIN_WIDTH_M``-``GATE_MAX_WIDTH_M`` apart, crossing the
-        robot's way as perception pairs cones, :func:`_crosses_way`) become one gate track; the
+        robot's way as perception pairs cones, :func:`_crosses_way`, and, with a map, lying
+        across the corridor, :func:`_across_the_corridor`) become one gate track; the
         older keeps its id; it is passed when either was (a single cone of it went by; the gate
         still constrains the path, a one-way door from its exit side). Returns the track that
         holds ``tr``'s cone."""
@@ -281,6 +284,8 @@ class GateTracker:
         gate = Gate(Cone(left.anchor.x, left.anchor.y, left.left_colour),
                     Cone(right.anchor.x, right.anchor.y, right.right_colour))
         if self._prev_pose is not None and not _crosses_way(gate.midpoint, gate.direction, self._prev_pose):
+            return tr
+        if self.grid is not None and not _across_the_corridor(self.grid, gate):
             return tr
         keep, gone = (tr, best) if tr.id < best.id else (best, tr)
         var = float(max(keep.target_kf.P[0, 0], gone.target_kf.P[0, 0]))
@@ -625,6 +630,18 @@ class GateTracker:
         """``gate_track`` records for events.jsonl since the last call."""
         out, self._events = self._events, []
         return out
+
+
+def _across_the_corridor(grid, gate: Gate) -> bool:
+    """Whether the gate's cones lie along the corridor's cross-section at either cone (within
+    ``CUT_ALIGN_RAD``; planning.passages.cut_direction): a gate spans the way, while cones one
+    after another along a corridor (a slalom) do not."""
+    seg = math.atan2(gate.right.y - gate.left.y, gate.right.x - gate.left.x)
+    for cone in (gate.left, gate.right):
+        phi = cut_direction(grid, cone)
+        if abs(wrap_angle(2.0 * (seg - phi))) / 2.0 <= CUT_ALIGN_RAD:
+            return True
+    return False
 
 
 def _crosses_way(midpoint: Point2D, direction: float, pose: Pose2D) -> bool:

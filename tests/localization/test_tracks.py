@@ -366,3 +366,21 @@ def test_singles_along_the_robots_way_are_no_gate():
     tracker.update([_single((2.0, 0.1), "red", 0.0)])
     tracker.update([_single((4.0, -0.1), "yellow", 1.0, partner_offset=0.9)])
     assert [t.kind for t in tracker.tracks] == ["single", "single"]
+
+
+def test_with_a_map_only_cones_across_the_corridor_pair_into_a_gate():
+    # a slalom's red and yellow, 2.1 m apart along the corridor, the robot beside them (so its
+    # line of sight alone would call them a gate): the map says they do not span the way
+    robot = Pose2D(3.0, -1.2, math.pi / 2)
+    for grid, kinds in ((None, ["gate"]), (_corridor_grid(), ["single", "single"])):
+        tracker = GateTracker(TrackParams(confirm_after=1), grid=grid)
+        tracker.observe_robot(0.0, robot)
+        tracker.update([_single((2.0, 0.3), "red", 0.0)])
+        tracker.update([_single((4.0, -0.3), "yellow", 1.0, partner_offset=0.9)])
+        assert [t.kind for t in tracker.tracks] == kinds
+    # across the corridor they do
+    tracker = GateTracker(TrackParams(confirm_after=1), grid=_corridor_grid())
+    tracker.observe_robot(0.0, Pose2D(0.0, 0.0, 0.0))
+    tracker.update([_single((2.0, 0.8), "red", 0.0)])
+    tracker.update([_single((2.0, -0.8), "yellow", 1.0, partner_offset=0.9)])
+    assert [t.kind for t in tracker.tracks] == ["gate"]
