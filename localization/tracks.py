@@ -7,13 +7,14 @@ starts a new one. Positions are map-frame metres, directions radians, times the 
 clock (seconds). This module reads observations by attribute only (it imports no
 perception code).
 
-A track holds a filterpy ``KalmanFilter`` on the (x, y) of its target and one per real
-cone (static state, measurement noise growing with the viewing distance, a small process
-noise for the drift of the localization). Its life:
+A track (:class:`localization.track.GateTrack`) holds a filterpy ``KalmanFilter`` on the
+(x, y) of its target and one per real cone (static state, measurement noise growing with the
+viewing distance, a small process noise for the drift of the localization). Its life:
   * **association**: an observation joins the track whose real cones of the same side
     (left = red/orange, right = yellow/blue) are nearest, when the largest of those cone
     distances is within ``gate_radius``; a single-cone track seen as a full gate becomes a
-    gate track (the other cone is added);
+    gate track (the other cone is added), and so do two single-cone tracks of opposite sides
+    that make a gate across the way (a gate seen one cone at a time, ``_pair_singles``);
   * **confirmation** after ``confirm_after`` observations; tentative tracks not seen for
     ``max_age_tentative`` seconds are dropped;
   * **rejection**: with a map, a track whose cone or target lies outside the map, in a wall
@@ -46,167 +47,22 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass, field
-from enum import Enum
-from typing import TYPE_CHECKING, Iterable, NamedTuple, Optional
+from typing import Iterable, Optional
 
 import numpy as np
 
 from localization.se2 import compose
+from localization.track import (GateTrack, TrackConstraints, TrackKind, TrackParams, crosses_way, kf_point,
+                                new_kf)
 from planning.geometry import Point2D, Pose2D, wrap_angle
 from planning.passages import cut_direction
 from planning.rules import GATE_MAX_WIDTH_M, GATE_MIN_WIDTH_M, Cone, Gate
 
+__all__ = ["GateTrack", "GateTracker", "TrackConstraints", "TrackKind", "TrackParams"]
+
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
-GATE_SIGHT_MAX_RAD, CONE_CLEARANCE_M = math.radians(60.0), 0.25  # SPEC 1 gate sight; cone base + robot (m)
+CONE_CLEARANCE_M = 0.25  # cone base + robot radius (m)
 CUT_ALIGN_RAD = math.radians(30.0)  # two single cones pair into a gate only this near a corridor's cross-section
-
-
-class TrackKind(str, Enum):
-    """What a track follows; the value is what events.jsonl records."""
-
-    GATE = "gate"       # both cones real
-    SINGLE = "single"   # one cone (the seed's virtual partner)
-
-    def __str__(self) -> str:
-        return self.value
-
-
-@dataclass
-class TrackParams:
-    """Tracking settings (m, s, rad)."""
-
-    gate_radius: float = 0.6
-    confirm_after: int = 3
-    max_age_tentative: float = 15.0
-    meas_std_base: float = 0.05
-    meas_std_per_m: float = 0.05
-    process_std: float = 0.01          # m per sqrt(s)
-    pass_margin: float = 0.3           # beyond the cones, still "through" the gate
-    max_pose_jump: float = 1.0         # robot moves longer than this between ticks are jumps
-    history: int = 60                  # observations kept per track (for rebuilds)
-    target_clearance: float = 0.2      # targets at least this far from walls (m; 0 = only free)
-
-
-if TYPE_CHECKING:  # filterpy.kalman imports scipy.stats (~0.6 s): only when a track is made
-    from filterpy.kalman import KalmanFilter
-
-
-def _new_kf(x: float, y: float, var: float) -> "KalmanFilter":
-    from filterpy.kalman import KalmanFilter
-
-    kf = KalmanFilter(dim_x=2, dim_z=2)
-    kf.x = np.array([[x], [y]], dtype=float)
-    kf.F = np.eye(2)
-    kf.H = np.eye(2)
-    kf.P = np.eye(2) * var
-    kf.R = np.eye(2) * var
-    kf.Q = np.zeros((2, 2))
-    return kf
-
-
-def _kf_point(kf: KalmanFilter) -> Point2D:
-    return Point2D(float(kf.x[0, 0]), float(kf.x[1, 0]))
-
-
-@dataclass
-class GateTrack:
-    """One gate (both cones real) or single cone (``kind == TrackKind.SINGLE``) in the map frame."""
-
-    id: int
-    kind: TrackKind
-    target_kf: KalmanFilter
-    left_kf: Optional[KalmanFilter]
-    right_kf: Optional[KalmanFilter]
-    left_colour: str
-    right_colour: str
-    first_seen: float
-    last_seen: float
-    n_obs: int = 1
-    confirmed: bool = False
-    passed: bool = False
-    passed_at: Optional[float] = None
-    passed_through: Optional[bool] = None       # gate: between the cones (True) or around them
-    legal: bool = True
-    reject_reason: str = ""
-    seen_reversed: int = 0
-    _dir_c: float = 0.0
-    _dir_s: float = 0.0
-    _aim: Optional[Point2D] = None              # single cone: target aimed into its legal gap
-    aimable: bool = True                        # single cone: a free aim point exists
-    history: deque = field(default_factory=deque)
-
-    @property
-    def target(self) -> Point2D:
-        """The point to drive through: the gate's midpoint; for a single cone the seed's
-        virtual midpoint, aimed into its free gap (SPEC section 1) when a map is known."""
-        if self._aim is not None:
-            return self._aim
-        return _kf_point(self.target_kf)
-
-    @property
-    def left(self) -> Optional[Point2D]:
-        return _kf_point(self.left_kf) if self.left_kf is not None else None
-
-    @property
-    def right(self) -> Optional[Point2D]:
-        return _kf_point(self.right_kf) if self.right_kf is not None else None
-
-    @property
-    def direction(self) -> float:
-        """Legal traversal heading (rad, map frame)."""
-        if self.kind == TrackKind.GATE:
-            return self.gate().direction
-        return math.atan2(self._dir_s, self._dir_c)
-
-    def gate(self) -> Gate:
-        """The track as a planning.rules.Gate (gate tracks only)."""
-        if self.kind != TrackKind.GATE:
-            raise ValueError(f"track {self.id} is a single cone, not a gate")
-        lp, rp = self.left, self.right
-        return Gate(Cone(lp.x, lp.y, self.left_colour), Cone(rp.x, rp.y, self.right_colour))
-
-    def cones(self) -> list[Cone]:
-        out = []
-        if self.left_kf is not None:
-            out.append(Cone(self.left.x, self.left.y, self.left_colour))
-        if self.right_kf is not None:
-            out.append(Cone(self.right.x, self.right.y, self.right_colour))
-        return out
-
-    @property
-    def anchor(self) -> Point2D:
-        """Where the track is passed: the target of a gate, the real cone of a single cone."""
-        if self.kind == TrackKind.GATE:
-            return self.target
-        return self.left if self.left_kf is not None else self.right
-
-    def signed_distance(self, x: float, y: float) -> float:
-        """(point - anchor) . direction: < 0 on the entry side, > 0 on the exit side (m)."""
-        d = self.direction
-        a = self.anchor
-        return (x - a.x) * math.cos(d) + (y - a.y) * math.sin(d)
-
-    def reversed_for(self, pose: Pose2D) -> bool:
-        """True when the robot is on the gate's exit side: from there it is a one-way door."""
-        return self.signed_distance(pose.x, pose.y) > 0.0
-
-    def faces(self, pose: Pose2D) -> bool:
-        """Whether the gate crosses the robot's way from ``pose`` (SPEC section 1): its normal
-        within ``GATE_SIGHT_MAX_RAD`` (60 deg) of the line of sight to its midpoint."""
-        return _crosses_way(self.target, self.direction, pose)
-
-    def position_std(self) -> float:
-        """Standard deviation (m) of the target estimate (sqrt of the larger variance)."""
-        return float(math.sqrt(max(np.linalg.eigvalsh(self.target_kf.P).max(), 0.0)))
-
-
-class TrackConstraints(NamedTuple):
-    """What the planner must respect: real cones and gates (with their legal direction)."""
-
-    cones: list
-    gates: list
-    passed_gates: list
 
 
 class GateTracker:
@@ -260,7 +116,7 @@ class GateTracker:
     def _pair_singles(self, tr: GateTrack, stamp: float) -> GateTrack:
         """A gate seen one cone at a time: a single-cone track and a single track of the other
         side that make a gate (``GATE_MIN_WIDTH_M``-``GATE_MAX_WIDTH_M`` apart, crossing the
-        robot's way as perception pairs cones, :func:`_crosses_way`, and, with a map, lying
+        robot's way as perception pairs cones, :func:`crosses_way`, and, with a map, lying
         across the corridor, :func:`_across_the_corridor`) become one gate track; the
         older keeps its id; it is passed when either was (a single cone of it went by; the gate
         still constrains the path, a one-way door from its exit side). Returns the track that
@@ -283,7 +139,7 @@ class GateTracker:
         left, right = (tr, best) if tr.left_kf is not None else (best, tr)
         gate = Gate(Cone(left.anchor.x, left.anchor.y, left.left_colour),
                     Cone(right.anchor.x, right.anchor.y, right.right_colour))
-        if self._prev_pose is not None and not _crosses_way(gate.midpoint, gate.direction, self._prev_pose):
+        if self._prev_pose is not None and not crosses_way(gate.midpoint, gate.direction, self._prev_pose):
             return tr
         if self.grid is not None and not _across_the_corridor(self.grid, gate):
             return tr
@@ -293,7 +149,7 @@ class GateTracker:
         keep.left_colour, keep.right_colour = left.left_colour, right.right_colour
         keep.kind = TrackKind.GATE
         mid = gate.midpoint
-        keep.target_kf = _new_kf(mid.x, mid.y, var)
+        keep.target_kf = new_kf(mid.x, mid.y, var)
         keep.n_obs += gone.n_obs
         keep.confirmed = keep.confirmed or gone.confirmed
         keep.first_seen, keep.last_seen = min(keep.first_seen, gone.first_seen), max(keep.last_seen, gone.last_seen)
@@ -348,9 +204,9 @@ class GateTracker:
         single = obs.left.virtual or obs.right.virtual
         tr = GateTrack(
             id=next(self._ids), kind=TrackKind.SINGLE if single else TrackKind.GATE,
-            target_kf=_new_kf(obs.target.x, obs.target.y, var),
-            left_kf=None if obs.left.virtual else _new_kf(obs.left.x, obs.left.y, var),
-            right_kf=None if obs.right.virtual else _new_kf(obs.right.x, obs.right.y, var),
+            target_kf=new_kf(obs.target.x, obs.target.y, var),
+            left_kf=None if obs.left.virtual else new_kf(obs.left.x, obs.left.y, var),
+            right_kf=None if obs.right.virtual else new_kf(obs.right.x, obs.right.y, var),
             left_colour=obs.left.colour, right_colour=obs.right.colour,
             first_seen=float(obs.stamp), last_seen=float(obs.stamp),
             seen_reversed=1 if getattr(obs, "reversed", False) else 0,
@@ -371,12 +227,12 @@ class GateTracker:
             # the partner appeared: the track becomes a gate
             tr.kind = TrackKind.GATE
             if tr.left_kf is None:
-                tr.left_kf = _new_kf(obs.left.x, obs.left.y, var)
+                tr.left_kf = new_kf(obs.left.x, obs.left.y, var)
                 tr.left_colour = obs.left.colour
             if tr.right_kf is None:
-                tr.right_kf = _new_kf(obs.right.x, obs.right.y, var)
+                tr.right_kf = new_kf(obs.right.x, obs.right.y, var)
                 tr.right_colour = obs.right.colour
-            tr.target_kf = _new_kf(obs.target.x, obs.target.y, var)
+            tr.target_kf = new_kf(obs.target.x, obs.target.y, var)
             self._event(obs.stamp, tr, "became_gate")
         for kf, sighting in ((tr.left_kf, obs.left), (tr.right_kf, obs.right)):
             if kf is not None and not sighting.virtual:
@@ -422,7 +278,7 @@ class GateTracker:
         tr._aim, tr.aimable = None, True
         if tr.kind != TrackKind.SINGLE:
             return
-        raw = _kf_point(tr.target_kf)
+        raw = kf_point(tr.target_kf)
         cone = tr.anchor
         seed_d = math.hypot(raw.x - cone.x, raw.y - cone.y)
         if seed_d <= 1e-6:
@@ -642,17 +498,6 @@ def _across_the_corridor(grid, gate: Gate) -> bool:
         if abs(wrap_angle(2.0 * (seg - phi))) / 2.0 <= CUT_ALIGN_RAD:
             return True
     return False
-
-
-def _crosses_way(midpoint: Point2D, direction: float, pose: Pose2D) -> bool:
-    """Whether a gate (``midpoint``, legal ``direction``) crosses the way seen from ``pose``
-    (SPEC section 1): its normal within ``GATE_SIGHT_MAX_RAD`` of the line of sight to it."""
-    dx, dy = midpoint.x - pose.x, midpoint.y - pose.y
-    dist = math.hypot(dx, dy)
-    if dist <= 1e-9:
-        return True
-    along = abs(dx * math.cos(direction) + dy * math.sin(direction)) / dist
-    return along > math.cos(GATE_SIGHT_MAX_RAD)
 
 
 def _transform_observation(obs, c: Pose2D):
