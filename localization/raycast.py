@@ -29,11 +29,14 @@ def _occupied_at(field: DistanceField, x: np.ndarray, y: np.ndarray) -> tuple[np
     return occ, inside
 
 
-def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_max: float) -> np.ndarray:
-    """Ranges (m) from ``origin`` (map frame) along ``origin.yaw + angles``; ``inf`` = no hit."""
+def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_max) -> np.ndarray:
+    """Ranges (m) from ``origin`` (map frame) along ``origin.yaw + angles``; ``inf`` = no hit
+    within ``range_max`` (m: one for all rays, or one per ray -- a ray stops marching there,
+    and what it hits before is the same as with a longer reach)."""
     angles = np.asarray(angles, dtype=float)
     dx, dy = np.cos(origin.yaw + angles), np.sin(origin.yaw + angles)
     n = angles.size
+    reach = np.broadcast_to(np.asarray(range_max, dtype=float), (n,))
     out = np.full(n, np.inf)
     t = np.zeros(n)
     last = np.zeros(n)  # length of each ray's previous step: the bisection bracket
@@ -44,7 +47,7 @@ def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_ma
     if occ0[0]:
         out[:] = 0.0
         return out
-    for _ in range(int(4 * range_max / res) + 8):
+    for _ in range(int(4 * float(reach.max(initial=0.0)) / res) + 8):
         if active.size == 0:
             break
         xa = origin.x + t[active] * dx[active]
@@ -62,7 +65,7 @@ def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_ma
                 hi = np.where(m_occ, mid, hi)
                 lo = np.where(m_occ, lo, mid)
             out[ids] = hi
-        gone = hit | ~inside | (t[active] > range_max)
+        gone = hit | ~inside | (t[active] > reach[active])
         keep = ~gone
         active = active[keep]
         if active.size == 0:
@@ -71,7 +74,7 @@ def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_ma
         step = np.maximum(d - margin, min_step)
         last[active] = step
         t[active] += step
-    out[out > range_max] = np.inf
+    out[out > reach] = np.inf
     return out
 
 

@@ -28,6 +28,19 @@ def test_ray_caster_hits_a_wall_at_the_right_range():
     assert math.isinf(short[0])
 
 
+def test_a_reach_per_ray_gives_the_same_hits_and_no_hit_beyond_it():
+    field = DistanceField(asymmetric_room())
+    origin = Pose2D(1.5, 1.2, 0.3)
+    angles = np.linspace(-math.pi, math.pi, 90, endpoint=False)
+    full = cast_rays(field, origin, angles, range_max=12.0)
+    reach = np.where(np.arange(90) % 2 == 0, full + 0.2, np.maximum(full - 0.2, 0.1))
+    reach[~np.isfinite(reach)] = 12.0
+    short = cast_rays(field, origin, angles, range_max=reach)
+    within = np.isfinite(full) & (full <= reach)
+    assert within.sum() >= 40 and (short[within] == full[within]).all()  # bit for bit
+    assert np.isinf(short[~within]).all()
+
+
 def test_simulated_scan_uses_the_lidar_mount():
     occ = np.zeros((40, 100), dtype=bool)
     occ[:, 80] = True
