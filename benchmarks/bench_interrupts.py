@@ -6,7 +6,8 @@ after the process started (uniform, from ``--seed``). A run that ended before it
 counted apart (it is complete anyway). Then each folder is checked: exit status 143;
 summary.json with ``reason: interrupted`` and ``success: false``; mission.png; trajectory.csv
 whose every row is whole and whose last time is the summary's ``sim_time_s``; ticks.jsonl and
-events.jsonl whose every line is JSON; scenario.yaml that loads; and ``cone-mission judge``
+events.jsonl whose every line is JSON and which ends the run with one ``mission_end``
+(``interrupted``); scenario.yaml that loads; and ``cone-mission judge``
 saying INCOMPLETE (exit 3).
 
     python benchmarks/bench_interrupts.py [--runs 20] [--min-s 0.5] [--max-s 20] [--seed 1]
@@ -28,6 +29,16 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import cpu_name  # noqa: E402
+
+
+def _records(path: Path) -> list[dict]:
+    out = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            out.append(json.loads(line))
+        except ValueError:
+            pass
+    return out
 
 
 def check_folder(out: Path) -> list[str]:
@@ -57,6 +68,9 @@ def check_folder(out: Path) -> list[str]:
             except ValueError:
                 problems.append(f"{name}:{number} is not whole")
                 break
+    ends = [e for e in _records(out / "events.jsonl") if e.get("type") == "mission_end"]
+    if [e.get("reason") for e in ends] != ["interrupted"]:
+        problems.append(f"events.jsonl: mission_end records {[e.get('reason') for e in ends]}, not one 'interrupted'")
     try:
         load_scenario(out / "scenario.yaml")
     except ValueError as err:
@@ -94,6 +108,13 @@ def main(argv=None) -> int:
                 proc.send_signal(signal.SIGTERM)
             stdout, stderr = proc.communicate(timeout=600)
             took = time.perf_counter() - t0
+            ended = out / "summary.json"
+            if ended.is_file() and json.loads(ended.read_text(encoding="utf-8")).get("reason") != "interrupted":
+                # the run had ended and written its record; the signal reached the exiting process
+                finished_first += 1
+                print(f"run {i:2d}: finished before its signal at {at:5.1f} s (the signal reached the "
+                      f"exiting process: exit {proc.returncode})")
+                continue
             problems = [] if proc.returncode == 143 else [f"exit {proc.returncode}: {stderr.strip()[-200:]}"]
             if out.is_dir():
                 problems += check_folder(out)
