@@ -114,19 +114,19 @@ class GateTracker:
         return track
 
     def _pair_singles(self, tr: GateTrack, stamp: float) -> GateTrack:
-        """A gate seen one cone at a time: a single-cone track and a single track of the other
-        side that make a gate (``GATE_MIN_WIDTH_M``-``GATE_MAX_WIDTH_M`` apart, crossing the
+        """A gate seen one cone at a time: two confirmed single-cone tracks of opposite sides
+        that make a gate (``GATE_MIN_WIDTH_M``-``GATE_MAX_WIDTH_M`` apart, crossing the
         robot's way as perception pairs cones, :func:`crosses_way`, and, with a map, lying
         across the corridor, :func:`_across_the_corridor`) become one gate track; the
         older keeps its id; it is passed when either was (a single cone of it went by; the gate
         still constrains the path, a one-way door from its exit side). Returns the track that
         holds ``tr``'s cone."""
-        if tr.kind != TrackKind.SINGLE:
-            return tr
+        if tr.kind != TrackKind.SINGLE or not tr.confirmed:
+            return tr  # a tentative track may be a false detection: it pairs once confirmed
         mine = tr.anchor
         best, best_d = None, GATE_MAX_WIDTH_M
         for other in self.tracks:
-            if other is tr or other.kind != TrackKind.SINGLE:
+            if other is tr or other.kind != TrackKind.SINGLE or not other.confirmed:
                 continue
             if (other.left_kf is None) == (tr.left_kf is None):
                 continue  # the same side: no gate

@@ -384,3 +384,14 @@ def test_with_a_map_only_cones_across_the_corridor_pair_into_a_gate():
     tracker.update([_single((2.0, 0.8), "red", 0.0)])
     tracker.update([_single((2.0, -0.8), "yellow", 1.0, partner_offset=0.9)])
     assert [t.kind for t in tracker.tracks] == ["gate"]
+
+
+def test_a_tentative_single_pairs_only_once_confirmed():
+    """A false detection makes a tentative track: it never pairs a real cone into a gate."""
+    tracker = GateTracker(TrackParams(confirm_after=3))
+    tracker.observe_robot(0.0, Pose2D(-1.0, 0.0, 0.0))
+    tracker.update([_single((2.0, 0.8), "red", s) for s in (0.0, 0.2, 0.4)])
+    tracker.update([_single((2.0, -0.8), "yellow", 0.6, partner_offset=0.9)])  # once: maybe a phantom
+    assert [t.kind for t in tracker.tracks] == ["single", "single"]
+    tracker.update([_single((2.0, -0.8), "yellow", s, partner_offset=0.9) for s in (0.8, 1.0)])
+    assert [t.kind for t in tracker.tracks] == ["gate"]
