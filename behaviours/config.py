@@ -133,6 +133,16 @@ class RelocalizeConfig:
     retry_std_yaw_rad: float = 0.3
     trusted_prior_m: float = 3.0  # "near the prior": the current estimate within this
     recheck_window_s: float = 30.0  # a loss this soon after relocalizing: that one is not trusted
+    # A global attempt after one that failed drives a straight *leg* instead of the circle: in a
+    # building with look-alike places (a corridor and its twin) a few metres of new view is
+    # what tells them apart. Turn to the freest heading of the scan, drive at most leg_m, no
+    # closer than leg_wall_margin_m to the scan's hits, stopping leg_cone_margin_m before any
+    # known cone it would pass (SPEC 1); shorter than leg_min_m: the circle instead.
+    leg_m: float = 3.0
+    leg_min_m: float = 1.0
+    leg_speed_m_s: float = 0.2
+    leg_wall_margin_m: float = 0.4
+    leg_cone_margin_m: float = 0.3
 
 
 @dataclass(frozen=True)

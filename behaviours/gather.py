@@ -83,19 +83,21 @@ class GatherKidnap(MissionBehaviour):
 
 
 class GatherScan(MissionBehaviour):
-    """The free distance around the robot (m) from the latest scan; None without a scan.
+    """The free distance around the robot (m) from the latest scan, overall and per heading
+    (:class:`~behaviours.robot.ScanSummary`); None / () without a scan.
 
     Blackboard:
         reads: none
-        writes: ``clearance_m``
+        writes: ``clearance_m``, ``free_m``
     """
 
     NAME = "gather scan"
-    WRITES = ("clearance_m",)
+    WRITES = ("clearance_m", "free_m")
 
     def update(self) -> Status:
         summary = self.robot.scan_summary()
         self.bb.clearance_m = None if summary is None else float(summary.clearance)
+        self.bb.free_m = () if summary is None else tuple(float(v) for v in summary.free_m)
         return Status.SUCCESS
 
 

@@ -31,25 +31,33 @@ from planning.rules import Cone
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone passes only while within this distance
 
 
+def straight_room(pose: Pose2D, heading: float, distance_m: float, cones: Iterable[Cone],
+                  margin_m: float = 0.15, pass_radius_m: float = PASS_RADIUS_M) -> float:
+    """How far (m, at most ``distance_m``) the robot at ``pose`` may drive straight along the map
+    heading ``heading`` (rad) without passing any of ``cones`` (map frame).
+
+    A cone ``s`` m ahead along the direction of motion and within ``pass_radius_m`` sideways
+    goes from ahead to behind once the robot has driven ``s`` m -- a pass (SPEC section 1; the
+    rule counts motion in any direction). The room ends ``margin_m`` before the nearest such
+    cone (the estimate and the judge's hysteresis); cones behind never pass."""
+    room = float(distance_m)
+    hx, hy = math.cos(heading), math.sin(heading)
+    for cone in cones:
+        dx, dy = cone.x - pose.x, cone.y - pose.y
+        ahead = dx * hx + dy * hy
+        lateral = abs(dx * hy - dy * hx)
+        if ahead <= -margin_m or lateral > pass_radius_m + margin_m:
+            continue
+        room = min(room, ahead - margin_m)
+    return max(room, 0.0)
+
+
 def backup_room(pose: Pose2D, distance_m: float, cones: Iterable[Cone], margin_m: float = 0.15,
                 pass_radius_m: float = PASS_RADIUS_M) -> float:
     """How far (m, at most ``distance_m``) the robot at ``pose`` may back up straight (along its
-    -x axis) without passing any of ``cones`` (map frame).
-
-    Backing up, the direction of motion is -heading: a cone at ``s`` m behind the robot
-    (along -heading) and within ``pass_radius_m`` sideways goes from ahead to behind once the
-    robot has backed ``s`` m -- a pass. The room ends ``margin_m`` before the nearest such
-    cone (the estimate and the judge's hysteresis); cones beside or ahead never pass."""
-    room = float(distance_m)
-    hx, hy = math.cos(pose.yaw), math.sin(pose.yaw)
-    for cone in cones:
-        dx, dy = cone.x - pose.x, cone.y - pose.y
-        behind = -(dx * hx + dy * hy)  # along the direction of motion (-heading)
-        lateral = abs(dx * hy - dy * hx)
-        if behind <= -margin_m or lateral > pass_radius_m + margin_m:
-            continue
-        room = min(room, behind - margin_m)
-    return max(room, 0.0)
+    -x axis) without passing any of ``cones`` (map frame): :func:`straight_room` along -heading;
+    cones beside or ahead never pass."""
+    return straight_room(pose, pose.yaw + math.pi, distance_m, cones, margin_m, pass_radius_m)
 
 
 def known_cones(tracks: Sequence, cones: Sequence[Cone], gates: Sequence) -> list[Cone]:

@@ -9,8 +9,10 @@ from typing import Optional
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from behaviours.robot import ServiceCall
+from behaviours.recovery import known_cones, straight_room
+from behaviours.robot import CallStatus, Manoeuvres, ServiceCall
 from localization.health import HEALTH_THRESHOLD
+from planning.geometry import wrap_angle
 
 
 class Phase(Enum):
@@ -42,8 +44,17 @@ class Relocalize(MissionBehaviour):
     One attempt: ask the backend for a re-initialisation (bounded by ``request_timeout_s``),
     then the seed's manoeuvre -- a circle of radius ``circle_radius_m`` at
     ``circle_speed_m_s`` (one full turn) where the scan shows room for it and no known cone
-    is within ``cone_clear_m`` (the circle would pass it), otherwise one turn in place -- then stand still for ``pause_fraction`` of the manoeuvre's time to look for
-    cones. Which re-initialisation (:class:`AttemptKind`):
+    is within ``cone_clear_m`` (the circle would pass it), otherwise one turn in place -- then
+    stand still for ``pause_fraction`` of the circle's time to look for cones. A global attempt
+    after a failed one drives a **leg** instead where the backend has
+    :class:`~behaviours.robot.Manoeuvres`: a circle of 0.2 m shows a look-alike place (a
+    corridor and its twin, which a global match cannot tell apart) nothing new, a few metres
+    do. The leg turns in place to the freest heading of the scan (``free_m``; after a leg,
+    the headings ahead first, so that legs do not shuttle), then drives straight at most
+    ``leg_m``, ``leg_wall_margin_m`` short of the scan's hits and ``leg_cone_margin_m`` short of
+    any known cone it would pass (:func:`~behaviours.recovery.straight_room`); the behavior
+    server's collision check stops it short of anything sensed. Less than ``leg_min_m`` of
+    room: the circle. Which re-initialisation (:class:`AttemptKind`):
 
     * a loss of health with no sensed kidnap (``kidnap_sensed`` False) and not within
       ``recheck_window_s`` of the last success has a trusted *prior*, the estimate when the
@@ -62,12 +73,14 @@ class Relocalize(MissionBehaviour):
     reason ``localization_lost`` instead of driving blind) and holds the robot still.
 
     Blackboard:
-        reads: ``lost``, ``clearance_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``, ``known_cones``
+        reads: ``lost``, ``clearance_m``, ``free_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``,
+        ``known_cones``, ``known_gates``
         writes: ``relocalization_done``, ``relocalization_failed``
     """
 
     NAME = "relocalize"
-    READS = ("lost", "clearance_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones")
+    READS = ("lost", "clearance_m", "free_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones",
+             "known_gates")
     WRITES = ("relocalization_done", "relocalization_failed")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -82,6 +95,10 @@ class Relocalize(MissionBehaviour):
         self.prior = None
         self.kind = AttemptKind.GLOBAL
         self.attempt_started = 0.0
+        self.leg: Optional[tuple[float, float]] = None  # (turn rad, distance m) of the leg
+        self.leg_call: Optional[ServiceCall] = None
+        self.leg_step = ""  # "turn" | "drive"
+        self.last_mode = ""
 
     # -- manoeuvre geometry ----------------------------------------------------------
     def room_for_circle(self) -> bool:
@@ -102,11 +119,52 @@ class Relocalize(MissionBehaviour):
         cones = [c for track in self.bb.gate_tracks for c in track.cones] + list(self.bb.known_cones)
         return any(math.hypot(c.x - p.x, c.y - p.y) <= reach_m for c in cones)
 
+    def cones_passed_by(self, heading: float, distance_m: float) -> float:
+        """:func:`straight_room` from the estimate along map heading ``heading`` past every
+        known cone (m, at most ``distance_m``)."""
+        cfg = self.config.relocalize
+        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates)
+        return straight_room(self.bb.pose.pose, heading, distance_m, cones, cfg.leg_cone_margin_m)
+
+    def choose_leg(self) -> Optional[tuple[float, float]]:
+        """(turn in place rad, distance m) of the leg, or None: no Manoeuvres, no scan, no
+        estimate, or less than ``leg_min_m`` of room on every heading."""
+        cfg = self.config.relocalize
+        free = self.bb.free_m
+        if not isinstance(self.robot, Manoeuvres) or not free or self.bb.pose is None or cfg.leg_m <= 0.0:
+            return None
+        yaw = self.bb.pose.pose.yaw
+        options = []
+        for k, f in enumerate(free):
+            turn = wrap_angle(2.0 * math.pi * k / len(free))
+            room = min(cfg.leg_m, f - cfg.robot_radius_m - cfg.leg_wall_margin_m)
+            if room >= cfg.leg_min_m:
+                room = min(room, self.cones_passed_by(yaw + turn, room))
+            if room >= cfg.leg_min_m:
+                options.append((room, -abs(turn), turn))
+        if self.last_mode == "leg":  # go on rather than back: the body's +x is the last leg's heading
+            ahead = [o for o in options if abs(o[2]) <= math.pi / 2.0 + 1e-9]
+            options = ahead or options
+        if not options:
+            return None
+        room, _, turn = max(options)
+        return turn, room
+
     def manoeuvre_time(self) -> float:
+        """Planned duration (s) of the manoeuvre: the circle, the turn, or the leg."""
         cfg = self.config.relocalize
         if self.mode == "circle":
             return 2.0 * math.pi * cfg.circle_radius_m / max(cfg.circle_speed_m_s, 1e-6)
+        if self.mode == "leg" and self.leg is not None:
+            return abs(self.leg[0]) / max(cfg.turn_rate_rad_s, 1e-6) + self.leg[1] / max(cfg.leg_speed_m_s, 1e-6)
         return 2.0 * math.pi / max(cfg.turn_rate_rad_s, 1e-6)
+
+    def pause_time(self) -> float:
+        """Standing still after the manoeuvre (s): ``pause_fraction`` of the circle's time, or of
+        the turn's when there was no room for a circle."""
+        cfg = self.config.relocalize
+        circle = 2.0 * math.pi * cfg.circle_radius_m / max(cfg.circle_speed_m_s, 1e-6)
+        return cfg.pause_fraction * (self.manoeuvre_time() if self.mode == "turn" else circle)
 
     def command(self) -> None:
         cfg = self.config.relocalize
@@ -172,10 +230,49 @@ class Relocalize(MissionBehaviour):
         return Status.RUNNING
 
     def _begin_motion(self) -> None:
-        self.mode = "circle" if self.room_for_circle() else "turn"
+        self.leg = self.choose_leg() if self.kind is AttemptKind.GLOBAL and self.attempt >= 2 else None
+        self.mode = "leg" if self.leg is not None else ("circle" if self.room_for_circle() else "turn")
+        self.last_mode = self.mode
         self.phase = Phase.MOVE
-        self.phase_end = self.now() + self.manoeuvre_time()
-        self.context.event("relocalize_manoeuvre", mode=self.mode, attempt=self.attempt, kind=str(self.kind))
+        # the leg's calls carry their own allowances; this bound is a backstop
+        slack = 10.0 if self.mode == "leg" else 0.0
+        self.phase_end = self.now() + self.manoeuvre_time() + slack
+        extra = {}
+        if self.leg is not None:
+            extra = {"turn_rad": round(self.leg[0], 4), "distance_m": round(self.leg[1], 3)}
+            self._leg_call("turn" if abs(self.leg[0]) > 1e-3 else "drive")
+        self.context.event("relocalize_manoeuvre", mode=self.mode, attempt=self.attempt, kind=str(self.kind),
+                           **extra)
+
+    def _leg_call(self, step: str) -> None:
+        """Start the leg's turn or its drive on the behavior server."""
+        cfg = self.config.relocalize
+        turn, distance = self.leg
+        self.leg_step = step
+        allowance = (abs(turn) / max(cfg.turn_rate_rad_s, 1e-6) if step == "turn"
+                     else distance / max(cfg.leg_speed_m_s, 1e-6)) + 5.0
+        try:
+            if step == "turn":
+                self.leg_call = self.robot.spin(turn, allowance)
+            else:
+                self.leg_call = self.robot.drive_on_heading(distance, cfg.leg_speed_m_s, allowance)
+        except Exception as err:  # a failing behavior server is logged; the leg ends there
+            self.leg_call = None
+            self.context.event("service_failed", service=f"relocalize leg {step}", error=str(err))
+
+    def _leg_running(self) -> bool:
+        """Advance the leg: turn, then drive; False once it is over (done, failed or cut short)."""
+        call = self.leg_call
+        if call is None:
+            return False
+        if not call.done:
+            return True
+        if call.status is CallStatus.FAILED:
+            self.context.event("relocalize_leg_stopped", step=self.leg_step, error=call.error)
+        if self.leg_step == "turn" and call.status is CallStatus.SUCCEEDED:
+            self._leg_call("drive")
+            return self.leg_call is not None
+        return False
 
     def update(self) -> Status:
         cfg = self.config.relocalize
@@ -208,13 +305,16 @@ class Relocalize(MissionBehaviour):
                 self.feedback_message = "waiting for the relocalization service"
                 return Status.RUNNING
         if self.phase is Phase.MOVE:
-            if now < self.phase_end:
-                self.command()
+            moving = self._leg_running() if self.mode == "leg" else True
+            if moving and now < self.phase_end:
+                if self.mode != "leg":
+                    self.command()
                 self.feedback_message = f"attempt {self.attempt}: {self.mode}"
                 return Status.RUNNING
             self.robot.stop()
+            self.leg_call = None
             self.phase = Phase.PAUSE
-            self.phase_end = now + cfg.pause_fraction * self.manoeuvre_time()
+            self.phase_end = now + self.pause_time()
         if self.phase is Phase.PAUSE:
             self.robot.stop()
             if now < self.phase_end:

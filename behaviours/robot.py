@@ -103,10 +103,15 @@ class ScanSummary:
     """What the manoeuvres need of the lidar: free distance around the robot (m).
 
     clearance: smallest valid range in the whole scan, measured from the robot centre.
+    free_m: free distance (m, from the robot centre) of a strip the robot's width along each of
+            :data:`~localization.scan.FREE_HEADINGS` directions in base_link, k * 2 pi / n
+            counter-clockwise from ahead (:func:`localization.scan.free_distances`); empty
+            when the backend does not say.
     """
 
     clearance: float
     stamp: float = 0.0
+    free_m: tuple = ()
 
 
 @dataclass

@@ -127,3 +127,24 @@ def beam_endpoints_base(scan: Scan, max_beams: Optional[int] = None,
     pts[:, 0] = sp.x + r * np.cos(a)
     pts[:, 1] = sp.y + r * np.sin(a)
     return pts, r
+
+
+FREE_HEADINGS = 16  # directions of :func:`free_distances`: every 22.5 degrees from base_link's +x
+STRIP_MARGIN_M = 0.1  # the free strip is the robot's radius plus this on each side (m)
+
+
+def free_distances(points_base: np.ndarray, half_width: float, range_max: float,
+                   n_headings: int = FREE_HEADINGS) -> tuple[float, ...]:
+    """How far (m, from the robot centre) a strip ``2 * half_width`` wide is free of scan hits
+    along each of ``n_headings`` directions ``k * 2 pi / n_headings`` in base_link (k = 0 ahead,
+    counter-clockwise). ``points_base``: (m, 2) hits in base_link; a direction with no hit in
+    its strip is free to ``range_max`` (a beam with no echo is no obstacle)."""
+    pts = np.asarray(points_base, dtype=float).reshape(-1, 2)
+    out = []
+    for k in range(int(n_headings)):
+        a = 2.0 * math.pi * k / n_headings
+        along = pts[:, 0] * math.cos(a) + pts[:, 1] * math.sin(a)
+        lateral = np.abs(-pts[:, 0] * math.sin(a) + pts[:, 1] * math.cos(a))
+        inside = (along > 0.0) & (lateral <= half_width)
+        out.append(float(min(range_max, along[inside].min())) if inside.any() else float(range_max))
+    return tuple(out)

@@ -36,6 +36,7 @@ class DriveOnlyRobot:
     localized: bool = True
     lifted: bool = False
     clearance: Optional[float] = 3.0
+    free: tuple = ()  # ScanSummary.free_m: free distance (m) per heading, () = not said
     service_mode: str = "succeed"  # succeed | fail | hang | raise (clear costmap + relocalize)
     integrate_motion: bool = True
     goals: dict[int, GoalRecord] = field(default_factory=dict)
@@ -120,7 +121,7 @@ class DriveOnlyRobot:
         return self.lifted
 
     def scan_summary(self) -> Optional[ScanSummary]:
-        return None if self.clearance is None else ScanSummary(self.clearance, self.t)
+        return None if self.clearance is None else ScanSummary(self.clearance, self.t, self.free)
 
     def take_gate_observations(self) -> list[GateObservation]:
         out, self._observations = self._observations, []

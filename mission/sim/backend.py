@@ -34,7 +34,7 @@ import numpy as np
 
 from behaviours.robot import (CallStatus, GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                            ServiceCall)
-from localization.scan import Scan
+from localization.scan import STRIP_MARGIN_M, Scan, free_distances
 from localization.se2 import between
 from mission.scenario import Kidnap, Scenario
 from mission.sim.camera import GeometricCamera
@@ -479,7 +479,8 @@ class SimBackend:
             return None
         cached = self._scan_summary
         if cached is None or cached[0] is not s:  # one summary per scan (the tree asks every tick)
-            cached = self._scan_summary = (s, ScanSummary(clearance=s.clearance(), stamp=s.stamp))
+            free = free_distances(s.points_base(), self.params.base.radius + STRIP_MARGIN_M, s.range_max)
+            cached = self._scan_summary = (s, ScanSummary(clearance=s.clearance(), stamp=s.stamp, free_m=free))
         return cached[1]
 
     def take_gate_observations(self) -> list[GateObservation]:

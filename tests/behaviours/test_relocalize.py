@@ -185,3 +185,101 @@ def test_relocalizing_is_bounded_in_time():
     assert statuses[-1] == Status.RUNNING and blackboard.read("relocalization_failed") is True
     lost = next(e for e in events if e["type"] == "localization_lost")
     assert lost["t"] == pytest.approx(20.0, abs=0.2)
+
+
+# -- the leg: a global attempt after a failed one drives a few metres of new view -------------
+
+from planning.rules import Cone  # noqa: E402
+from tests.scripted_robot import DriveOnlyRobot  # noqa: E402
+
+
+def free_at(best_k: int, best_m: float, other_m: float = 0.6, n: int = 16) -> tuple:
+    return tuple(best_m if k == best_k else other_m for k in range(n))
+
+
+def run_legs(node, robot, seconds=60.0, dt=0.1, cones=()):
+    """Lost all along after a sensed kidnap (every attempt global); the estimate is the truth."""
+    statuses = []
+    for _ in range(int(seconds / dt)):
+        set_bb(lost=True, clearance_m=robot.clearance, free_m=robot.free, kidnap_sensed=True,
+               known_cones=tuple(cones), pose=PoseEstimate(robot.pose, 0.2, False, robot.t))
+        statuses.append(tick_behaviour(node, robot, dt=dt))
+        if statuses[-1] != Status.RUNNING:
+            break
+    return statuses
+
+
+def legs(robot):
+    return [(name, args) for name, args, _ in robot.manoeuvres]
+
+
+def test_a_second_global_attempt_drives_a_leg_along_the_freest_heading():
+    robot, events = ScriptedRobot(clearance=2.0, free=free_at(4, 8.0)), []  # k = 4: 90 deg, left
+    node = make(robot, events, max_attempts=2, time_limit_s=200.0)
+    statuses = run_legs(node, robot)
+    assert statuses[-1] == Status.RUNNING and blackboard.read("relocalization_failed") is True
+    modes = [e["mode"] for e in events if e["type"] == "relocalize_manoeuvre"]
+    assert modes == ["circle", "leg"], "the first attempt circles, the next one drives a leg"
+    (spin, spin_args), (drive, drive_args) = legs(robot)
+    assert spin == "spin" and spin_args[0] == pytest.approx(math.pi / 2)
+    assert drive == "drive_on_heading" and drive_args[:2] == (pytest.approx(3.0), pytest.approx(0.2))
+    # the robot went 3 m to its left (the scripted base integrates the manoeuvres)
+    assert robot.pose.y == pytest.approx(3.0, abs=0.1) and abs(robot.pose.x) < 0.1
+
+
+def test_the_leg_ends_short_of_the_scans_hits_and_of_a_cone_it_would_pass():
+    # 2.4 m free ahead: 2.4 - 0.175 (radius) - 0.4 (wall margin) = 1.825 m
+    robot = ScriptedRobot(clearance=2.0, free=free_at(0, 2.4))
+    node = make(robot, max_attempts=2, time_limit_s=200.0, cone_clear_m=0.0)
+    run_legs(node, robot)
+    drive = [args for name, args in legs(robot) if name == "drive_on_heading"]
+    assert drive[0][0] == pytest.approx(1.825)
+    # a cone 2.0 m ahead of where the leg starts and 1 m aside would be passed: stop 0.3 m before it
+    robot = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0))
+    node = make(robot, max_attempts=2, time_limit_s=200.0, cone_clear_m=0.0)
+    run_legs(node, robot, cones=[Cone(2.0, 1.0, "red")])
+    drive = [args for name, args in legs(robot) if name == "drive_on_heading"]
+    assert drive[0][0] == pytest.approx(1.7, abs=0.02)
+
+
+def test_no_leg_without_room_or_without_a_behavior_server():
+    robot, events = ScriptedRobot(clearance=2.0, free=free_at(0, 1.2)), []  # 0.625 m of room
+    node = make(robot, events, max_attempts=2, time_limit_s=200.0)
+    run_legs(node, robot)
+    assert [e["mode"] for e in events if e["type"] == "relocalize_manoeuvre"] == ["circle", "circle"]
+    assert legs(robot) == []
+    robot, events = DriveOnlyRobot(clearance=2.0, free=free_at(0, 8.0)), []
+    node = make(robot, events, max_attempts=2, time_limit_s=200.0)
+    run_legs(node, robot)
+    assert [e["mode"] for e in events if e["type"] == "relocalize_manoeuvre"] == ["circle", "circle"]
+
+
+def test_after_a_leg_the_next_one_goes_on_rather_than_back():
+    free = tuple(6.0 if k == 8 else 2.5 if k == 0 else 0.6 for k in range(16))  # behind 6 m, ahead 2.5 m
+    robot, events = ScriptedRobot(clearance=2.0, free=free), []
+    node = make(robot, events, max_attempts=3, time_limit_s=200.0)
+    run_legs(node, robot, seconds=90.0)
+    turns = [abs(args[0]) for name, args in legs(robot) if name == "spin"]
+    drives = [name for name, _ in legs(robot) if name == "drive_on_heading"]
+    assert turns == [pytest.approx(math.pi)], "first leg: the freest (behind); second: straight on, no turn"
+    assert len(drives) == 2
+
+
+def test_a_leg_that_the_behavior_server_stops_ends_the_manoeuvre_and_the_attempt_goes_on():
+    robot, events = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0), manoeuvre_mode="fail"), []
+    node = make(robot, events, max_attempts=2, time_limit_s=200.0)
+    statuses = run_legs(node, robot)
+    assert blackboard.read("relocalization_failed") is True and statuses[-1] == Status.RUNNING
+    stopped = [e for e in events if e["type"] == "relocalize_leg_stopped"]
+    assert stopped and stopped[0]["step"] == "drive"
+
+
+def test_preempting_a_leg_ends_the_running_manoeuvre():
+    robot = ScriptedRobot(clearance=2.0, free=free_at(4, 8.0))
+    node = make(robot, max_attempts=3, time_limit_s=200.0)
+    run_legs(node, robot, seconds=CIRCLE_S * 4 / 3 + 4.0)  # into the second attempt's leg
+    running = [call for _, _, call in robot.manoeuvres if not call.done]
+    assert running, "a leg manoeuvre is under way"
+    node.stop(Status.INVALID)
+    assert all(call.done for _, _, call in robot.manoeuvres)
+    assert robot.last_command() == (0.0, 0.0)
