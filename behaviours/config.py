@@ -143,6 +143,7 @@ class RelocalizeConfig:
     leg_speed_m_s: float = 0.2
     leg_wall_margin_m: float = 0.4
     leg_cone_margin_m: float = 0.3
+    leg_fresh_s: float = 1.0  # while driving, camera sightings this recent can stop the leg
 
 
 @dataclass(frozen=True)

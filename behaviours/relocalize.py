@@ -13,6 +13,7 @@ from behaviours.recovery import known_cones, straight_room
 from behaviours.robot import CallStatus, Manoeuvres, ServiceCall
 from localization.health import HEALTH_THRESHOLD
 from planning.geometry import wrap_angle
+from planning.rules import Cone
 
 
 class Phase(Enum):
@@ -52,9 +53,11 @@ class Relocalize(MissionBehaviour):
     do. The leg turns in place to the freest heading of the scan (``free_m``; after a leg,
     the headings ahead first, so that legs do not shuttle), then drives straight at most
     ``leg_m``, ``leg_wall_margin_m`` short of the scan's hits and ``leg_cone_margin_m`` short of
-    any known cone it would pass (:func:`~behaviours.recovery.straight_room`); the behavior
-    server's collision check stops it short of anything sensed. Less than ``leg_min_m`` of
-    room: the circle. Which re-initialisation (:class:`AttemptKind`):
+    any cone it would pass (:func:`~behaviours.recovery.straight_room`: the cones the tree knows
+    and those of the pending camera observations, placed with the estimate); while it drives,
+    a cone seen in the last ``leg_fresh_s`` that the rest of the leg would pass stops it there.
+    The behavior server's collision check stops it short of anything sensed. Less than
+    ``leg_min_m`` of room: the circle. Which re-initialisation (:class:`AttemptKind`):
 
     * a loss of health with no sensed kidnap (``kidnap_sensed`` False) and not within
       ``recheck_window_s`` of the last success has a trusted *prior*, the estimate when the
@@ -74,13 +77,13 @@ class Relocalize(MissionBehaviour):
 
     Blackboard:
         reads: ``lost``, ``clearance_m``, ``free_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``,
-        ``known_cones``, ``known_gates``
+        ``known_cones``, ``known_gates``, ``observations``
         writes: ``relocalization_done``, ``relocalization_failed``
     """
 
     NAME = "relocalize"
     READS = ("lost", "clearance_m", "free_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones",
-             "known_gates")
+             "known_gates", "observations")
     WRITES = ("relocalization_done", "relocalization_failed")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -98,6 +101,7 @@ class Relocalize(MissionBehaviour):
         self.leg: Optional[tuple[float, float]] = None  # (turn rad, distance m) of the leg
         self.leg_call: Optional[ServiceCall] = None
         self.leg_step = ""  # "turn" | "drive"
+        self.leg_origin = None  # the estimate where the drive began
         self.last_mode = ""
 
     # -- manoeuvre geometry ----------------------------------------------------------
@@ -119,12 +123,29 @@ class Relocalize(MissionBehaviour):
         cones = [c for track in self.bb.gate_tracks for c in track.cones] + list(self.bb.known_cones)
         return any(math.hypot(c.x - p.x, c.y - p.y) <= reach_m for c in cones)
 
-    def cones_passed_by(self, heading: float, distance_m: float) -> float:
-        """:func:`straight_room` from the estimate along map heading ``heading`` past every
-        known cone (m, at most ``distance_m``)."""
+    def cones_passed_by(self, heading: float, distance_m: float, seen_since: float = -math.inf) -> float:
+        """:func:`straight_room` from the estimate along map heading ``heading`` (m, at most
+        ``distance_m``) past every cone known to the tree and every real cone of the pending
+        observations stamped at or after ``seen_since`` (map frame, placed with the estimate)."""
         cfg = self.config.relocalize
         cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates)
+        for obs in self.bb.observations:
+            if obs.stamp >= seen_since:
+                cones += [Cone(c.x, c.y, c.colour) for c in (obs.left, obs.right) if not c.virtual]
         return straight_room(self.bb.pose.pose, heading, distance_m, cones, cfg.leg_cone_margin_m)
+
+    def leg_blocked(self) -> bool:
+        """While the leg drives: a cone seen in the last ``leg_fresh_s`` that the rest of the leg
+        (the planned distance less the distance the estimate moved) would pass."""
+        cfg = self.config.relocalize
+        estimate = self.bb.pose
+        if self.leg_step != "drive" or estimate is None or self.leg_origin is None:
+            return False
+        left = self.leg[1] - estimate.pose.distance_to(self.leg_origin)
+        if left <= 0.0:
+            return False
+        room = self.cones_passed_by(estimate.pose.yaw, left, seen_since=self.now() - cfg.leg_fresh_s)
+        return room < left - 1e-6
 
     def choose_leg(self) -> Optional[tuple[float, float]]:
         """(turn in place rad, distance m) of the leg, or None: no Manoeuvres, no scan, no
@@ -249,6 +270,7 @@ class Relocalize(MissionBehaviour):
         cfg = self.config.relocalize
         turn, distance = self.leg
         self.leg_step = step
+        self.leg_origin = None if self.bb.pose is None else self.bb.pose.pose
         allowance = (abs(turn) / max(cfg.turn_rate_rad_s, 1e-6) if step == "turn"
                      else distance / max(cfg.leg_speed_m_s, 1e-6)) + 5.0
         try:
@@ -266,6 +288,10 @@ class Relocalize(MissionBehaviour):
         if call is None:
             return False
         if not call.done:
+            if self.leg_blocked():
+                self.robot.stop()  # ends the manoeuvre
+                self.context.event("relocalize_leg_stopped", step=self.leg_step, error="a cone ahead")
+                return False
             return True
         if call.status is CallStatus.FAILED:
             self.context.event("relocalize_leg_stopped", step=self.leg_step, error=call.error)

@@ -283,3 +283,41 @@ def test_preempting_a_leg_ends_the_running_manoeuvre():
     node.stop(Status.INVALID)
     assert all(call.done for _, _, call in robot.manoeuvres)
     assert robot.last_command() == (0.0, 0.0)
+
+
+def _sighting_ahead(x: float, stamp: float):
+    from perception.observation import ConeSighting, GateObservation
+    from planning.geometry import Point2D
+
+    left, right = ConeSighting(x, 0.6, "red"), ConeSighting(x, 0.6, "yellow", virtual=True)
+    return GateObservation(stamp, Point2D(x, 0.0), 0.0, left, right, distance=x)
+
+
+def test_a_cone_the_camera_sees_shortens_the_leg_and_one_seen_while_driving_stops_it():
+    # a pending observation of a red cone 2.5 m ahead: the leg is planned to stop 0.3 m before it
+    robot = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0))
+    node = make(robot, max_attempts=2, time_limit_s=200.0, cone_clear_m=0.0)
+    statuses = []
+    for _ in range(600):
+        set_bb(lost=True, clearance_m=2.0, free_m=robot.free, kidnap_sensed=True,
+               observations=(_sighting_ahead(2.5, 0.0),), pose=PoseEstimate(robot.pose, 0.2, False, robot.t))
+        statuses.append(tick_behaviour(node, robot))
+        if statuses[-1] != Status.RUNNING:
+            break
+    drive = [args for name, args in legs(robot) if name == "drive_on_heading"]
+    assert drive[0][0] == pytest.approx(2.2, abs=0.02)
+    # nothing seen when the leg is planned; a cone turns up ahead (1.2 m) while it drives: it stops
+    robot, events = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0)), []
+    node = make(robot, events, max_attempts=2, time_limit_s=200.0, cone_clear_m=0.0)
+    seen = ()
+    for _ in range(600):
+        driving = any(name == "drive_on_heading" and not call.done for name, _, call in robot.manoeuvres)
+        if driving and not seen and robot.pose.x > 0.5:
+            seen = (_sighting_ahead(robot.pose.x + 1.2, robot.t),)
+        set_bb(lost=True, clearance_m=2.0, free_m=robot.free, kidnap_sensed=True, observations=seen,
+               pose=PoseEstimate(robot.pose, 0.2, False, robot.t))
+        if tick_behaviour(node, robot) != Status.RUNNING:
+            break
+    stopped = [e for e in events if e["type"] == "relocalize_leg_stopped"]
+    assert stopped and stopped[0]["error"] == "a cone ahead"
+    assert 0.5 < robot.pose.x < 1.0, "stopped at once, well before the cone"
