@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from localization.scan import Scan, beam_endpoints_base, valid_beams
 from planning.geometry import Pose2D
@@ -26,3 +27,19 @@ def test_scan_points_and_clearance_use_the_rule_and_the_sensor_pose():
     assert scan.clearance() == 1.0
     empty = Scan(np.full(3, np.inf), angle_min=0.0, angle_increment=0.1)
     assert empty.clearance() == math.inf and empty.points_base().shape == (0, 2)
+
+
+def test_free_distances_per_heading_of_a_robot_wide_strip():
+    from localization.scan import free_distances
+
+    # a wall 2 m ahead (x = 2), a post 1 m to the left but 0.5 m aside of the +y strip's axis
+    wall = np.column_stack([np.full(41, 2.0), np.linspace(-2.0, 2.0, 41)])
+    post = np.array([[0.5, 1.0]])
+    free = free_distances(np.vstack([wall, post]), half_width=0.3, range_max=12.0, n_headings=4)
+    assert free[0] == pytest.approx(2.0)          # ahead: the wall
+    assert free[1] == pytest.approx(12.0)         # left: the post is 0.5 m aside, outside the strip
+    assert free[2] == pytest.approx(12.0)         # behind: nothing, free to range_max
+    assert free[3] == pytest.approx(12.0)
+    free = free_distances(np.vstack([wall, post]), half_width=0.6, range_max=12.0, n_headings=4)
+    assert free[1] == pytest.approx(1.0)          # a wider strip meets the post
+    assert free_distances(np.empty((0, 2)), 0.3, 8.0, n_headings=3) == (8.0, 8.0, 8.0)
