@@ -7,7 +7,11 @@ mission tree has decorators (its own ClockTimeout becomes ``PassThrough``), and 
 behaviour a leaf that does one checked blackboard read (a py_trees ``Client`` with READ access)
 and returns the status its mission twin has after the mission's tick, so that the bare tree ticks
 the same path through the same shape. The bare tree is ticked right after every mission tick,
-so both see the same machine load.
+so both see the same machine load, and the way the runner ticks the mission tree: without
+visitors or tick handlers that is the root's ``tick_once()``, not ``BehaviourTree.tick()``, whose
+two walks over every node for visitors would cost the bare tree alone about a fifth of its tick.
+A second bare copy ticked with ``BehaviourTree.tick()`` is timed too, for comparison with the
+figures measured that way before.
 
 Prints, with the machine: ticks, node count, the mean cost per tick of both (CPU time of this
 process, ``time.process_time``, and wall time), and the ratio mission / bare (target <= 1.5).
@@ -71,9 +75,19 @@ def bare_copy(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviou
     return _Replay(name, node)
 
 
+def tick_like_runner(tree: py_trees.trees.BehaviourTree) -> None:
+    """Tick ``tree`` as :meth:`MissionRunner._tick_tree` ticks the mission tree."""
+    if tree.visitors or tree.pre_tick_handlers or tree.post_tick_handlers:
+        tree.tick()
+    else:
+        tree.root.tick_once()
+        tree.count += 1
+
+
 class _TimedRunner(runner_mod.MissionRunner):
     """MissionRunner that times each tick and, right after it, ticks the bare tree once (so
-    both see the same machine load) and times that too."""
+    both see the same machine load; the same way as the mission tree) and times that too,
+    then a second bare copy with ``BehaviourTree.tick()``."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -81,16 +95,22 @@ class _TimedRunner(runner_mod.MissionRunner):
         self.wall: list[float] = []
         self.bare_cpu: list[float] = []
         self.bare_wall: list[float] = []
+        self.std_cpu: list[float] = []
         self.bare = py_trees.trees.BehaviourTree(bare_copy(self.root))
         self.bare.setup(timeout=5.0)
+        self.bare_std = py_trees.trees.BehaviourTree(bare_copy(self.root))
+        self.bare_std.setup(timeout=5.0)
 
     def tick(self):
         w0, c0 = time.perf_counter(), time.process_time()
         out = super().tick()
         c1, w1 = time.process_time(), time.perf_counter()
-        self.bare.tick()
-        self.bare_cpu.append(time.process_time() - c1)
-        self.bare_wall.append(time.perf_counter() - w1)
+        tick_like_runner(self.bare)
+        c2, w2 = time.process_time(), time.perf_counter()
+        self.bare_std.tick()
+        self.std_cpu.append(time.process_time() - c2)
+        self.bare_cpu.append(c2 - c1)
+        self.bare_wall.append(w2 - w1)
         self.cpu.append(c1 - c0)
         self.wall.append(w1 - w0)
         return out
@@ -131,14 +151,17 @@ def main(argv=None) -> int:
     mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
     print(f"default mission: {n} ticks of a {len(nodes)}-node tree "
           f"({sum(1 for x in nodes if not x.children)} leaves); bare tree {len(bare_nodes)} nodes, same shape, "
-          f"ticked right after each mission tick")
+          f"ticked right after each mission tick the same way")
     for label, cpu, wall in (("mission tree", r.cpu, r.wall), ("bare tree", r.bare_cpu, r.bare_wall)):
         print(f"  {label:12s} tick  cpu mean {1e3 * mean(cpu):.3f} ms  median {1e3 * statistics.median(cpu):.3f} ms"
               f"   wall mean {1e3 * mean(wall):.3f} ms")
     ratio = mean(r.cpu) / mean(r.bare_cpu)
     med = statistics.median(r.cpu) / statistics.median(r.bare_cpu)
     print(f"  RATIO mission / bare (cpu, mean) = {ratio:.2f}, median {med:.2f} "
-          f"(target <= 1.5: {'OK' if ratio <= 1.5 else 'FAIL'})")
+          f"(target <= 1.5: {'OK' if ratio <= 1.5 and med <= 1.5 else 'FAIL'})")
+    print(f"  (bare tree ticked with BehaviourTree.tick() instead: cpu mean {1e3 * mean(r.std_cpu):.3f} ms, "
+          f"median {1e3 * statistics.median(r.std_cpu):.3f} ms; ratio {ratio * mean(r.bare_cpu) / mean(r.std_cpu):.2f}, "
+          f"median {statistics.median(r.cpu) / statistics.median(r.std_cpu):.2f})")
     print("  (CPU time of this process, time.process_time: on a shared machine compare the cpu figures)")
     return 0
 
