@@ -181,9 +181,10 @@ class KeyAccess:
 
     ``bb.key`` reads and ``bb.key = value`` writes go straight to the blackboard's storage for
     the keys the client registered (READ for reads, WRITE for writes, checked against sets made
-    once); anything else -- another key (py_trees' AttributeError), a missing value (KeyError),
-    the client's own methods, or any access while py_trees' activity stream is on -- goes
-    through the py_trees client itself, so behaviour and errors are py_trees'."""
+    once; a read is a property of the client's own subclass, made by :func:`_access_class`);
+    anything else -- another key (py_trees' AttributeError), a missing value (KeyError), the
+    client's own methods, or any access while py_trees' activity stream is on -- goes through
+    the py_trees client itself, so behaviour and errors are py_trees'."""
 
     __slots__ = ("client", "_read", "_write")
 
@@ -206,6 +207,35 @@ class KeyAccess:
             py_trees.blackboard.Blackboard.storage[full] = value
         else:
             setattr(self.client, name, value)
+
+
+def _reader(name: str, full: str) -> property:
+    """``bb.name``: the value at ``full`` in the storage, else what the py_trees client says."""
+    board = py_trees.blackboard.Blackboard
+
+    def get(self: KeyAccess) -> Any:
+        if board.activity_stream is None:
+            try:
+                return board.storage[full]
+            except KeyError:
+                pass
+        return getattr(self.client, name)
+
+    return property(get)
+
+
+_access_classes: dict[tuple, type] = {}  # (key, absolute name) pairs -> their KeyAccess subclass
+
+
+def _access_class(read: dict[str, str]) -> type:
+    """The KeyAccess subclass with a read property per key of ``read`` (made once per key set:
+    a property is found at once where ``__getattr__`` comes only after a failed lookup)."""
+    spec = tuple(sorted(read.items()))
+    cls = _access_classes.get(spec)
+    if cls is None:
+        props = {key: _reader(key, full) for key, full in spec if not hasattr(KeyAccess, key)}
+        cls = _access_classes[spec] = type("KeyAccess", (KeyAccess,), {"__slots__": (), **props})
+    return cls
 
 
 def attach(owner: py_trees.behaviour.Behaviour | str, reads: Iterable[str] = (),
@@ -240,8 +270,9 @@ def attach(owner: py_trees.behaviour.Behaviour | str, reads: Iterable[str] = (),
             raise SchemaError(f"unknown blackboard key {key!r}")
         client.register_key(key=key, access=py_trees.common.Access.READ)
     _clients.setdefault(namespace, []).append(client)
-    return KeyAccess(client, {k: _absolute(namespace, k) for k in reads},
-                     {k: _absolute(namespace, k) for k in writes})
+    reads_full = {k: _absolute(namespace, k) for k in reads}
+    writes_full = {k: _absolute(namespace, k) for k in writes}
+    return _access_class({**reads_full, **writes_full})(client, reads_full, writes_full)
 
 
 def reset(namespace: str = NAMESPACE) -> None:
