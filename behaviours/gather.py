@@ -13,6 +13,7 @@ from py_trees.common import Status
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.blackboard import TrackedGate
 from behaviours.robot import PlanningConstraints
+from localization.track import selectable
 from localization.tracks import GateTracker, TrackKind, TrackParams
 from planning.rules import Cone, Gate, make_gate
 
@@ -118,12 +119,16 @@ class GatherObservations(MissionBehaviour):
     def __init__(self, context: MissionContext, name: Optional[str] = None):
         super().__init__(context, name)
         self._queue: list = []
+        self._cleared: Optional[float] = None  # the clear request the queue was last filtered with
+        self._oldest = math.inf  # the queue's oldest stamp
 
     def update(self) -> Status:
         cfg = self.config.waypoints
         now = self.now()
         clear_before = self.bb.observation_clear_request
         new = self.robot.take_gate_observations()
+        if not new and clear_before == self._cleared and now - self._oldest <= cfg.observation_max_age_s:
+            return Status.SUCCESS  # nothing new, cleared or too old: the queue stands as it is
         for obs in new:
             self.context.event("waypoint", x=round(obs.target.x, 3), y=round(obs.target.y, 3),
                                direction=round(obs.direction, 3), reversed=obs.reversed,
@@ -134,6 +139,8 @@ class GatherObservations(MissionBehaviour):
         if len(queue) != len(self._queue) or any(a is not b for a, b in zip(queue, self._queue)):
             self._queue = queue
             self.bb.observations = tuple(queue)  # a new tuple only when the queue changed
+        self._cleared = clear_before
+        self._oldest = min((o.stamp for o in queue), default=math.inf)
         return Status.SUCCESS
 
 
@@ -264,9 +271,12 @@ class TrackGates(MissionBehaviour):
         self._untrusted_at = float("-inf")
         self._shared: tuple = ((), ())
         self._tracks_key: Optional[tuple] = None  # the tracker's state the cache below is of
-        self._tracks_kept: list = []  # (its tracks, held so that their ids stay theirs)
-        self._static: list[tuple] = []  # per track: (track, target, direction, cones, gate)
+        self._entries: dict = {}  # per-track key -> (static entry, rounded cones, rounded gate)
+        self._static: list[tuple] = []  # per track: (track, target, direction, anchor, cones, gate)
         self._constraints: tuple = ((), ())
+        self._stale = True  # the tracker may have changed since the cache was checked
+        self._snap_key: Optional[tuple] = None  # (cache, robot x, y) the snapshot below is of
+        self._snap: tuple = ()
 
     def update(self) -> Status:
         cfg = self.config.waypoints
@@ -278,6 +288,7 @@ class TrackGates(MissionBehaviour):
             cut = request if self.bb.kidnapped else request - cfg.track_silent_rewind_s
             before = len(tracker.tracks)
             tracker.clear(keep_passed_before=cut)
+            self._stale = True
             self.context.event("gate_track", event="cleared", kept=len(tracker.tracks),
                                dropped=before - len(tracker.tracks), passed_before=round(cut, 3))
         estimate = self.bb.pose
@@ -297,14 +308,21 @@ class TrackGates(MissionBehaviour):
             self._seen, self._seen_queue = keys, observations
         if new:
             tracker.update(new)
+            self._stale = True
+        count = len(tracker.tracks)
         tracker.prune(now)
+        if len(tracker.tracks) != count:
+            self._stale = True
         if trusted:
-            tracker.observe_robot(now, estimate.pose)
+            if tracker.observe_robot(now, estimate.pose):
+                self._stale = True
         else:
             tracker.reset_robot()
         for record in tracker.drain_events():
             self.context.emit(record)
-        self._refresh_static()
+        if self._stale:
+            self._refresh_static()
+            self._stale = False
         self.bb.gate_tracks = self._snapshot(None if estimate is None else estimate.pose)
         cones, gates = self._constraints
         if (cones, gates) != self._shared:
@@ -313,27 +331,52 @@ class TrackGates(MissionBehaviour):
         return Status.SUCCESS
 
     def _refresh_static(self) -> None:
-        """What the tracks are (target, direction, cones, gate) and the planner's constraints,
-        recomputed only when a track was made, dropped, updated, confirmed, judged or passed."""
+        """What the tracks are (target, direction, anchor, cones, gate) and the planner's
+        constraints (the tracker's ``planning_constraints``, rounded), recomputed only for a
+        track that was made, updated, confirmed, judged or passed since (the tracker changes a
+        track only in ``update``, ``prune``, ``clear`` and ``observe_robot``, and its ``n_obs``
+        or flags with it: ``update`` only looks again after one of those did something)."""
         tracks = self.tracker.tracks
         key = tuple((id(tr), tr.n_obs, tr.confirmed, tr.legal, tr.passed) for tr in tracks)
         if key == self._tracks_key:
             return
-        self._tracks_key, self._tracks_kept = key, list(tracks)
-        self._static = [(tr, tr.target, tr.direction, tuple(tr.cones()), tr.gate() if tr.kind == TrackKind.GATE else None)
-                        for tr in tracks]
-        constraints = self.tracker.planning_constraints()
-        self._constraints = (tuple(_rounded(c) for c in constraints.cones),
-                             tuple(Gate(_rounded(g.left), _rounded(g.right)) for g in constraints.gates))
+        held, entries = self._entries, {}  # an entry holds its track, so that its id stays its own
+        cones: list = []
+        gates: list = []
+        for tr, track_key in zip(tracks, key):
+            entry = held.get(track_key)
+            if entry is None:
+                gate = tr.gate() if tr.kind == TrackKind.GATE else None
+                own = tuple(tr.cones())
+                entry = ((tr, tr.target, tr.direction, tr.anchor, own, gate), tuple(_rounded(c) for c in own),
+                         None if gate is None else Gate(_rounded(gate.left), _rounded(gate.right)))
+            entries[track_key] = entry
+            if self.tracker.constrains(tr):
+                cones.extend(entry[1])
+                if entry[2] is not None:
+                    gates.append(entry[2])
+        self._tracks_key, self._entries = key, entries
+        self._static = [entries[k][0] for k in key]
+        self._constraints = (tuple(cones), tuple(gates))
 
     def _snapshot(self, pose) -> tuple:
-        ahead = {tr.id for tr in self.tracker.targets_ahead(pose)} if pose is not None else set()
+        """The TrackedGates from the estimated ``pose`` (``selectable``: the tracker's
+        ``targets_ahead``, judged on the cached geometry); the last tuple again when neither the
+        tracks nor the robot's position changed."""
+        snap_key = (self._tracks_key, None if pose is None else (pose.x, pose.y))
+        if snap_key == self._snap_key:
+            return self._snap
         out = []
-        for tr, target, direction, cones, gate in self._static:
-            distance = math.hypot(target.x - pose.x, target.y - pose.y) if pose is not None else float("inf")
+        for tr, target, direction, anchor, cones, gate in self._static:
+            if pose is not None:
+                distance = math.hypot(target.x - pose.x, target.y - pose.y)
+                ahead = selectable(tr, pose, target, direction, anchor)
+            else:
+                distance, ahead = float("inf"), False
             out.append(TrackedGate(
                 track_id=tr.id, kind=tr.kind, point=target, direction=direction,
-                confirmed=tr.confirmed, legal=tr.legal, passed=tr.passed, selectable=tr.id in ahead,
+                confirmed=tr.confirmed, legal=tr.legal, passed=tr.passed, selectable=ahead,
                 distance=distance, observations=tr.n_obs, cones=cones, gate=gate))
         out.sort(key=lambda g: g.track_id)
-        return tuple(out)
+        self._snap_key, self._snap = snap_key, tuple(out)
+        return self._snap

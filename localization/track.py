@@ -138,9 +138,7 @@ class GateTrack:
 
     def signed_distance(self, x: float, y: float) -> float:
         """(point - anchor) . direction: < 0 on the entry side, > 0 on the exit side (m)."""
-        d = self.direction
-        a = self.anchor
-        return (x - a.x) * math.cos(d) + (y - a.y) * math.sin(d)
+        return signed_distance(self.anchor, self.direction, x, y)
 
     def reversed_for(self, pose: Pose2D) -> bool:
         """True when the robot is on the gate's exit side: from there it is a one-way door."""
@@ -150,6 +148,10 @@ class GateTrack:
         """Whether the gate crosses the robot's way from ``pose`` (SPEC section 1): its normal
         within ``GATE_SIGHT_MAX_RAD`` (60 deg) of the line of sight to its midpoint."""
         return crosses_way(self.target, self.direction, pose)
+
+    def selectable_from(self, robot: Pose2D) -> bool:
+        """Whether :meth:`GateTracker.targets_ahead` lists this track for ``robot``."""
+        return selectable(self, robot, self.target, self.direction, self.anchor)
 
     def position_std(self) -> float:
         """Standard deviation (m) of the target estimate (sqrt of the larger variance)."""
@@ -162,6 +164,22 @@ class TrackConstraints(NamedTuple):
     cones: list
     gates: list
     passed_gates: list
+
+
+def signed_distance(anchor: Point2D, direction: float, x: float, y: float) -> float:
+    """(point - anchor) . direction for a track passed at ``anchor`` along ``direction``."""
+    return (x - anchor.x) * math.cos(direction) + (y - anchor.y) * math.sin(direction)
+
+
+def selectable(tr: GateTrack, robot: Pose2D, target: Point2D, direction: float, anchor: Point2D) -> bool:
+    """Whether ``tr`` (whose ``target``, ``direction`` and ``anchor`` are given, so that a caller
+    holding them need not compute them again) can be a target from ``robot``: confirmed, legal,
+    aimable, not passed, the robot on its entry side and, a gate, crossing its way."""
+    if not (tr.confirmed and tr.legal and tr.aimable and not tr.passed):
+        return False
+    if signed_distance(anchor, direction, robot.x, robot.y) > 0.0:
+        return False
+    return tr.kind != TrackKind.GATE or crosses_way(target, direction, robot)
 
 
 def crosses_way(midpoint: Point2D, direction: float, pose: Pose2D) -> bool:

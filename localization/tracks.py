@@ -77,6 +77,7 @@ class GateTracker:
             from localization.field import DistanceField
             field = DistanceField(grid, max(2.0, self.params.target_clearance))
         self.field = field
+        self._grid_shape = None if grid is None else np.shape(grid.occupied)  # (h, w), looked up once
         self.tracks: list[GateTrack] = []
         self._ids = itertools.count(1)
         self._prev_pose: Optional[Pose2D] = None
@@ -261,7 +262,7 @@ class GateTracker:
         g = self.grid
         ix = int(math.floor((x - g.origin[0]) / g.resolution))
         iy = int(math.floor((y - g.origin[1]) / g.resolution))
-        h, w = np.shape(g.occupied)
+        h, w = self._grid_shape
         if not (0 <= ix < w and 0 <= iy < h):
             return "outside the map"
         if g.occupied[iy, ix]:
@@ -387,11 +388,7 @@ class GateTracker:
         first."""
         out = []
         for tr in self.tracks:
-            if not (tr.confirmed and tr.legal and tr.aimable and not tr.passed):
-                continue
-            if tr.reversed_for(robot):
-                continue
-            if tr.kind == TrackKind.GATE and not tr.faces(robot):
+            if not tr.selectable_from(robot):
                 continue
             dist = math.hypot(tr.target.x - robot.x, tr.target.y - robot.y)
             if max_distance is not None and dist > max_distance:
@@ -405,7 +402,7 @@ class GateTracker:
         legal tracks; passed gates are included (and listed again in ``passed_gates``)."""
         cones, gates, passed = [], [], []
         for tr in self.tracks:
-            if not (tr.confirmed and tr.legal):
+            if not self.constrains(tr):
                 continue
             cones.extend(tr.cones())
             if tr.kind == TrackKind.GATE:
@@ -414,6 +411,11 @@ class GateTracker:
                 if tr.passed:
                     passed.append(g)
         return TrackConstraints(cones, gates, passed)
+
+    @staticmethod
+    def constrains(tr: GateTrack) -> bool:
+        """Whether the track's real cones (and gate) are planning constraints: confirmed and legal."""
+        return tr.confirmed and tr.legal
 
     def prune(self, now: float) -> None:
         """Drop tentative tracks not seen for ``max_age_tentative`` seconds."""
