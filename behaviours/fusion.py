@@ -141,6 +141,11 @@ class SelectWaypoint(MissionBehaviour):
             self.context.event("target_selected", target_id=chosen.track_id, kind=chosen.kind,
                                x=round(chosen.point.x, 3), y=round(chosen.point.y, 3),
                                distance=round(chosen.distance, 3), observations=chosen.observations)
+        held = self._target
+        if (held is not None and held.target_id == chosen.track_id and held.point == chosen.point
+                and held.direction == chosen.direction and held.observations == chosen.observations
+                and held.single_cone == chosen.single_cone):
+            return held  # the track's estimate has not moved: the same target
         return Target(chosen.track_id, chosen.point, chosen.direction,
                       goal_beyond(chosen.point, chosen.direction, cfg.goal_beyond_gate_m),
                       chosen.observations, chosen.single_cone)

@@ -122,7 +122,8 @@ class NavigateToWaypoint(_GoalKeeper):
             return Status.FAILURE
         if self.awaiting_recovery:
             return Status.RUNNING
-        if latest is not None and latest.target_id == self.target.target_id:
+        if latest is not None and latest is not self.target and latest.target_id == self.target.target_id:
+            # (the same Target as last tick has not moved since it was last judged)
             moved = latest.goal.distance_to(self.goal) if self.goal is not None else float("inf")
             self.target = latest
             if moved > cfg.resend_distance_m:

@@ -54,6 +54,9 @@ class Outcome:
     reason: Reason  # RUNNING while running; then GOAL_REACHED, NO_LEGAL_PATH, LOCALIZATION_LOST or ERROR
 
 
+_RUNNING = Outcome(False, False, Reason.RUNNING)
+
+
 class MissionRunner:
     """The mission tree over one robot backend."""
 
@@ -82,7 +85,7 @@ class MissionRunner:
         self.ticks = 0
         self.errors = 0
         self._consecutive_errors = 0
-        self._outcome = Outcome(False, False, Reason.RUNNING)
+        self._outcome = _RUNNING
         self._ended = False  # mission_end emitted
         self.last_phase = ""
         self.phase_changed = False
@@ -157,7 +160,7 @@ class MissionRunner:
             if blackboard.read("final_goal_failed", self.namespace):
                 return Outcome(True, False, Reason.NO_LEGAL_PATH)
             return Outcome(True, False, Reason.ERROR)
-        return Outcome(False, False, Reason.RUNNING)
+        return _RUNNING
 
     @property
     def outcome(self) -> Outcome:
