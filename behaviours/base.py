@@ -6,18 +6,15 @@ Events are small dicts ``{"t": backend time s, "type": ..., ...}`` that runners 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Iterable, Iterator, Optional
+from typing import Any, Callable, ClassVar, Iterable, Optional
 
 import py_trees
-from py_trees.common import Status
 
 from behaviours import blackboard
 from behaviours.config import MissionConfig
 from behaviours.robot import Robot
 
 EventSink = Callable[[dict], None]
-
-_STATUSES = tuple(Status)
 
 
 def ignore_event(event: dict) -> None:
@@ -67,41 +64,6 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
 
     def now(self) -> float:
         return self.robot.now()
-
-    def _logs_debug(self) -> bool:
-        """Whether py_trees would print this behaviour's debug lines (its level is DEBUG, or the
-        logger is not py_trees' own)."""
-        return (py_trees.logging.level < py_trees.logging.Level.INFO
-                or type(self.logger) is not py_trees.logging.Logger)
-
-    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
-        """py_trees' leaf tick -- ``initialise()`` unless RUNNING, ``update()``, ``stop()`` unless
-        RUNNING, then yield itself -- without formatting the debug lines py_trees drops (their
-        strings, statuses formatted in them, were most of a leaf's tick); py_trees' own tick
-        whenever those lines would be printed."""
-        if self._logs_debug():
-            yield from super().tick()
-            return
-        if self.status != Status.RUNNING:
-            self.initialise()
-        new_status = self.update()
-        if new_status not in _STATUSES:
-            self.logger.error(f"A behaviour returned an invalid status, setting to INVALID [{new_status}][{self.name}]")
-            new_status = Status.INVALID
-        if new_status != Status.RUNNING:
-            self.stop(new_status)
-        self.status = new_status
-        yield self
-
-    def stop(self, new_status: Status) -> None:
-        """py_trees' ``stop()`` (``terminate()``, the new status, a fresh tick iterator) without
-        the debug line unless it would be printed."""
-        if self._logs_debug():
-            super().stop(new_status)
-            return
-        self.terminate(new_status)
-        self.status = new_status
-        self.iterator = self.tick()
 
 
 def statuses(nodes: Iterable[py_trees.behaviour.Behaviour]) -> dict[str, str]:
