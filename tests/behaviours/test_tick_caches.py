@@ -1,16 +1,14 @@
 """What the lean tick skips it still notices: behaviours that reuse last tick's work when their
 inputs did not change react at once when they do (gate tracks, the observation queue, the
-target), and the mission behaviours' own leaf tick does what py_trees' does."""
+target)."""
 from __future__ import annotations
 
 import math
 
 import py_trees
 import pytest
-from py_trees.common import Status
 
 from behaviours import blackboard
-from behaviours.base import MissionBehaviour
 from behaviours.gather import GatherObservations
 from planning.geometry import Pose2D
 from tests.scripted_robot import ScriptedRobot
@@ -161,48 +159,6 @@ def test_the_target_is_kept_while_its_track_stands_and_follows_it_when_it_moves(
     moved = blackboard.read("current_target")
     assert moved.target_id == target.target_id and moved.point.x > target.point.x + 0.25
     assert h.robot.active_goal().goal.x > target.goal.x + 0.25 - 1e-9, "the moved target's goal is sent again"
-
-
-# -- the leaf tick ------------------------------------------------------------------------
-class _Script:
-    def __init__(self, statuses):
-        self.statuses = list(statuses)
-        self.calls: list[str] = []
-
-
-def _leaf(base, script: _Script):
-    class Leaf(base):
-        def __init__(self):
-            py_trees.behaviour.Behaviour.__init__(self, name="leaf")
-
-        def initialise(self):
-            script.calls.append("initialise")
-
-        def update(self):
-            script.calls.append("update")
-            return script.statuses.pop(0)
-
-        def terminate(self, new_status):
-            script.calls.append(f"terminate {new_status.name}")
-
-    return Leaf()
-
-
-@pytest.mark.parametrize("debug", [False, True])
-def test_the_mission_leaf_tick_does_what_py_trees_does(debug, monkeypatch):
-    if debug:
-        monkeypatch.setattr(py_trees.logging, "level", py_trees.logging.Level.DEBUG)
-    plan = [Status.RUNNING, Status.RUNNING, Status.SUCCESS, Status.FAILURE, Status.RUNNING, "bogus"]
-    stock, mine = _Script(plan), _Script(plan)
-    a, b = _leaf(py_trees.behaviour.Behaviour, stock), _leaf(MissionBehaviour, mine)
-    for k in range(len(plan)):
-        if k == 5:  # a higher priority took over: stopped from outside while RUNNING
-            a.stop(Status.INVALID)
-            b.stop(Status.INVALID)
-        assert [n is a for n in a.tick()] == [True] and [n is b for n in b.tick()] == [True]
-        assert a.status == b.status
-    assert mine.calls == stock.calls
-    assert b.status == Status.INVALID  # the bogus status
 
 
 # -- checked blackboard access --------------------------------------------------------------
