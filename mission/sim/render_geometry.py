@@ -58,70 +58,72 @@ def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[floa
 # ------------------------------------------------------------------------------------------
 # walls: one exact grid ray per column
 
-_PADDED: "weakref.WeakKeyDictionary[Any, np.ndarray]" = weakref.WeakKeyDictionary()
+_BLOCK = 8      # cells per side of the coarse blocks that let the exact rays skip empty space
+_PADDED: "weakref.WeakKeyDictionary[Any, Tuple[np.ndarray, np.ndarray]]" = weakref.WeakKeyDictionary()
 
 
-def _padded_occupancy(grid) -> np.ndarray:
-    """The grid's occupied cells with a one-cell free border, flattened (cached per grid)."""
+def _pad_flat(occ: np.ndarray) -> np.ndarray:
+    """``occ`` with a one-cell free border, flattened."""
+    pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
+    pad[1:-1, 1:-1] = occ
+    return pad.ravel()
+
+
+def _padded_occupancy(grid) -> Tuple[np.ndarray, np.ndarray]:
+    """(the grid's occupied cells, its _BLOCK x _BLOCK blocks holding any occupied cell), each
+    with a one-cell free border and flattened (cached per grid)."""
     try:
         cached = _PADDED.get(grid)
     except TypeError:           # an unhashable grid-like object
         cached = None
     occ = np.asarray(grid.occupied, dtype=bool)
-    if cached is not None and cached.size == (occ.shape[0] + 2) * (occ.shape[1] + 2):
+    if cached is not None and cached[0].size == (occ.shape[0] + 2) * (occ.shape[1] + 2):
         return cached
-    pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
-    pad[1:-1, 1:-1] = occ
-    flat = pad.ravel()
+    b = _BLOCK
+    bh, bw = -(-occ.shape[0] // b), -(-occ.shape[1] // b)
+    blocks = np.zeros((bh * b, bw * b), dtype=bool)
+    blocks[:occ.shape[0], :occ.shape[1]] = occ
+    blocks = blocks.reshape(bh, b, bw, b).any(axis=(1, 3))
+    out = (_pad_flat(occ), _pad_flat(blocks))
     try:
-        _PADDED[grid] = flat
+        _PADDED[grid] = out
     except TypeError:
         pass
-    return flat
+    return out
 
 
-def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
-               max_range: float) -> Tuple[np.ndarray, np.ndarray]:
-    """First occupied cell along rays ``(ox, oy) + t (dx, dy)`` (map frame, m; t >= 0).
-
-    Returns ``t`` of the entry point (inf when no wall within ``max_range`` or the map) and
-    the face hit: 0 = a face normal to x, 1 = normal to y. Exact: every grid line crossed is
-    visited (in chunks that grow, all rays at once); the camera's own cell is not tested.
-    """
-    res = float(grid.resolution)
-    gh, gw = np.asarray(grid.occupied).shape
-    occ = _padded_occupancy(grid)
+def _first_crossings(occ: np.ndarray, gw: int, gh: int, gx: float, gy: float, dgx: np.ndarray,
+                     dgy: np.ndarray, limit: np.ndarray, t0: np.ndarray, chunk: int
+                     ) -> Tuple[np.ndarray, np.ndarray]:
+    """Per ray ``(gx, gy) + t (dgx, dgy)`` (grid units of a gw x gh grid, ``occ`` padded and
+    flat): ``t`` of the first grid-line crossing into an occupied cell with ``t0 <= t <= limit``
+    (inf = none) and the axis of that line (0 = x, 1 = y). Crossings before ``t0`` are not
+    tested (the caller knows their cells are free); neither is the start cell. Every grid line
+    is visited, in chunks that grow, all rays at once."""
     stride = gw + 2
-    gx = (ox - float(grid.origin[0])) / res
-    gy = (oy - float(grid.origin[1])) / res
-    n = dx.shape[0]
+    n = dgx.shape[0]
     best = np.full(n, np.inf)
     face = np.zeros(n, dtype=np.int8)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dg = (np.asarray(dx, np.float64) / res, np.asarray(dy, np.float64) / res)
-        # where the ray leaves the map's box (grid units); beyond it every cell is free
-        limit = np.full(n, float(max_range))
-        for g0, d, size in ((gx, dg[0], gw), (gy, dg[1], gh)):
-            far = np.where(d > 0, (size - g0) / d, np.where(d < 0, -g0 / d, np.inf))
-            limit = np.minimum(limit, far)
     axes = []
-    for a, (g0, g1, d, d1) in enumerate(((gx, gy, dg[0], dg[1]), (gy, gx, dg[1], dg[0]))):
+    for a, (g0, g1, d, d1) in enumerate(((gx, gy, dgx, dgy), (gy, gx, dgy, dgx))):
         step = np.sign(d).astype(np.int64)
         # first line ahead: the next one up when going up, the one at or below when going down
         k0 = np.where(step > 0, math.floor(g0) + 1, math.floor(g0)).astype(np.int64)
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             inv = np.where(step != 0, 1.0 / np.where(d == 0, 1.0, d), 0.0)
-        active = (step != 0) & (limit > 0)
-        axes.append([a, g0, g1, d1, step, k0, inv, active, 0])
-    chunk = 16
+            # lines crossed before t0 are skipped (one more kept for rounding)
+            skip = np.floor(t0 * np.abs(d) - np.abs(k0 - g0)) - 1.0
+        j0 = np.where(np.isfinite(skip) & (skip > 0), skip, 0.0).astype(np.int64)
+        active = (step != 0) & (limit > 0) & (t0 <= limit)
+        axes.append([a, g0, g1, d1, step, k0, inv, active, j0])
     while any(ax[7].any() for ax in axes):
         for ax in axes:
             a, g0, g1, d1, step, k0, inv, active, j0 = ax
             idx = np.flatnonzero(active)
             if idx.size == 0:
                 continue
-            j = np.arange(j0, j0 + chunk, dtype=np.int64)
-            k = k0[idx, None] + step[idx, None] * j[None, :]        # grid line index
+            j = j0[idx, None] + np.arange(chunk, dtype=np.int64)[None, :]
+            k = k0[idx, None] + step[idx, None] * j                 # grid line index
             t = (k - g0) * inv[idx, None]                           # X-depth at the crossing
             cell_a = k - (step[idx, None] < 0)                      # the cell entered
             cell_b = np.floor(g1 + t * d1[idx, None]).astype(np.int64)
@@ -142,10 +144,45 @@ def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
                 better = th < best[r]
                 best[r[better]] = th[better]
                 face[r[better]] = a
-            ax[7][idx] = t[:, -1] < np.minimum(best[idx], limit[idx])
-            ax[8] = j0 + chunk
+            active[idx] = t[:, -1] < np.minimum(best[idx], limit[idx])
+            j0[idx] += chunk
         chunk = min(chunk * 2, 256)
     return best, face
+
+
+def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
+               max_range: float) -> Tuple[np.ndarray, np.ndarray]:
+    """First occupied cell along rays ``(ox, oy) + t (dx, dy)`` (map frame, m; t >= 0).
+
+    Returns ``t`` of the entry point (inf when no wall within ``max_range`` or the map) and
+    the face hit: 0 = a face normal to x, 1 = normal to y. Exact: every grid line crossed is
+    visited; the camera's own cell is not tested. Rays first cross the coarse blocks
+    (_BLOCK cells a side) to the first block with a wall, then the cells from there on: the
+    cells before it are free, so the result is the cell-by-cell one.
+    """
+    res = float(grid.resolution)
+    gh, gw = np.asarray(grid.occupied).shape
+    occ, blocks = _padded_occupancy(grid)
+    gx = (ox - float(grid.origin[0])) / res
+    gy = (oy - float(grid.origin[1])) / res
+    n = dx.shape[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dgx, dgy = np.asarray(dx, np.float64) / res, np.asarray(dy, np.float64) / res
+        # where the ray leaves the map's box (grid units); beyond it every cell is free
+        limit = np.full(n, float(max_range))
+        for g0, d, size in ((gx, dgx, gw), (gy, dgy, gh)):
+            far = np.where(d > 0, (size - g0) / d, np.where(d < 0, -g0 / d, np.inf))
+            limit = np.minimum(limit, far)
+    t0 = np.zeros(n)
+    b = _BLOCK
+    bw, bh = -(-gw // b), -(-gh // b)
+    bx, by = math.floor(gx / b), math.floor(gy / b)
+    own_free = not (0 <= bx < bw and 0 <= by < bh and blocks[(by + 1) * (bw + 2) + bx + 1])
+    if own_free:        # else a wall shares the camera's block: cell by cell from the start
+        # a little beyond the limit: rounding must not lose a wall right at it
+        t0, _ = _first_crossings(blocks, bw, bh, gx / b, gy / b, dgx / b, dgy / b,
+                                 limit * (1.0 + 1e-9) + 1e-9, t0, 16)
+    return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, 8)
 
 
 # ------------------------------------------------------------------------------------------
