@@ -58,6 +58,7 @@ def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[floa
 # ------------------------------------------------------------------------------------------
 # walls: one exact grid ray per column
 
+_CHUNKS = (16, 8)
 _BLOCK = 8      # cells per side of the coarse blocks that let the exact rays skip empty space
 _PADDED: "weakref.WeakKeyDictionary[Any, Tuple[np.ndarray, np.ndarray]]" = weakref.WeakKeyDictionary()
 
@@ -131,8 +132,8 @@ def _first_crossings(occ: np.ndarray, gw: int, gh: int, gx: float, gy: float, dg
                 cx_, cy_ = cell_a, cell_b
             else:
                 cx_, cy_ = cell_b, cell_a
-            np.clip(cx_, -1, gw, out=cx_)
-            np.clip(cy_, -1, gh, out=cy_)
+            np.minimum(np.maximum(cx_, -1, out=cx_), gw, out=cx_)
+            np.minimum(np.maximum(cy_, -1, out=cy_), gh, out=cy_)
             hit = occ[(cy_ + 1) * stride + (cx_ + 1)]
             hit &= t <= limit[idx, None]
             any_hit = hit.any(axis=1)
@@ -181,8 +182,8 @@ def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
     if own_free:        # else a wall shares the camera's block: cell by cell from the start
         # a little beyond the limit: rounding must not lose a wall right at it
         t0, _ = _first_crossings(blocks, bw, bh, gx / b, gy / b, dgx / b, dgy / b,
-                                 limit * (1.0 + 1e-9) + 1e-9, t0, 16)
-    return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, 8)
+                                 limit * (1.0 + 1e-9) + 1e-9, t0, _CHUNKS[0])
+    return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, _CHUNKS[1])
 
 
 # ------------------------------------------------------------------------------------------
