@@ -98,57 +98,55 @@ def _first_crossings(occ: np.ndarray, gw: int, gh: int, gx: float, gy: float, dg
                      ) -> Tuple[np.ndarray, np.ndarray]:
     """Per ray ``(gx, gy) + t (dgx, dgy)`` (grid units of a gw x gh grid, ``occ`` padded and
     flat): ``t`` of the first grid-line crossing into an occupied cell with ``t0 <= t <= limit``
-    (inf = none) and the axis of that line (0 = x, 1 = y). Crossings before ``t0`` are not
-    tested (the caller knows their cells are free); neither is the start cell. Every grid line
-    is visited, in chunks that grow, all rays at once."""
-    stride = gw + 2
+    (inf = none) and the axis of that line (0 = x, 1 = y; 0 on a tie). Crossings before ``t0``
+    are not tested (the caller knows their cells are free); neither is the start cell. Every
+    grid line is visited, in chunks that grow: one row per ray and axis (x lines, then y
+    lines), all at once."""
     n = dgx.shape[0]
-    best = np.full(n, np.inf)
-    face = np.zeros(n, dtype=np.int8)
-    axes = []
-    for a, (g0, g1, d, d1) in enumerate(((gx, gy, dgx, dgy), (gy, gx, dgy, dgx))):
-        step = np.sign(d).astype(np.int64)
-        # first line ahead: the next one up when going up, the one at or below when going down
-        k0 = np.where(step > 0, math.floor(g0) + 1, math.floor(g0)).astype(np.int64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = np.where(step != 0, 1.0 / np.where(d == 0, 1.0, d), 0.0)
-            # lines crossed before t0 are skipped (one more kept for rounding)
-            skip = np.floor(t0 * np.abs(d) - np.abs(k0 - g0)) - 1.0
-        j0 = np.where(np.isfinite(skip) & (skip > 0), skip, 0.0).astype(np.int64)
-        active = (step != 0) & (limit > 0) & (t0 <= limit)
-        axes.append([a, g0, g1, d1, step, k0, inv, active, j0])
-    while any(ax[7].any() for ax in axes):
-        for ax in axes:
-            a, g0, g1, d1, step, k0, inv, active, j0 = ax
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
-                continue
-            j = j0[idx, None] + np.arange(chunk, dtype=np.int64)[None, :]
-            k = k0[idx, None] + step[idx, None] * j                 # grid line index
-            t = (k - g0) * inv[idx, None]                           # X-depth at the crossing
-            cell_a = k - (step[idx, None] < 0)                      # the cell entered
-            cell_b = np.floor(g1 + t * d1[idx, None]).astype(np.int64)
-            if a == 0:
-                cx_, cy_ = cell_a, cell_b
-            else:
-                cx_, cy_ = cell_b, cell_a
-            np.minimum(np.maximum(cx_, -1, out=cx_), gw, out=cx_)
-            np.minimum(np.maximum(cy_, -1, out=cy_), gh, out=cy_)
-            hit = occ[(cy_ + 1) * stride + (cx_ + 1)]
-            hit &= t <= limit[idx, None]
-            any_hit = hit.any(axis=1)
-            if any_hit.any():
-                rows = np.flatnonzero(any_hit)
-                first = np.argmax(hit[rows], axis=1)
-                th = t[rows, first]
-                r = idx[rows]
-                better = th < best[r]
-                best[r[better]] = th[better]
-                face[r[better]] = a
-            active[idx] = t[:, -1] < np.minimum(best[idx], limit[idx])
-            j0[idx] += chunk
+    dims = (gh + 2, gw + 2)
+    g0 = np.repeat([gx, gy], n)[:, None]                 # along the row's axis ...
+    g1 = np.repeat([gy, gx], n)[:, None]                 # ... and across it
+    d = np.concatenate([dgx, dgy])
+    d1 = np.concatenate([dgy, dgx])[:, None]
+    step = np.sign(d).astype(np.int64)
+    # first line ahead: the next one up when going up, the one at or below when going down
+    k0 = np.floor(g0[:, 0]).astype(np.int64) + (step > 0)
+    a_off = (1 - (step < 0))[:, None]                    # 1 + the cell entered - the line
+    lim = np.concatenate([limit, limit])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(step != 0, 1.0 / np.where(d == 0, 1.0, d), 0.0)
+        # lines crossed before t0 are skipped (one more kept for rounding)
+        skip = np.floor(np.concatenate([t0, t0]) * np.abs(d) - np.abs(k0 - g0[:, 0])) - 1.0
+    j0 = np.where(np.isfinite(skip) & (skip > 0), skip, 0.0).astype(np.int64)
+    active = (step != 0) & (lim > 0) & (lim >= np.concatenate([t0, t0]))
+    best = np.full(2 * n, np.inf)                        # per row
+    while True:
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        s = int(np.searchsorted(idx, n))                 # rows [0, s) cross x lines
+        j = j0[idx, None] + np.arange(chunk, dtype=np.int64)[None, :]
+        k = k0[idx, None] + step[idx, None] * j          # grid line index
+        t = (k - g0[idx]) * inv[idx, None]               # X-depth at the crossing
+        ca = k + a_off[idx]                              # the cell entered (+ 1: padding) ...
+        cb = t * d1[idx]
+        cb += g1[idx]
+        np.floor(cb, out=cb)
+        cb += 1.0
+        cb = cb.astype(np.int64)                         # ... and across the line
+        hit = np.empty(t.shape, dtype=bool)
+        np.take(occ, np.ravel_multi_index((cb[:s], ca[:s]), dims, mode="clip"), out=hit[:s])
+        np.take(occ, np.ravel_multi_index((ca[s:], cb[s:]), dims, mode="clip"), out=hit[s:])
+        hit &= t <= lim[idx, None]
+        any_hit = hit.any(axis=1)
+        if any_hit.any():
+            rows = np.flatnonzero(any_hit)
+            best[idx[rows]] = t[rows, np.argmax(hit[rows], axis=1)]
+        done = np.minimum(best[:n], best[n:])
+        active[idx] = t[:, -1] < np.minimum(np.concatenate([done, done])[idx], lim[idx])
+        j0[idx] += chunk
         chunk = min(chunk * 2, 256)
-    return best, face
+    return np.minimum(best[:n], best[n:]), (best[n:] < best[:n]).astype(np.int8)
 
 
 def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
