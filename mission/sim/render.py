@@ -131,50 +131,60 @@ def _wall_shading(face: np.ndarray, sw: np.ndarray, rays: _Rays, p: RenderParams
 
 def _room(sw: np.ndarray, wall_shade: np.ndarray, rays: _Rays, p: RenderParams, H: int, W: int):
     """Floor below the wall's foot, ceiling above its top, wall between, per pixel:
-    (depth, material, shade, is_floor, s_floor (H, 1) floor depth per row)."""
-    # the masks are contiguous runs per column, so masked copies are cheap
+    (depth, material, shade, floor rows from ``f0`` on: ``(f0, is_floor (H - f0, W))``,
+    s_floor (H, 1) floor depth per row)."""
+    # per column the ceiling is the rows above the horizon with Z > top, the floor those below
+    # with Z < foot; Z falls with the row, so only the bands that hold any are compared
     h, zrow, Z = rays.h, rays.zrow, rays.Z
     with np.errstate(divide="ignore", invalid="ignore"):
         foot = (-h / sw).astype(np.float32)[None, :]
         top = ((p.wall_height_m - h) / sw).astype(np.float32)[None, :]
         s_floor = np.where(zrow < 0, -h / zrow, np.inf).astype(np.float32)[:, None]
         s_ceil = np.where(zrow > 0, (p.wall_height_m - h) / zrow, np.inf).astype(np.float32)[:, None]
-    is_floor = Z < foot
-    is_ceil = Z > top
     depth = np.empty((H, W), dtype=np.float32)
     depth[:] = sw.astype(np.float32)[None, :]
-    np.copyto(depth, s_floor, where=is_floor)
-    np.copyto(depth, s_ceil, where=is_ceil)
     material = np.full((H, W), WALL, dtype=np.uint8)
-    material[is_floor] = FLOOR
-    material[is_ceil] = CEILING
     shade = np.empty((H, W), dtype=np.float32)
     shade[:] = wall_shade.astype(np.float32)[None, :]
-    shade[is_ceil] = 0.95
-    return depth, material, shade, is_floor, s_floor
+    neg_z = -Z[:, 0]                                    # ascending
+    top_ok = ~np.isnan(top[0])
+    c1 = int(np.searchsorted(neg_z, -top[0][top_ok], side="left").max(initial=0))
+    f0 = int(np.searchsorted(neg_z, -foot[0], side="right").min(initial=H))
+    if c1 > 0:
+        is_ceil = Z[:c1] > top
+        np.copyto(depth[:c1], s_ceil[:c1], where=is_ceil)
+        material[:c1][is_ceil] = CEILING
+        shade[:c1][is_ceil] = 0.95
+    is_floor = Z[f0:] < foot
+    np.copyto(depth[f0:], s_floor[f0:], where=is_floor)
+    material[f0:][is_floor] = FLOOR
+    return depth, material, shade, (f0, is_floor), s_floor
 
 
-def _texture_floor(shade: np.ndarray, is_floor: np.ndarray, s_floor: np.ndarray, rays: _Rays,
+def _texture_floor(shade: np.ndarray, floor: Tuple[int, np.ndarray], s_floor: np.ndarray, rays: _Rays,
                    p: RenderParams) -> None:
-    """Floor texture (tiles with joints, grain; faded with distance) on the rows looking down,
-    into ``shade`` in place."""
-    H = shade.shape[0]
-    r0 = int(np.searchsorted(-rays.zrow, 0.0, side="right"))
-    if r0 >= H:
+    """Floor texture (tiles with joints, grain; faded with distance) on the floor pixels
+    (``floor``: rows from ``f0`` on and their mask), into ``shade`` in place."""
+    f0, is_floor = floor
+    if f0 >= shade.shape[0]:
         return
     tex, texel = _floor_texture(p.floor_tile_m, p.floor_texture)
     size = float(tex.shape[0])
-    sf = s_floor[r0:]
-    # texel coordinates, the camera's offset wrapped first (float32 keeps its precision)
+    sf = s_floor[f0:]
+    # texel coordinates from the camera's offset wrapped into the texture (float32 keeps its
+    # precision); remap wraps the rest
     tox, toy = (rays.ox / texel) % size, (rays.oy / texel) % size
-    mx = np.float32(tox) + sf * (rays.dx / texel).astype(np.float32)[None, :]
-    my = np.float32(toy) + sf * (rays.dy / texel).astype(np.float32)[None, :]
+    mx = sf * (rays.dx / texel).astype(np.float32)[None, :]
+    mx += np.float32(tox)
+    my = sf * (rays.dy / texel).astype(np.float32)[None, :]
+    my += np.float32(toy)
     mx -= np.floor(mx * np.float32(1.0 / size)) * np.float32(size)
     my -= np.floor(my * np.float32(1.0 / size)) * np.float32(size)
     t = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-    fade = np.clip(1.0 - sf / np.float32(6.0), 0.0, 1.0)
-    floor_shade = (1.0 + t * fade) / (1.0 + np.float32(p.distance_falloff) * sf)
-    np.copyto(shade[r0:], floor_shade, where=is_floor[r0:])
+    t *= np.clip(1.0 - sf / np.float32(6.0), 0.0, 1.0)      # fade
+    t += 1.0
+    t /= 1.0 + np.float32(p.distance_falloff) * sf
+    np.copyto(shade[f0:], t, where=is_floor)
 
 
 def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays: _Rays, depth: np.ndarray,
@@ -209,8 +219,8 @@ def render_layers(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2
     boxes, circles = parse_obstacles(obstacles)
     sw, face = cast_walls(grid, rays.ox, rays.oy, rays.dx, rays.dy, p.max_range_m)
     wall_shade, glare_prob = _wall_shading(face, sw, rays, p)
-    depth, material, shade, is_floor, s_floor = _room(sw, wall_shade, rays, p, H, W)
-    _texture_floor(shade, is_floor, s_floor, rays, p)
+    depth, material, shade, floor, s_floor = _room(sw, wall_shade, rays, p, H, W)
+    _texture_floor(shade, floor, s_floor, rays, p)
     _draw_obstacles(boxes, circles, sw, rays, depth, material, shade, p)
     backdrop = depth.copy()
     backdrop[material != WALL] = np.inf
