@@ -6,8 +6,9 @@ Units: metres, BGR colours 0..255; see :mod:`mission.sim.render` for the frames.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
-from typing import Any, Tuple
+from typing import Any, Callable, Tuple
 
 import numpy as np
 
@@ -148,5 +149,43 @@ class RenderLayers:
     backdrop_depth_m: np.ndarray
 
 
-__all__ = ["RenderParams", "RenderLayers", "DEFAULT_RENDER_PARAMS", "FLOOR", "WALL", "CEILING", "BOX",
-           "CYLINDER", "BAND", "CONE_MATERIAL0", "CONE_COLOURS"]
+Alloc = Callable[[str, Tuple[int, ...], Any], np.ndarray]
+
+
+def fresh(name: str, shape: Tuple[int, ...], dtype: Any) -> np.ndarray:
+    """A new uninitialised array (the :data:`Alloc` of results the caller keeps)."""
+    return np.empty(shape, dtype)
+
+
+class Scratch:
+    """Work arrays that one thread reuses from frame to frame, by name (an :data:`Alloc`).
+
+    A frame allocated afresh costs page faults as the allocator hands its megabytes back to
+    the system and takes them again; the renderer's intermediates come from here instead.
+    An array's contents are undefined when handed out, and it is the same array the next
+    time its name is asked for: nothing from here may reach a caller.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict = {}
+
+    def __call__(self, name: str, shape: Tuple[int, ...], dtype: Any) -> np.ndarray:
+        a = self._arrays.get(name)
+        if a is None or a.shape != tuple(shape) or a.dtype != np.dtype(dtype):
+            a = self._arrays[name] = np.empty(shape, dtype)
+        return a
+
+
+_LOCAL = threading.local()
+
+
+def thread_scratch() -> Scratch:
+    """This thread's :class:`Scratch`."""
+    s = getattr(_LOCAL, "scratch", None)
+    if s is None:
+        s = _LOCAL.scratch = Scratch()
+    return s
+
+
+__all__ = ["RenderParams", "RenderLayers", "Scratch", "thread_scratch", "fresh", "DEFAULT_RENDER_PARAMS",
+           "FLOOR", "WALL", "CEILING", "BOX", "CYLINDER", "BAND", "CONE_MATERIAL0", "CONE_COLOURS"]
