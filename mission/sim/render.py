@@ -46,7 +46,8 @@ import numpy as np
 from mission.sim.render_geometry import (cast_obstacles, parse_obstacles, cast_walls, cone_pixel_box,
                                          cone_surface, obstacle_shapes)
 from mission.sim.render_params import (BAND, BOX, CEILING, CONE_COLOURS, CONE_MATERIAL0, CYLINDER,
-                                       DEFAULT_RENDER_PARAMS, FLOOR, WALL, RenderLayers, RenderParams)
+                                       DEFAULT_RENDER_PARAMS, FLOOR, WALL, Alloc, RenderLayers, RenderParams,
+                                       fresh, thread_scratch)
 from mission.sim.render_sensor import sensor_depth, sensor_rgb
 from planning.geometry import Pose2D
 
@@ -129,10 +130,11 @@ def _wall_shading(face: np.ndarray, sw: np.ndarray, rays: _Rays, p: RenderParams
     return wall_shade, glare_prob
 
 
-def _room(sw: np.ndarray, wall_shade: np.ndarray, rays: _Rays, p: RenderParams, H: int, W: int):
+def _room(sw: np.ndarray, wall_shade: np.ndarray, rays: _Rays, p: RenderParams, H: int, W: int,
+          out: Alloc, new: Alloc):
     """Floor below the wall's foot, ceiling above its top, wall between, per pixel:
     (depth, material, shade, floor rows from ``f0`` on: ``(f0, is_floor (H - f0, W))``,
-    s_floor (H, 1) floor depth per row)."""
+    s_floor (H, 1) floor depth per row). Layers from ``out``, work arrays from ``new``."""
     # per column the ceiling is the rows above the horizon with Z > top, the floor those below
     # with Z < foot; Z falls with the row, so only the bands that hold any are compared
     h, zrow, Z = rays.h, rays.zrow, rays.Z
@@ -141,28 +143,29 @@ def _room(sw: np.ndarray, wall_shade: np.ndarray, rays: _Rays, p: RenderParams, 
         top = ((p.wall_height_m - h) / sw).astype(np.float32)[None, :]
         s_floor = np.where(zrow < 0, -h / zrow, np.inf).astype(np.float32)[:, None]
         s_ceil = np.where(zrow > 0, (p.wall_height_m - h) / zrow, np.inf).astype(np.float32)[:, None]
-    depth = np.empty((H, W), dtype=np.float32)
+    depth = out("depth", (H, W), np.float32)
     depth[:] = sw.astype(np.float32)[None, :]
-    material = np.full((H, W), WALL, dtype=np.uint8)
-    shade = np.empty((H, W), dtype=np.float32)
+    material = out("material", (H, W), np.uint8)
+    material.fill(WALL)
+    shade = out("shade", (H, W), np.float32)
     shade[:] = wall_shade.astype(np.float32)[None, :]
     neg_z = -Z[:, 0]                                    # ascending
     top_ok = ~np.isnan(top[0])
     c1 = int(np.searchsorted(neg_z, -top[0][top_ok], side="left").max(initial=0))
     f0 = int(np.searchsorted(neg_z, -foot[0], side="right").min(initial=H))
     if c1 > 0:
-        is_ceil = Z[:c1] > top
+        is_ceil = np.greater(Z[:c1], top, out=new("room.ceil", (c1, W), bool))
         np.copyto(depth[:c1], s_ceil[:c1], where=is_ceil)
-        material[:c1][is_ceil] = CEILING
-        shade[:c1][is_ceil] = 0.95
-    is_floor = Z[f0:] < foot
+        np.copyto(material[:c1], CEILING, where=is_ceil)
+        np.copyto(shade[:c1], np.float32(0.95), where=is_ceil)
+    is_floor = np.less(Z[f0:], foot, out=new("room.floor", (H - f0, W), bool))
     np.copyto(depth[f0:], s_floor[f0:], where=is_floor)
-    material[f0:][is_floor] = FLOOR
+    np.copyto(material[f0:], FLOOR, where=is_floor)
     return depth, material, shade, (f0, is_floor), s_floor
 
 
 def _texture_floor(shade: np.ndarray, floor: Tuple[int, np.ndarray], s_floor: np.ndarray, rays: _Rays,
-                   p: RenderParams) -> None:
+                   p: RenderParams, new: Alloc) -> None:
     """Floor texture (tiles with joints, grain; faded with distance) on the floor pixels
     (``floor``: rows from ``f0`` on and their mask), into ``shade`` in place."""
     f0, is_floor = floor
@@ -171,16 +174,20 @@ def _texture_floor(shade: np.ndarray, floor: Tuple[int, np.ndarray], s_floor: np
     tex, texel = _floor_texture(p.floor_tile_m, p.floor_texture)
     size = float(tex.shape[0])
     sf = s_floor[f0:]
-    # texel coordinates from the camera's offset wrapped into the texture (float32 keeps its
-    # precision); remap wraps the rest
+    shape = is_floor.shape
+    # texel coordinates, the camera's offset wrapped first (float32 keeps its precision)
     tox, toy = (rays.ox / texel) % size, (rays.oy / texel) % size
-    mx = sf * (rays.dx / texel).astype(np.float32)[None, :]
-    mx += np.float32(tox)
-    my = sf * (rays.dy / texel).astype(np.float32)[None, :]
-    my += np.float32(toy)
-    mx -= np.floor(mx * np.float32(1.0 / size)) * np.float32(size)
-    my -= np.floor(my * np.float32(1.0 / size)) * np.float32(size)
-    t = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+    tmp = new("floor.tmp", shape, np.float32)
+    maps = []
+    for name, d, to in (("floor.mx", rays.dx, tox), ("floor.my", rays.dy, toy)):
+        m = np.multiply(sf, (d / texel).astype(np.float32)[None, :], out=new(name, shape, np.float32))
+        m += np.float32(to)
+        np.multiply(m, np.float32(1.0 / size), out=tmp)
+        np.floor(tmp, out=tmp)
+        tmp *= np.float32(size)
+        m -= tmp
+        maps.append(m)
+    t = cv2.remap(tex, maps[0], maps[1], cv2.INTER_LINEAR, dst=tmp, borderMode=cv2.BORDER_WRAP)
     t *= np.clip(1.0 - sf / np.float32(6.0), 0.0, 1.0)      # fade
     t += 1.0
     t /= 1.0 + np.float32(p.distance_falloff) * sf
@@ -188,7 +195,7 @@ def _texture_floor(shade: np.ndarray, floor: Tuple[int, np.ndarray], s_floor: np
 
 
 def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays: _Rays, depth: np.ndarray,
-                    material: np.ndarray, shade: np.ndarray, p: RenderParams) -> None:
+                    material: np.ndarray, shade: np.ndarray, p: RenderParams, new: Alloc) -> None:
     """Boxes and cylinders, the nearest per column in front of the wall, into the layers in place."""
     if not (boxes.shape[0] or circles.shape[0]):
         return
@@ -200,34 +207,50 @@ def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays
     with np.errstate(divide="ignore", invalid="ignore"):
         ofoot = (-h / so).astype(np.float32)[None, :]
         otop = ((p.obstacle_height_m - h) / so).astype(np.float32)[None, :]
-    on = (Z >= ofoot) & (Z <= otop)
-    np.copyto(depth, so.astype(np.float32)[None, :], where=on)
-    np.copyto(material, omat[None, :], where=on)
+    # the rows between the highest top and the lowest foot (Z falls with the row)
+    neg_z = -Z[:, 0]
+    r0 = int(np.searchsorted(neg_z, -np.nanmax(otop), side="left"))
+    r1 = int(np.searchsorted(neg_z, -np.nanmin(ofoot), side="right"))
+    if r1 <= r0:
+        return
+    rows = slice(r0, r1)
+    on = np.greater_equal(Z[rows], ofoot, out=new("obstacles.on", (r1 - r0, depth.shape[1]), bool))
+    on &= np.less_equal(Z[rows], otop, out=new("obstacles.tmp", on.shape, bool))
+    np.copyto(depth[rows], so.astype(np.float32)[None, :], where=on)
+    np.copyto(material[rows], omat[None, :], where=on)
     oshade = oshade / (1.0 + p.distance_falloff * np.nan_to_num(so, posinf=0.0))
-    np.copyto(shade, oshade.astype(np.float32)[None, :], where=on)
+    np.copyto(shade[rows], oshade.astype(np.float32)[None, :], where=on)
+
+
+def _render(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera, p: RenderParams,
+            out: Alloc) -> RenderLayers:
+    """:func:`render_layers` with the layers' arrays from ``out``."""
+    new = thread_scratch()
+    H, W = int(camera.height), int(camera.width)
+    rays = _camera_rays(camera_pose, camera)
+    boxes, circles = parse_obstacles(obstacles)
+    sw, face = cast_walls(grid, rays.ox, rays.oy, rays.dx, rays.dy, p.max_range_m)
+    wall_shade, glare_prob = _wall_shading(face, sw, rays, p)
+    depth, material, shade, floor, s_floor = _room(sw, wall_shade, rays, p, H, W, out, new)
+    _texture_floor(shade, floor, s_floor, rays, p, new)
+    _draw_obstacles(boxes, circles, sw, rays, depth, material, shade, p, new)
+    backdrop = out("backdrop", (H, W), np.float32)
+    np.copyto(backdrop, depth)
+    np.copyto(backdrop, np.float32(np.inf), where=np.not_equal(material, WALL, out=new("layers.mask", (H, W), bool)))
+    object_id = out("object_id", (H, W), np.int16)
+    object_id.fill(-1)
+    _draw_cones(cones, camera, rays, depth, material, shade, object_id, sw, p)
+    return RenderLayers(depth_m=depth, material=material, shade=shade, object_id=object_id,
+                        wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop)
 
 
 def render_layers(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera,
                   params: RenderParams = DEFAULT_RENDER_PARAMS) -> RenderLayers:
     """The noise-free render: depth, material, shade and cone ids per RGB pixel (see RenderLayers).
 
-    Arguments as :func:`render_rgbd`. Deterministic; uses no random numbers.
+    Arguments as :func:`render_rgbd`. Deterministic; uses no random numbers. New arrays.
     """
-    p = params
-    H, W = int(camera.height), int(camera.width)
-    rays = _camera_rays(camera_pose, camera)
-    boxes, circles = parse_obstacles(obstacles)
-    sw, face = cast_walls(grid, rays.ox, rays.oy, rays.dx, rays.dy, p.max_range_m)
-    wall_shade, glare_prob = _wall_shading(face, sw, rays, p)
-    depth, material, shade, floor, s_floor = _room(sw, wall_shade, rays, p, H, W)
-    _texture_floor(shade, floor, s_floor, rays, p)
-    _draw_obstacles(boxes, circles, sw, rays, depth, material, shade, p)
-    backdrop = depth.copy()
-    backdrop[material != WALL] = np.inf
-    object_id = np.full((H, W), -1, dtype=np.int16)
-    _draw_cones(cones, camera, rays, depth, material, shade, object_id, sw, p)
-    return RenderLayers(depth_m=depth, material=material, shade=shade, object_id=object_id,
-                        wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop)
+    return _render(grid, cones, obstacles, camera_pose, camera, params, fresh)
 
 
 # light on the cones: from the camera's side and above (camera frame: x forward, y left, z up)
@@ -282,6 +305,11 @@ def _draw_cones(cones, camera, rays: _Rays, depth, material, shade, object_id, w
         object_id[v0:v1, u0:u1][vis] = ci
 
 
+def _LAYERS(name: str, shape: Tuple[int, ...], dtype) -> np.ndarray:
+    """render_rgbd's layers: work arrays of the thread's Scratch (its images are new)."""
+    return thread_scratch()("layers." + name, shape, dtype)
+
+
 def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera,
                 rng: np.random.Generator, params: Optional[RenderParams] = None
                 ) -> Tuple[np.ndarray, np.ndarray]:
@@ -295,7 +323,7 @@ def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D,
     source of noise (same state => same images). Bad obstacles raise planning.errors.InputError.
     """
     p = params or DEFAULT_RENDER_PARAMS
-    layers = render_layers(grid, cones, obstacles, camera_pose, camera, p)
+    layers = _render(grid, cones, obstacles, camera_pose, camera, p, _LAYERS)   # reused from frame to frame
     bgr = sensor_rgb(layers, rng, p)
     depth = sensor_depth(layers, camera, rng, p)
     return bgr, depth
