@@ -296,13 +296,13 @@ def _draw_cones(cones, camera, rays: _Rays, depth, material, shade, object_id, w
         # outward unit normal of the side: cos(a) * radial + sin(a) * up, a = the half angle
         lam = (nx * L[0] + ny * L[1]) * (cos_a / rad) + sin_a * L[2]
         lam = np.where(cap, L[2], lam)
-        cshade = 0.5 + 0.55 * np.clip(lam, 0.0, 1.0)
+        cshade = 0.5 + 0.55 * np.minimum(np.maximum(lam, 0.0), 1.0)
         mat_id = CONE_MATERIAL0 + colour_index.get(cone.colour, len(CONE_COLOURS))
         cmat = np.where((z >= band_lo) & (z <= band_hi) & ~cap, BAND, mat_id).astype(np.uint8)
-        depth[v0:v1, u0:u1] = np.where(vis, s, dslice)
-        material[v0:v1, u0:u1] = np.where(vis, cmat, material[v0:v1, u0:u1])
-        shade[v0:v1, u0:u1] = np.where(vis, cshade, shade[v0:v1, u0:u1])
-        object_id[v0:v1, u0:u1][vis] = ci
+        np.copyto(dslice, s, where=vis)
+        np.copyto(material[v0:v1, u0:u1], cmat, where=vis)
+        np.copyto(shade[v0:v1, u0:u1], cshade, where=vis)
+        np.copyto(object_id[v0:v1, u0:u1], ci, where=vis)
 
 
 def _LAYERS(name: str, shape: Tuple[int, ...], dtype) -> np.ndarray:

@@ -247,13 +247,13 @@ def cone_pixel_box(Xc: float, Yc: float, camera, h: float, hc: float, r0: float,
     """Pixel box ``(u0, u1, v0, v1)`` (half-open, clipped to the W x H image) that holds a cone
     of height ``hc`` and base radius ``r0`` at camera-frame ``(Xc, Yc)`` (m); camera at
     height ``h``, nothing nearer than ``near`` (m)."""
-    xs = np.array([max(Xc - r0, near), max(Xc + r0, near)])
-    us = camera.cx - camera.fx * np.array([Yc - r0, Yc + r0])[:, None] / xs[None, :]
-    vs = camera.cy - camera.fy * np.array([-h, hc - h])[:, None] / xs[None, :]
-    u0 = max(int(math.floor(us.min())) - 1, 0)
-    u1 = min(int(math.ceil(us.max())) + 1, W)
-    v0 = max(int(math.floor(vs.min())) - 1, 0)
-    v1 = min(int(math.ceil(vs.max())) + 1, H)
+    xs = (max(Xc - r0, near), max(Xc + r0, near))
+    us = [camera.cx - camera.fx * y / x for y in (Yc - r0, Yc + r0) for x in xs]
+    vs = [camera.cy - camera.fy * z / x for z in (-h, hc - h) for x in xs]
+    u0 = max(int(math.floor(min(us))) - 1, 0)
+    u1 = min(int(math.ceil(max(us))) + 1, W)
+    v0 = max(int(math.floor(min(vs))) - 1, 0)
+    v1 = min(int(math.ceil(max(vs))) + 1, H)
     return u0, u1, v0, v1
 
 
@@ -270,17 +270,26 @@ def cone_surface(Xc: float, Yc: float, Yu: np.ndarray, Zv: np.ndarray, h: float,
     B = -2.0 * (Xc + Yc * Yu) + 2.0 * kk * w * Zv
     C = Xc * Xc + Yc * Yc - kk * w * w
     disc = B * B - 4.0 * A * C
+    real = disc >= 0
     sq = np.sqrt(np.maximum(disc, 0.0))
+    B = np.negative(B, out=B)
+    A *= 2.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        s1 = (-B - sq) / (2.0 * A)
-        s2 = (-B + sq) / (2.0 * A)
+        s1 = (B - sq) / A
+        s2 = (B + sq) / A
     s = np.full(A.shape, np.inf)
     for root in (s1, s2):
         z = h + root * Zv
-        ok = (disc >= 0) & (root > near) & (z >= 0.0) & (z <= hc)
-        s = np.where(ok & (root < s), root, s)
-    # the top cap (seen from above)
+        ok = real & (root > near)
+        ok &= z >= 0.0
+        ok &= z <= hc
+        ok &= root < s
+        np.copyto(s, root, where=ok)
+    # the top cap (seen from above): one depth per row
     with np.errstate(divide="ignore", invalid="ignore"):
-        sc = np.where(Zv < 0, (hc - h) / Zv, np.inf) * np.ones_like(Yu)
-    cap = ((sc - Xc) ** 2 + (sc * Yu - Yc) ** 2 <= rt * rt) & (sc > near) & (sc < s)
-    return np.where(cap, sc, s), cap
+        sc = np.where(Zv < 0, (hc - h) / Zv, np.inf)
+    cap = (sc - Xc) ** 2 + (sc * Yu - Yc) ** 2 <= rt * rt
+    cap &= sc > near
+    cap &= sc < s
+    np.copyto(s, sc, where=cap)
+    return s, cap
