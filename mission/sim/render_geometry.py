@@ -58,39 +58,100 @@ def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[floa
 # ------------------------------------------------------------------------------------------
 # walls: one exact grid ray per column
 
-_CHUNKS = (16, 8)
-_BLOCK = 8      # cells per side of the coarse blocks that let the exact rays skip empty space
-_PADDED: "weakref.WeakKeyDictionary[Any, Tuple[np.ndarray, np.ndarray]]" = weakref.WeakKeyDictionary()
+_MARGIN = 1e-6   # cells
+_CHUNK = 4       # grid lines per ray and axis looked at first from the first rectangle on
+
+_OCCUPANCY: "weakref.WeakKeyDictionary[Any, Tuple[np.ndarray, np.ndarray]]" = weakref.WeakKeyDictionary()
 
 
-def _pad_flat(occ: np.ndarray) -> np.ndarray:
-    """``occ`` with a one-cell free border, flattened."""
-    pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
-    pad[1:-1, 1:-1] = occ
-    return pad.ravel()
+def _rectangles(occ: np.ndarray) -> np.ndarray:
+    """The occupied cells as rectangles ``(x0, x1, y0, y1)`` (cell units; runs of a row, merged
+    with the same run of the rows after it), float64 (R, 4), a hair (_MARGIN) larger all round:
+    the cell-by-cell rays round a position on a grid line to either side."""
+    rects: List[Tuple[int, int, int, int]] = []
+    open_runs: dict = {}                                  # (x0, x1) -> first row
+    edges = np.diff(np.pad(occ.astype(np.int8), ((0, 1), (1, 1))), axis=1)
+    for y in range(occ.shape[0] + 1):                     # the last row is a free one
+        runs = set(zip(np.flatnonzero(edges[y] == 1).tolist(), np.flatnonzero(edges[y] == -1).tolist()))
+        for run in [r for r in open_runs if r not in runs]:
+            rects.append((run[0], run[1], open_runs.pop(run), y))
+        for run in runs:
+            open_runs.setdefault(run, y)
+    out = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    out += np.array([-_MARGIN, _MARGIN, -_MARGIN, _MARGIN])
+    return out
 
 
-def _padded_occupancy(grid) -> Tuple[np.ndarray, np.ndarray]:
-    """(the grid's occupied cells, its _BLOCK x _BLOCK blocks holding any occupied cell), each
-    with a one-cell free border and flattened (cached per grid)."""
+def _occupancy(grid) -> Tuple[np.ndarray, np.ndarray]:
+    """(the grid's occupied cells with a one-cell free border, flattened; its occupied cells
+    as :func:`_rectangles`), cached per grid."""
     try:
-        cached = _PADDED.get(grid)
+        cached = _OCCUPANCY.get(grid)
     except TypeError:           # an unhashable grid-like object
         cached = None
     occ = np.asarray(grid.occupied, dtype=bool)
     if cached is not None and cached[0].size == (occ.shape[0] + 2) * (occ.shape[1] + 2):
         return cached
-    b = _BLOCK
-    bh, bw = -(-occ.shape[0] // b), -(-occ.shape[1] // b)
-    blocks = np.zeros((bh * b, bw * b), dtype=bool)
-    blocks[:occ.shape[0], :occ.shape[1]] = occ
-    blocks = blocks.reshape(bh, b, bw, b).any(axis=(1, 3))
-    out = (_pad_flat(occ), _pad_flat(blocks))
+    pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
+    pad[1:-1, 1:-1] = occ
+    out = (pad.ravel(), _rectangles(occ))
     try:
-        _PADDED[grid] = out
+        _OCCUPANCY[grid] = out
     except TypeError:
         pass
     return out
+
+
+def _in_fan(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray) -> np.ndarray:
+    """The rectangles that rays from ``(gx, gy)`` along ``(dgx, dgy)`` may meet: all of them
+    unless the directions lie within 80 degrees of their mean, else those not wholly behind
+    the start or beyond the fan's edge rays (each a half-plane test on the four corners)."""
+    mx, my = float(dgx.mean()), float(dgy.mean())
+    norm = math.hypot(mx, my)
+    if not norm > 0:
+        return rects
+    mx, my = mx / norm, my / norm
+    ang = np.arctan2(mx * dgy - my * dgx, mx * dgx + my * dgy)
+    lo, hi = float(ang.min()), float(ang.max())
+    if not (-1.4 < lo and hi < 1.4):
+        return rects
+    cx = np.stack([rects[:, 0], rects[:, 1], rects[:, 1], rects[:, 0]], axis=1) - gx    # (R, 4) corners
+    cy = np.stack([rects[:, 2], rects[:, 2], rects[:, 3], rects[:, 3]], axis=1) - gy
+    tol = -1e-6 * (1.0 + np.abs(cx) + np.abs(cy))
+    out = np.zeros(rects.shape[0], dtype=bool)
+    for a, sign in ((lo - 1e-6, 1.0), (hi + 1e-6, -1.0)):           # left of the lowest, right of the highest
+        ex, ey = mx * math.cos(a) - my * math.sin(a), my * math.cos(a) + mx * math.sin(a)
+        out |= (sign * (ex * cy - ey * cx) < tol).all(axis=1)
+    out |= (mx * cx + my * cy < tol).all(axis=1)                   # behind
+    return rects[~out]
+
+
+def _first_entry(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray) -> np.ndarray:
+    """Per ray ``(gx, gy) + t (dgx, dgy)`` (cell units): the smallest ``t >= 0`` at which it is in
+    one of ``rects`` (inf = none; 0 where a direction component is 0: not worked out)."""
+    n = dgx.shape[0]
+    if rects.shape[0] == 0:
+        return np.full(n, np.inf)
+    rects = _in_fan(rects, gx, gy, dgx, dgy)
+    if rects.shape[0] == 0:
+        return np.full(n, np.inf)
+    axis_aligned = (dgx == 0) | (dgy == 0)
+    with np.errstate(divide="ignore"):
+        ix = (1.0 / np.where(dgx == 0, 1.0, dgx))[:, None]
+        iy = (1.0 / np.where(dgy == 0, 1.0, dgy))[:, None]
+    tx1 = (rects[None, :, 0] - gx) * ix
+    tx2 = (rects[None, :, 1] - gx) * ix
+    ty1 = (rects[None, :, 2] - gy) * iy
+    ty2 = (rects[None, :, 3] - gy) * iy
+    t_in = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
+    t_out = np.minimum(np.maximum(tx1, tx2, out=tx1), np.maximum(ty1, ty2, out=ty1), out=tx2)
+    hit = t_out >= t_in
+    hit &= t_out >= 0
+    np.maximum(t_in, 0.0, out=t_in)
+    np.copyto(t_in, np.inf, where=~hit)
+    entry = t_in.min(axis=1)
+    entry[axis_aligned] = 0.0
+    return entry
 
 
 def _first_crossings(occ: np.ndarray, gw: int, gh: int, gx: float, gy: float, dgx: np.ndarray,
@@ -118,7 +179,8 @@ def _first_crossings(occ: np.ndarray, gw: int, gh: int, gx: float, gy: float, dg
         # lines crossed before t0 are skipped (one more kept for rounding)
         skip = np.floor(np.concatenate([t0, t0]) * np.abs(d) - np.abs(k0 - g0[:, 0])) - 1.0
     j0 = np.where(np.isfinite(skip) & (skip > 0), skip, 0.0).astype(np.int64)
-    active = (step != 0) & (lim > 0) & (lim >= np.concatenate([t0, t0]))
+    # (a start a rounding error beyond the limit may still have its wall right at it)
+    active = (step != 0) & (lim > 0) & (lim * (1.0 + 1e-9) + 1e-9 >= np.concatenate([t0, t0]))
     best = np.full(2 * n, np.inf)                        # per row
     while True:
         idx = np.flatnonzero(active)
@@ -155,13 +217,13 @@ def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
 
     Returns ``t`` of the entry point (inf when no wall within ``max_range`` or the map) and
     the face hit: 0 = a face normal to x, 1 = normal to y. Exact: every grid line crossed is
-    visited; the camera's own cell is not tested. Rays first cross the coarse blocks
-    (_BLOCK cells a side) to the first block with a wall, then the cells from there on: the
-    cells before it are free, so the result is the cell-by-cell one.
+    visited; the camera's own cell is not tested. Each ray starts at the first of the
+    grid's occupied rectangles it meets (cells before it are free), so the result is the
+    cell-by-cell one.
     """
     res = float(grid.resolution)
     gh, gw = np.asarray(grid.occupied).shape
-    occ, blocks = _padded_occupancy(grid)
+    occ, rects = _occupancy(grid)
     gx = (ox - float(grid.origin[0])) / res
     gy = (oy - float(grid.origin[1])) / res
     n = dx.shape[0]
@@ -172,16 +234,9 @@ def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
         for g0, d, size in ((gx, dgx, gw), (gy, dgy, gh)):
             far = np.where(d > 0, (size - g0) / d, np.where(d < 0, -g0 / d, np.inf))
             limit = np.minimum(limit, far)
-    t0 = np.zeros(n)
-    b = _BLOCK
-    bw, bh = -(-gw // b), -(-gh // b)
-    bx, by = math.floor(gx / b), math.floor(gy / b)
-    own_free = not (0 <= bx < bw and 0 <= by < bh and blocks[(by + 1) * (bw + 2) + bx + 1])
-    if own_free:        # else a wall shares the camera's block: cell by cell from the start
-        # a little beyond the limit: rounding must not lose a wall right at it
-        t0, _ = _first_crossings(blocks, bw, bh, gx / b, gy / b, dgx / b, dgy / b,
-                                 limit * (1.0 + 1e-9) + 1e-9, t0, _CHUNKS[0])
-    return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, _CHUNKS[1])
+    # the first occupied rectangle on each ray: the cells before it are free
+    t0 = _first_entry(rects, gx, gy, dgx, dgy)
+    return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, _CHUNK)
 
 
 # ------------------------------------------------------------------------------------------
