@@ -204,22 +204,27 @@ def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays
     so = np.where(so < sw, so, np.inf)
     if not np.isfinite(so).any():
         return
+    # only the columns that see one (from the first to the last)
+    cols = np.flatnonzero(np.isfinite(so))
+    c0, c1 = int(cols[0]), int(cols[-1]) + 1
+    so = so[c0:c1]
+    hit = np.isfinite(so)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ofoot = (-h / so).astype(np.float32)[None, :]
+        ofoot = np.where(hit, -h / so, np.inf).astype(np.float32)[None, :]     # columns without one: none
         otop = ((p.obstacle_height_m - h) / so).astype(np.float32)[None, :]
     # the rows between the highest top and the lowest foot (Z falls with the row)
     neg_z = -Z[:, 0]
-    r0 = int(np.searchsorted(neg_z, -np.nanmax(otop), side="left"))
-    r1 = int(np.searchsorted(neg_z, -np.nanmin(ofoot), side="right"))
+    r0 = int(np.searchsorted(neg_z, -float(otop[0][hit].max()), side="left"))
+    r1 = int(np.searchsorted(neg_z, -float(ofoot[0][hit].min()), side="right"))
     if r1 <= r0:
         return
-    rows = slice(r0, r1)
-    on = np.greater_equal(Z[rows], ofoot, out=new("obstacles.on", (r1 - r0, depth.shape[1]), bool))
-    on &= np.less_equal(Z[rows], otop, out=new("obstacles.tmp", on.shape, bool))
-    np.copyto(depth[rows], so.astype(np.float32)[None, :], where=on)
-    np.copyto(material[rows], omat[None, :], where=on)
-    oshade = oshade / (1.0 + p.distance_falloff * np.nan_to_num(so, posinf=0.0))
-    np.copyto(shade[rows], oshade.astype(np.float32)[None, :], where=on)
+    win = (slice(r0, r1), slice(c0, c1))
+    on = np.greater_equal(Z[r0:r1], ofoot, out=new("obstacles.on", (r1 - r0, c1 - c0), bool))
+    on &= np.less_equal(Z[r0:r1], otop, out=new("obstacles.tmp", on.shape, bool))
+    np.copyto(depth[win], so.astype(np.float32)[None, :], where=on)
+    np.copyto(material[win], omat[None, c0:c1], where=on)
+    oshade = oshade[c0:c1] / (1.0 + p.distance_falloff * np.nan_to_num(so, posinf=0.0))
+    np.copyto(shade[win], oshade.astype(np.float32)[None, :], where=on)
 
 
 def _render(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera, p: RenderParams,

@@ -244,6 +244,16 @@ def test_obstacles_occlude_cones_and_have_the_right_depth():
     assert CLEAN.box_bgr != CLEAN.cylinder_bgr
 
 
+def test_obstacle_pixels_only_in_the_columns_that_see_an_obstacle():
+    # a principal point on a pixel centre puts a row exactly at the horizon (Z = 0)
+    cam = CameraModel(cy=200.5)
+    layers = render_layers(empty_grid(), [], [("box", (1.5, -0.3, 1.9, 0.3))], Pose2D(0.0, 0.0, 0.0), cam, CLEAN)
+    on = layers.material == BOX
+    assert on.any() and np.isfinite(layers.depth_m[on]).all()
+    cols = np.flatnonzero(on.any(axis=0))
+    assert cols.size == cols[-1] - cols[0] + 1 < 200
+
+
 def test_nearer_cone_hides_the_one_behind():
     pose = Pose2D(0.0, 0.0, 0.0)
     near, far = world_cone(pose, 1.5, 0.0, "blue"), world_cone(pose, 2.5, 0.0, "red")
