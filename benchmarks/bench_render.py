@@ -3,9 +3,10 @@
 Prints the machine, then per-stage medians (geometry, RGB sensor, depth sensor) and the
 whole frame's median / 90th percentile / max over poses along the default mission's route
 (cones and obstacles of the default mission when it is available, else the same cones
-written here), with OpenCV's default threads and on one thread. Targets: RGB (geometry +
-RGB sensor) well under 15 ms, the whole frame at most 25 ms, so that a 10 fps camera costs
-at most 250 ms per simulated second (the default mission must run >= 5x real time).
+written here), wall time (time.perf_counter) and CPU time of this process (time.process_time:
+all its threads, steadier than wall on a shared machine), with OpenCV's default threads and
+on one thread (a rendered mission runs OpenCV on one thread). Targets: the whole frame at
+most 5 ms (issue 14; the median wall time), RGB (geometry + RGB sensor) well under 15 ms.
 
     python benchmarks/bench_render.py [--frames 200] [--repeats 3]
 """
@@ -91,7 +92,7 @@ def run(frames: int, repeats: int) -> None:
     default_threads = cv2.getNumThreads()
     for threads in (default_threads, 1):
         cv2.setNumThreads(threads)
-        geo, rgb, dep, tot = [], [], [], []
+        geo, rgb, dep, tot, cpu = [], [], [], [], []
         for r in range(repeats):
             rng = np.random.default_rng(r)
             for t, pose in poses:
@@ -103,8 +104,10 @@ def run(frames: int, repeats: int) -> None:
                 t2 = time.perf_counter()
                 sensor_depth(layers, cam, rng, params)
                 t3 = time.perf_counter()
+                c3 = time.process_time()
                 render_rgbd(grid, cones, obs, pose, cam, rng, params)
                 t4 = time.perf_counter()
+                cpu.append(time.process_time() - c3)
                 geo.append(t1 - t0)
                 rgb.append(t2 - t1)
                 dep.append(t3 - t2)
@@ -121,8 +124,10 @@ def run(frames: int, repeats: int) -> None:
         print(f"  depth sensor (noise, holes, glare, 1280x720) {med(dep):6.2f} ms median")
         print(f"  RGB image (geometry + RGB)                {med(geo) + med(rgb):6.2f} ms median   target < 15 ms")
         print(f"  whole frame render_rgbd                   {med(tot):6.2f} ms median, {p90:.2f} ms p90, "
-              f"{min(tot) * 1e3:.2f} ms min, {max(tot) * 1e3:.2f} ms max   target <= 25 ms")
-        print(f"  camera at 10 fps: {10 * med(tot):.0f} ms of CPU per simulated second "
+              f"{min(tot) * 1e3:.2f} ms min, {max(tot) * 1e3:.2f} ms max")
+        print(f"  whole frame CPU time (all threads)        {med(cpu):6.2f} ms median")
+        print(f"  target whole frame <= 5 ms (median wall): {'met' if med(tot) <= 5.0 else 'NOT met'}")
+        print(f"  camera at 10 fps: {10 * med(tot):.0f} ms per simulated second "
               f"(at 5x real time a simulated second has 200 ms of wall time for everything)")
     cv2.setNumThreads(default_threads)
 
