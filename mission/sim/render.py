@@ -244,9 +244,10 @@ def _render(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, cam
     np.copyto(backdrop, np.float32(np.inf), where=np.not_equal(material, WALL, out=new("layers.mask", (H, W), bool)))
     object_id = out("object_id", (H, W), np.int16)
     object_id.fill(-1)
-    _draw_cones(cones, camera, rays, depth, material, shade, object_id, sw, p)
+    window = _draw_cones(cones, camera, rays, depth, material, shade, object_id, sw, p)
     return RenderLayers(depth_m=depth, material=material, shade=shade, object_id=object_id,
-                        wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop)
+                        wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop,
+                        cone_window=window or (0, 0, 0, 0))
 
 
 def render_layers(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera,
@@ -264,11 +265,13 @@ _CONE_LIGHT /= np.linalg.norm(_CONE_LIGHT)
 
 
 def _draw_cones(cones, camera, rays: _Rays, depth, material, shade, object_id, wall_depth,
-                p: RenderParams) -> None:
+                p: RenderParams) -> Optional[Tuple[int, int, int, int]]:
     """Truncated cones, z-buffered into the layers (in place); ``wall_depth`` (W,) culls cones
-    wholly behind the walls."""
+    wholly behind the walls. Returns the window ``(v0, v1, u0, u1)`` (rows, columns; half-open)
+    that holds every cone pixel, None when none is seen."""
+    window = None
     if not cones:
-        return
+        return window
     H, W = depth.shape
     h = rays.h
     hc, r0, rt = p.cone_height_m, p.cone_base_radius_m, p.cone_top_radius_m
@@ -308,6 +311,9 @@ def _draw_cones(cones, camera, rays: _Rays, depth, material, shade, object_id, w
         np.copyto(material[v0:v1, u0:u1], cmat, where=vis)
         np.copyto(shade[v0:v1, u0:u1], cshade, where=vis)
         np.copyto(object_id[v0:v1, u0:u1], ci, where=vis)
+        window = ((v0, v1, u0, u1) if window is None else
+                  (min(window[0], v0), max(window[1], v1), min(window[2], u0), max(window[3], u1)))
+    return window
 
 
 def _LAYERS(name: str, shape: Tuple[int, ...], dtype) -> np.ndarray:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
-from typing import Any, Callable, Tuple
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
@@ -137,7 +137,8 @@ class RenderLayers:
     index in the given list, -1 elsewhere; per column (W,): ``wall_depth_m`` and
     ``glare_prob`` (share of that column's wall pixels with glare); ``backdrop_depth_m``
     float32 (H, W): the depth of the wall behind a pixel before the cones were drawn (inf
-    where that was not a wall).
+    where that was not a wall); ``cone_window`` ``(v0, v1, u0, u1)``: rows and columns
+    (half-open) that hold every cone pixel, None = not known (look at all).
     """
 
     depth_m: np.ndarray
@@ -147,6 +148,7 @@ class RenderLayers:
     wall_depth_m: np.ndarray
     glare_prob: np.ndarray
     backdrop_depth_m: np.ndarray
+    cone_window: Optional[Tuple[int, int, int, int]] = None
 
 
 Alloc = Callable[[str, Tuple[int, ...], Any], np.ndarray]

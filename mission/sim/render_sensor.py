@@ -91,19 +91,21 @@ def _bleed(layers: RenderLayers, rng: np.random.Generator, p: RenderParams) -> n
     """The depth with far cones in front of a wall partly at the wall's depth (a copy when
     any pixel changes, else ``layers.depth_m`` itself)."""
     d = layers.depth_m
-    cone_px = layers.object_id >= 0
+    w0, w1, w2, w3 = layers.cone_window or (0, d.shape[0], 0, d.shape[1])
+    cone_px = layers.object_id[w0:w1, w2:w3] >= 0
     rows = np.flatnonzero(cone_px.any(axis=1))
     if not rows.size:
         return d
     cols = np.flatnonzero(cone_px.any(axis=0))
-    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    cone_px = cone_px[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    r0, r1, c0, c1 = w0 + rows[0], w0 + rows[-1] + 1, w2 + cols[0], w2 + cols[-1] + 1
     dd = d[r0:r1, c0:c1]
     back = layers.backdrop_depth_m[r0:r1, c0:c1]
     with np.errstate(invalid="ignore"):
         prob = np.float32(p.bleed_max) * np.clip(
             (dd - np.float32(p.bleed_start_m)) / np.float32(p.bleed_full_m - p.bleed_start_m), 0.0, 1.0)
     field = _upsample(_blob_cells(rng, dd.shape, 3), dd.shape, 3, False, fresh, "")
-    bleed = cone_px[r0:r1, c0:c1] & (back <= p.max_depth_m) & (field < prob)
+    bleed = cone_px & (back <= p.max_depth_m) & (field < prob)
     if bleed.any():
         d = d.copy()
         np.copyto(d[r0:r1, c0:c1], back, where=bleed)
