@@ -94,12 +94,16 @@ def _occupancy(grid) -> Tuple[np.ndarray, np.ndarray]:
         return cached
     pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
     pad[1:-1, 1:-1] = occ
-    out = (pad.ravel(), _rectangles(occ))
+    rects = _rectangles(occ)
+    out = (pad.ravel(), rects)
     try:
         _OCCUPANCY[grid] = out
     except TypeError:
         pass
     return out
+
+
+_CORNER_X, _CORNER_Y = [0, 1, 1, 0], [2, 2, 3, 3]     # a rectangle's corners in its (x0, x1, y0, y1)
 
 
 def _in_fan(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray) -> np.ndarray:
@@ -115,9 +119,11 @@ def _in_fan(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.nd
     lo, hi = float(ang.min()), float(ang.max())
     if not (-1.4 < lo and hi < 1.4):
         return rects
-    cx = np.stack([rects[:, 0], rects[:, 1], rects[:, 1], rects[:, 0]], axis=1) - gx    # (R, 4) corners
-    cy = np.stack([rects[:, 2], rects[:, 2], rects[:, 3], rects[:, 3]], axis=1) - gy
-    tol = -1e-6 * (1.0 + np.abs(cx) + np.abs(cy))
+    cx = rects[:, _CORNER_X] - gx                                  # (R, 4) corners
+    cy = rects[:, _CORNER_Y] - gy
+    tol = np.abs(cx) + np.abs(cy)
+    tol += 1.0
+    tol *= -1e-6
     out = np.zeros(rects.shape[0], dtype=bool)
     for a, sign in ((lo - 1e-6, 1.0), (hi + 1e-6, -1.0)):           # left of the lowest, right of the highest
         ex, ey = mx * math.cos(a) - my * math.sin(a), my * math.cos(a) + mx * math.sin(a)
