@@ -2,8 +2,9 @@
 aligned depth (noise, glare, far-cone bleed, holes, range limits) from the clean layers.
 
 All randomness comes from the caller's ``rng`` (same state => same images). Depth in mm, 0 = no
-data. Intermediates live in the thread's :class:`mission.sim.render_params.Scratch`; the
-images returned are new arrays.
+data. Intermediates live in the thread's :class:`mission.sim.render_params.Scratch` (a few
+reused for more than one step, to keep a frame's memory small); the images returned are new
+arrays.
 """
 from __future__ import annotations
 
@@ -65,18 +66,20 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
     new = thread_scratch()
     shape = layers.shade.shape
     gain = np.float32(p.exposure * (1.0 - p.wash))
-    lum = np.multiply(layers.shade, gain, out=new("rgb.lum", shape, np.float32))
+    lum = layers.shade
+    if gain != 1.0:                                             # (x 1 is exact: skipped)
+        lum = np.multiply(lum, gain, out=new("rgb.lum", shape, np.float32))
     if p.rgb_noise > 0:
         # uniform noise of the given sigma at a surface of grey level 160
         noise = rng.random(dtype=np.float32, out=new("rgb.noise", shape, np.float32))
         noise -= np.float32(0.5)
         noise *= np.float32(p.rgb_noise / 160.0 * math.sqrt(12.0))
-        lum += noise
+        lum = np.add(lum, noise, out=noise)
     m = layers.material
     channels = []
     for c, lut in enumerate(_material_luts(p)):
-        base = cv2.LUT(m, lut, dst=new(f"rgb.base{c}", shape, np.uint8))
-        channels.append(cv2.multiply(base, lum, dst=new(f"rgb.out{c}", shape, np.uint8), dtype=cv2.CV_8U))
+        base = cv2.LUT(m, lut, dst=new(f"rgb.{c}", shape, np.uint8))
+        channels.append(cv2.multiply(base, lum, dst=base, dtype=cv2.CV_8U))
     out = cv2.merge(channels)                                   # saturating, above
     if p.wash > 0:
         w = float(round(255.0 * p.wash))
@@ -125,7 +128,7 @@ def _glare(layers: RenderLayers, d: np.ndarray, out: np.ndarray, valid: np.ndarr
     gp = layers.glare_prob.astype(np.float32)
     thr = (np.float32(0.5) + (gp - np.float32(0.5)) / np.float32(1.6))[None, :]
     glare = np.less(field, thr, out=new("glare.mask", (H, W), bool))
-    glare &= np.equal(layers.material, WALL, out=new("glare.wall", (H, W), bool))
+    glare &= np.equal(layers.material, WALL, out=new("depth.mask", (H, W), bool))
     if not glare.any():
         return out
     thr_wrong = (np.float32(0.5)
@@ -184,7 +187,7 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
         # a depth jump (max / min of a neighbourhood above 1 + edge_jump) leaves a hole
         k = np.ones((2 * int(p.edge_hole_px) + 1,) * 2, np.uint8)
         hi = cv2.dilate(d, k, dst=new("depth.hi", (H, W), np.float32), borderType=cv2.BORDER_REPLICATE)
-        lo = cv2.erode(d, k, dst=new("depth.lo", (H, W), np.float32), borderType=cv2.BORDER_REPLICATE)
+        lo = cv2.erode(d, k, dst=new("depth.mm", (H, W), np.float32), borderType=cv2.BORDER_REPLICATE)
         lo *= np.float32(1.0 + p.edge_jump)
         jump = np.greater(hi, lo, out=new("depth.mask", (H, W), bool))
         valid &= np.invert(jump, out=jump)
