@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import Any, Iterable, List, Tuple
+from typing import Any, Iterable, List, Optional, Tuple
 
 import numpy as np
 
@@ -60,6 +60,7 @@ def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[floa
 
 _MARGIN = 1e-6   # cells
 _CHUNK = 4       # grid lines per ray and axis looked at first from the first rectangle on
+_MAX_RECTS = 200  # rectangles in view beyond which rays cross cells from their start
 
 _OCCUPANCY: "weakref.WeakKeyDictionary[Any, Tuple[np.ndarray, np.ndarray]]" = weakref.WeakKeyDictionary()
 
@@ -132,15 +133,19 @@ def _in_fan(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.nd
     return rects[~out]
 
 
-def _first_entry(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray) -> np.ndarray:
+def _first_entry(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray
+                 ) -> Optional[np.ndarray]:
     """Per ray ``(gx, gy) + t (dgx, dgy)`` (cell units): the smallest ``t >= 0`` at which it is in
-    one of ``rects`` (inf = none; 0 where a direction component is 0: not worked out)."""
+    one of ``rects`` (inf = none; 0 where a direction component is 0: not worked out); None
+    when more than _MAX_RECTS may be met (then crossing cells from the start costs less)."""
     n = dgx.shape[0]
     if rects.shape[0] == 0:
         return np.full(n, np.inf)
     rects = _in_fan(rects, gx, gy, dgx, dgy)
     if rects.shape[0] == 0:
         return np.full(n, np.inf)
+    if rects.shape[0] > _MAX_RECTS:
+        return None
     axis_aligned = (dgx == 0) | (dgy == 0)
     with np.errstate(divide="ignore"):
         ix = (1.0 / np.where(dgx == 0, 1.0, dgx))[:, None]
@@ -242,6 +247,8 @@ def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
             limit = np.minimum(limit, far)
     # the first occupied rectangle on each ray: the cells before it are free
     t0 = _first_entry(rects, gx, gy, dgx, dgy)
+    if t0 is None:                  # a cluttered map: every ray from its start
+        return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, np.zeros(n), 16)
     return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, _CHUNK)
 
 

@@ -199,6 +199,26 @@ def test_cast_walls_agrees_with_dense_sampling_on_a_random_grid():
     assert set(np.unique(face)) <= {0, 1}
 
 
+def test_cast_walls_skipping_to_the_first_rectangle_equals_crossing_every_cell(monkeypatch):
+    from mission.sim import render_geometry
+    rng = np.random.default_rng(11)
+    cases = []
+    for _ in range(40):
+        occ = rng.random((70, 90)) < rng.choice([0.01, 0.05])
+        occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+        grid = OccupancyGrid.from_occupied(occ, 0.05, (-1.0, -2.0))
+        ox = -1.0 + 0.05 * (rng.integers(0, 90) if rng.random() < 0.3 else rng.uniform(0, 90))
+        oy = -2.0 + rng.uniform(0, 70) * 0.05
+        yaw, half = rng.uniform(-math.pi, math.pi), rng.uniform(0.1, 1.2)
+        ycol = np.tan(np.linspace(half, -half, 200))
+        dx, dy = math.cos(yaw) - math.sin(yaw) * ycol, math.sin(yaw) + math.cos(yaw) * ycol
+        cases.append((grid, ox, oy, dx, dy, cast_walls(grid, ox, oy, dx, dy, 60.0)))
+    monkeypatch.setattr(render_geometry, "_MAX_RECTS", -1)         # every ray from its start
+    for grid, ox, oy, dx, dy, (t, face) in cases:
+        t_all, face_all = cast_walls(grid, ox, oy, dx, dy, 60.0)
+        assert np.array_equal(t, t_all) and np.array_equal(face, face_all)
+
+
 def test_camera_outside_the_map_and_no_walls_give_floor_and_ceiling_to_the_horizon():
     grid = empty_grid(2.0, 2.0, origin=(0.0, 0.0))
     for pose in (Pose2D(-3.0, 1.0, 0.0), Pose2D(1.0, 1.0, 1.0)):
