@@ -164,18 +164,21 @@ class Scratch:
 
     A frame allocated afresh costs page faults as the allocator hands its megabytes back to
     the system and takes them again; the renderer's intermediates come from here instead.
-    An array's contents are undefined when handed out, and it is the same array the next
-    time its name is asked for: nothing from here may reach a caller.
+    Each name (and dtype) keeps one flat buffer that only grows; an array handed out is a
+    C-contiguous view of its start, contents undefined, and the same memory the next time
+    its name is asked for: nothing from here may reach a caller.
     """
 
     def __init__(self) -> None:
-        self._arrays: dict = {}
+        self._buffers: dict = {}
 
     def __call__(self, name: str, shape: Tuple[int, ...], dtype: Any) -> np.ndarray:
-        a = self._arrays.get(name)
-        if a is None or a.shape != tuple(shape) or a.dtype != np.dtype(dtype):
-            a = self._arrays[name] = np.empty(shape, dtype)
-        return a
+        n = math.prod(shape)
+        key = (name, dtype)
+        buf = self._buffers.get(key)
+        if buf is None or buf.size < n:
+            buf = self._buffers[key] = np.empty(n, dtype)
+        return buf[:n].reshape(shape)
 
 
 _LOCAL = threading.local()
