@@ -33,12 +33,13 @@ def _upsample(small: np.ndarray, shape: Tuple[int, int], blob_px: int, smooth: b
               alloc: Alloc, name: str) -> np.ndarray:
     """``small`` (a coarse grid of ``blob_px`` cells) upsampled (nearest: square blobs;
     smooth: bilinear, blobs of irregular shape) and cropped to ``shape``. Nearest upsampling
-    commutes with per-cell functions, so a threshold may go to the coarse grid first."""
+    commutes with per-cell functions, so a threshold may go to the coarse grid first. (OpenCV's
+    exact nearest picks the same pixels as its plain nearest at a whole-number factor, faster.)"""
     b = max(int(blob_px), 1)
     gh, gw = small.shape
     big = alloc(name, (gh * b, gw * b), small.dtype)
     cv2.resize(small, (gw * b, gh * b), dst=big,
-               interpolation=cv2.INTER_LINEAR if smooth else cv2.INTER_NEAREST)
+               interpolation=cv2.INTER_LINEAR if smooth else cv2.INTER_NEAREST_EXACT)
     return big[:shape[0], :shape[1]]
 
 
