@@ -201,5 +201,16 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
         mm16 = new("depth.mm16", (H, W), np.uint16)
         np.copyto(mm16, mm, casting="unsafe")
     mm16 *= valid
-    return cv2.resize(mm16, (int(camera.depth_width), int(camera.depth_height)),
+    # to the depth image's size, nearest pixel centre: columns with OpenCV, then whole rows
+    dw, dh = int(camera.depth_width), int(camera.depth_height)
+    wide = cv2.resize(mm16, (dw, H), dst=new("depth.wide", (H, dw), np.uint16),
                       interpolation=cv2.INTER_NEAREST_EXACT)
+    return np.take(wide, _nearest_rows(H, dh), axis=0)
+
+
+@functools.lru_cache(maxsize=16)
+def _nearest_rows(h: int, dh: int) -> np.ndarray:
+    """The source row of each of ``dh`` rows in OpenCV's exact-nearest resize from ``h`` rows."""
+    rows = cv2.resize(np.arange(h, dtype=np.int32).reshape(h, 1), (1, dh),
+                      interpolation=cv2.INTER_NEAREST_EXACT)
+    return rows.reshape(dh).astype(np.intp)
