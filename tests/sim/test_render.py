@@ -267,7 +267,8 @@ def test_obstacles_occlude_cones_and_have_the_right_depth():
 def test_obstacle_pixels_only_in_the_columns_that_see_an_obstacle():
     # a principal point on a pixel centre puts a row exactly at the horizon (Z = 0)
     cam = CameraModel(cy=200.5)
-    layers = render_layers(empty_grid(), [], [("box", (1.5, -0.3, 1.9, 0.3))], Pose2D(0.0, 0.0, 0.0), cam, CLEAN)
+    box = ("box", (1.5, -0.3, 1.9, 0.3))
+    layers = render_layers(empty_grid(), [], [box], Pose2D(0.0, 0.0, 0.0), cam, CLEAN)
     on = layers.material == BOX
     assert on.any() and np.isfinite(layers.depth_m[on]).all()
     cols = np.flatnonzero(on.any(axis=0))
