@@ -17,7 +17,8 @@ sits at ``camera.mount_*`` in ``base_link`` (its pose given as the TRUE ``Pose2D
 millimetres, 0 = no data.
 
 Method. Per image column one 2D ray is cast through the occupancy grid (exact grid-line
-crossings, vectorised over all columns, in growing chunks) to the first occupied cell; walls
+crossings, vectorised over all columns, in growing chunks, each ray starting at the first of
+the map's occupied rectangles it meets) to the first occupied cell; walls
 are the occupied cells extruded to ``wall_height_m`` with a ceiling at that height, so each
 pixel of a column is floor, wall or ceiling by comparing its ray slope with the wall's foot
 and top (analytic, per pixel). Obstacles (boxes and cylinders, ``obstacle_height_m`` tall,
@@ -26,6 +27,8 @@ circular cones intersected per pixel inside their projected box (a quadratic per
 z-buffered against the rest. Depth is rendered at the RGB resolution and resized (nearest,
 pixel centres) to the depth size, which reproduces the OAK-D's squashed alignment
 (x * depth_width/width, y * depth_height/height).
+Work arrays come from a per-thread :class:`mission.sim.render_params.Scratch`
+(``render_rgbd``'s layers too); the images returned and ``render_layers``' layers are new arrays.
 
 Sensor realism (all in :class:`RenderParams`, all driven by the caller's ``rng``): RGB
 luminance noise, exposure and wash-out (bright light lowers saturation: yellow and green fade
