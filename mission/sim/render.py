@@ -17,7 +17,8 @@ sits at ``camera.mount_*`` in ``base_link`` (its pose given as the TRUE ``Pose2D
 millimetres, 0 = no data.
 
 Method. Per image column one 2D ray is cast through the occupancy grid (exact grid-line
-crossings, vectorised over all columns, in growing chunks) to the first occupied cell; walls
+crossings, vectorised over all columns, in growing chunks, each ray starting at the first of
+the map's occupied rectangles it meets) to the first occupied cell; walls
 are the occupied cells extruded to ``wall_height_m`` with a ceiling at that height, so each
 pixel of a column is floor, wall or ceiling by comparing its ray slope with the wall's foot
 and top (analytic, per pixel). Obstacles (boxes and cylinders, ``obstacle_height_m`` tall,
@@ -26,6 +27,8 @@ circular cones intersected per pixel inside their projected box (a quadratic per
 z-buffered against the rest. Depth is rendered at the RGB resolution and resized (nearest,
 pixel centres) to the depth size, which reproduces the OAK-D's squashed alignment
 (x * depth_width/width, y * depth_height/height).
+Work arrays come from a per-thread :class:`mission.sim.render_params.Scratch`
+(``render_rgbd``'s layers too); the images returned and ``render_layers``' layers are new arrays.
 
 Sensor realism (all in :class:`RenderParams`, all driven by the caller's ``rng``): RGB
 luminance noise, exposure and wash-out (bright light lowers saturation: yellow and green fade
@@ -46,7 +49,8 @@ import numpy as np
 from mission.sim.render_geometry import (cast_obstacles, parse_obstacles, cast_walls, cone_pixel_box,
                                          cone_surface, obstacle_shapes)
 from mission.sim.render_params import (BAND, BOX, CEILING, CONE_COLOURS, CONE_MATERIAL0, CYLINDER,
-                                       DEFAULT_RENDER_PARAMS, FLOOR, WALL, RenderLayers, RenderParams)
+                                       DEFAULT_RENDER_PARAMS, FLOOR, WALL, Alloc, RenderLayers, RenderParams,
+                                       fresh, thread_scratch)
 from mission.sim.render_sensor import sensor_depth, sensor_rgb
 from planning.geometry import Pose2D
 
@@ -129,56 +133,72 @@ def _wall_shading(face: np.ndarray, sw: np.ndarray, rays: _Rays, p: RenderParams
     return wall_shade, glare_prob
 
 
-def _room(sw: np.ndarray, wall_shade: np.ndarray, rays: _Rays, p: RenderParams, H: int, W: int):
+def _room(sw: np.ndarray, wall_shade: np.ndarray, rays: _Rays, p: RenderParams, H: int, W: int,
+          out: Alloc, new: Alloc):
     """Floor below the wall's foot, ceiling above its top, wall between, per pixel:
-    (depth, material, shade, is_floor, s_floor (H, 1) floor depth per row)."""
-    # the masks are contiguous runs per column, so masked copies are cheap
+    (depth, material, shade, floor rows from ``f0`` on: ``(f0, is_floor (H - f0, W))``,
+    s_floor (H, 1) floor depth per row). Layers from ``out``, work arrays from ``new``."""
+    # per column the ceiling is the rows above the horizon with Z > top, the floor those below
+    # with Z < foot; Z falls with the row, so only the bands that hold any are compared
     h, zrow, Z = rays.h, rays.zrow, rays.Z
     with np.errstate(divide="ignore", invalid="ignore"):
         foot = (-h / sw).astype(np.float32)[None, :]
         top = ((p.wall_height_m - h) / sw).astype(np.float32)[None, :]
         s_floor = np.where(zrow < 0, -h / zrow, np.inf).astype(np.float32)[:, None]
         s_ceil = np.where(zrow > 0, (p.wall_height_m - h) / zrow, np.inf).astype(np.float32)[:, None]
-    is_floor = Z < foot
-    is_ceil = Z > top
-    depth = np.empty((H, W), dtype=np.float32)
+    depth = out("depth", (H, W), np.float32)
     depth[:] = sw.astype(np.float32)[None, :]
-    np.copyto(depth, s_floor, where=is_floor)
-    np.copyto(depth, s_ceil, where=is_ceil)
-    material = np.full((H, W), WALL, dtype=np.uint8)
-    material[is_floor] = FLOOR
-    material[is_ceil] = CEILING
-    shade = np.empty((H, W), dtype=np.float32)
+    material = out("material", (H, W), np.uint8)
+    material.fill(WALL)
+    shade = out("shade", (H, W), np.float32)
     shade[:] = wall_shade.astype(np.float32)[None, :]
-    shade[is_ceil] = 0.95
-    return depth, material, shade, is_floor, s_floor
+    neg_z = -Z[:, 0]                                    # ascending
+    top_ok = ~np.isnan(top[0])
+    c1 = int(np.searchsorted(neg_z, -top[0][top_ok], side="left").max(initial=0))
+    f0 = int(np.searchsorted(neg_z, -foot[0], side="right").min(initial=H))
+    if c1 > 0:
+        is_ceil = np.greater(Z[:c1], top, out=new("room.ceil", (c1, W), bool))
+        np.copyto(depth[:c1], s_ceil[:c1], where=is_ceil)
+        np.copyto(material[:c1], CEILING, where=is_ceil)
+        np.copyto(shade[:c1], np.float32(0.95), where=is_ceil)
+    is_floor = np.less(Z[f0:], foot, out=new("room.floor", (H - f0, W), bool))
+    np.copyto(depth[f0:], s_floor[f0:], where=is_floor)
+    np.copyto(material[f0:], FLOOR, where=is_floor)
+    return depth, material, shade, (f0, is_floor), s_floor
 
 
-def _texture_floor(shade: np.ndarray, is_floor: np.ndarray, s_floor: np.ndarray, rays: _Rays,
-                   p: RenderParams) -> None:
-    """Floor texture (tiles with joints, grain; faded with distance) on the rows looking down,
-    into ``shade`` in place."""
-    H = shade.shape[0]
-    r0 = int(np.searchsorted(-rays.zrow, 0.0, side="right"))
-    if r0 >= H:
+def _texture_floor(shade: np.ndarray, floor: Tuple[int, np.ndarray], s_floor: np.ndarray, rays: _Rays,
+                   p: RenderParams, new: Alloc) -> None:
+    """Floor texture (tiles with joints, grain; faded with distance) on the floor pixels
+    (``floor``: rows from ``f0`` on and their mask), into ``shade`` in place."""
+    f0, is_floor = floor
+    if f0 >= shade.shape[0]:
         return
     tex, texel = _floor_texture(p.floor_tile_m, p.floor_texture)
     size = float(tex.shape[0])
-    sf = s_floor[r0:]
+    sf = s_floor[f0:]
+    shape = is_floor.shape
     # texel coordinates, the camera's offset wrapped first (float32 keeps its precision)
     tox, toy = (rays.ox / texel) % size, (rays.oy / texel) % size
-    mx = np.float32(tox) + sf * (rays.dx / texel).astype(np.float32)[None, :]
-    my = np.float32(toy) + sf * (rays.dy / texel).astype(np.float32)[None, :]
-    mx -= np.floor(mx * np.float32(1.0 / size)) * np.float32(size)
-    my -= np.floor(my * np.float32(1.0 / size)) * np.float32(size)
-    t = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-    fade = np.clip(1.0 - sf / np.float32(6.0), 0.0, 1.0)
-    floor_shade = (1.0 + t * fade) / (1.0 + np.float32(p.distance_falloff) * sf)
-    np.copyto(shade[r0:], floor_shade, where=is_floor[r0:])
+    tmp = new("floor.tmp", shape, np.float32)
+    maps = []
+    for name, d, to in (("floor.mx", rays.dx, tox), ("floor.my", rays.dy, toy)):
+        m = np.multiply(sf, (d / texel).astype(np.float32)[None, :], out=new(name, shape, np.float32))
+        m += np.float32(to)
+        np.multiply(m, np.float32(1.0 / size), out=tmp)
+        np.floor(tmp, out=tmp)
+        tmp *= np.float32(size)
+        m -= tmp
+        maps.append(m)
+    t = cv2.remap(tex, maps[0], maps[1], cv2.INTER_LINEAR, dst=tmp, borderMode=cv2.BORDER_WRAP)
+    t *= np.clip(1.0 - sf / np.float32(6.0), 0.0, 1.0)      # fade
+    t += 1.0
+    t /= 1.0 + np.float32(p.distance_falloff) * sf
+    np.copyto(shade[f0:], t, where=is_floor)
 
 
 def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays: _Rays, depth: np.ndarray,
-                    material: np.ndarray, shade: np.ndarray, p: RenderParams) -> None:
+                    material: np.ndarray, shade: np.ndarray, p: RenderParams, new: Alloc) -> None:
     """Boxes and cylinders, the nearest per column in front of the wall, into the layers in place."""
     if not (boxes.shape[0] or circles.shape[0]):
         return
@@ -187,37 +207,60 @@ def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays
     so = np.where(so < sw, so, np.inf)
     if not np.isfinite(so).any():
         return
+    # only the columns that see one (from the first to the last)
+    cols = np.flatnonzero(np.isfinite(so))
+    c0, c1 = int(cols[0]), int(cols[-1]) + 1
+    so = so[c0:c1]
+    hit = np.isfinite(so)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ofoot = (-h / so).astype(np.float32)[None, :]
+        ofoot = np.where(hit, -h / so, np.inf).astype(np.float32)[None, :]     # columns without one: none
         otop = ((p.obstacle_height_m - h) / so).astype(np.float32)[None, :]
-    on = (Z >= ofoot) & (Z <= otop)
-    np.copyto(depth, so.astype(np.float32)[None, :], where=on)
-    np.copyto(material, omat[None, :], where=on)
-    oshade = oshade / (1.0 + p.distance_falloff * np.nan_to_num(so, posinf=0.0))
-    np.copyto(shade, oshade.astype(np.float32)[None, :], where=on)
+    # the rows between the highest top and the lowest foot (Z falls with the row)
+    neg_z = -Z[:, 0]
+    r0 = int(np.searchsorted(neg_z, -float(otop[0][hit].max()), side="left"))
+    r1 = int(np.searchsorted(neg_z, -float(ofoot[0][hit].min()), side="right"))
+    if r1 <= r0:
+        return
+    win = (slice(r0, r1), slice(c0, c1))
+    on = np.greater_equal(Z[r0:r1], ofoot, out=new("obstacles.on", (r1 - r0, c1 - c0), bool))
+    on &= np.less_equal(Z[r0:r1], otop, out=new("obstacles.tmp", on.shape, bool))
+    np.copyto(depth[win], so.astype(np.float32)[None, :], where=on)
+    np.copyto(material[win], omat[None, c0:c1], where=on)
+    oshade = oshade[c0:c1] / (1.0 + p.distance_falloff * np.nan_to_num(so, posinf=0.0))
+    np.copyto(shade[win], oshade.astype(np.float32)[None, :], where=on)
+
+
+def _render(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera, p: RenderParams,
+            out: Alloc) -> RenderLayers:
+    """:func:`render_layers` with the layers' arrays from ``out``."""
+    new = thread_scratch()
+    H, W = int(camera.height), int(camera.width)
+    rays = _camera_rays(camera_pose, camera)
+    boxes, circles = parse_obstacles(obstacles)
+    sw, face = cast_walls(grid, rays.ox, rays.oy, rays.dx, rays.dy, p.max_range_m)
+    wall_shade, glare_prob = _wall_shading(face, sw, rays, p)
+    depth, material, shade, floor, s_floor = _room(sw, wall_shade, rays, p, H, W, out, new)
+    _texture_floor(shade, floor, s_floor, rays, p, new)
+    _draw_obstacles(boxes, circles, sw, rays, depth, material, shade, p, new)
+    backdrop = out("backdrop", (H, W), np.float32)
+    np.copyto(backdrop, depth)
+    not_wall = np.not_equal(material, WALL, out=new("layers.mask", (H, W), bool))
+    np.copyto(backdrop, np.float32(np.inf), where=not_wall)
+    object_id = out("object_id", (H, W), np.int16)
+    object_id.fill(-1)
+    window = _draw_cones(cones, camera, rays, depth, material, shade, object_id, sw, p)
+    return RenderLayers(depth_m=depth, material=material, shade=shade, object_id=object_id,
+                        wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop,
+                        cone_window=window or (0, 0, 0, 0))
 
 
 def render_layers(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera,
                   params: RenderParams = DEFAULT_RENDER_PARAMS) -> RenderLayers:
     """The noise-free render: depth, material, shade and cone ids per RGB pixel (see RenderLayers).
 
-    Arguments as :func:`render_rgbd`. Deterministic; uses no random numbers.
+    Arguments as :func:`render_rgbd`. Deterministic; uses no random numbers. New arrays.
     """
-    p = params
-    H, W = int(camera.height), int(camera.width)
-    rays = _camera_rays(camera_pose, camera)
-    boxes, circles = parse_obstacles(obstacles)
-    sw, face = cast_walls(grid, rays.ox, rays.oy, rays.dx, rays.dy, p.max_range_m)
-    wall_shade, glare_prob = _wall_shading(face, sw, rays, p)
-    depth, material, shade, is_floor, s_floor = _room(sw, wall_shade, rays, p, H, W)
-    _texture_floor(shade, is_floor, s_floor, rays, p)
-    _draw_obstacles(boxes, circles, sw, rays, depth, material, shade, p)
-    backdrop = depth.copy()
-    backdrop[material != WALL] = np.inf
-    object_id = np.full((H, W), -1, dtype=np.int16)
-    _draw_cones(cones, camera, rays, depth, material, shade, object_id, sw, p)
-    return RenderLayers(depth_m=depth, material=material, shade=shade, object_id=object_id,
-                        wall_depth_m=sw, glare_prob=glare_prob, backdrop_depth_m=backdrop)
+    return _render(grid, cones, obstacles, camera_pose, camera, params, fresh)
 
 
 # light on the cones: from the camera's side and above (camera frame: x forward, y left, z up)
@@ -226,11 +269,13 @@ _CONE_LIGHT /= np.linalg.norm(_CONE_LIGHT)
 
 
 def _draw_cones(cones, camera, rays: _Rays, depth, material, shade, object_id, wall_depth,
-                p: RenderParams) -> None:
+                p: RenderParams) -> Optional[Tuple[int, int, int, int]]:
     """Truncated cones, z-buffered into the layers (in place); ``wall_depth`` (W,) culls cones
-    wholly behind the walls."""
+    wholly behind the walls. Returns the window ``(v0, v1, u0, u1)`` (rows, columns; half-open)
+    that holds every cone pixel, None when none is seen."""
+    window = None
     if not cones:
-        return
+        return window
     H, W = depth.shape
     h = rays.h
     hc, r0, rt = p.cone_height_m, p.cone_base_radius_m, p.cone_top_radius_m
@@ -263,13 +308,21 @@ def _draw_cones(cones, camera, rays: _Rays, depth, material, shade, object_id, w
         # outward unit normal of the side: cos(a) * radial + sin(a) * up, a = the half angle
         lam = (nx * L[0] + ny * L[1]) * (cos_a / rad) + sin_a * L[2]
         lam = np.where(cap, L[2], lam)
-        cshade = 0.5 + 0.55 * np.clip(lam, 0.0, 1.0)
+        cshade = 0.5 + 0.55 * np.minimum(np.maximum(lam, 0.0), 1.0)
         mat_id = CONE_MATERIAL0 + colour_index.get(cone.colour, len(CONE_COLOURS))
         cmat = np.where((z >= band_lo) & (z <= band_hi) & ~cap, BAND, mat_id).astype(np.uint8)
-        depth[v0:v1, u0:u1] = np.where(vis, s, dslice)
-        material[v0:v1, u0:u1] = np.where(vis, cmat, material[v0:v1, u0:u1])
-        shade[v0:v1, u0:u1] = np.where(vis, cshade, shade[v0:v1, u0:u1])
-        object_id[v0:v1, u0:u1][vis] = ci
+        np.copyto(dslice, s, where=vis)
+        np.copyto(material[v0:v1, u0:u1], cmat, where=vis)
+        np.copyto(shade[v0:v1, u0:u1], cshade, where=vis)
+        np.copyto(object_id[v0:v1, u0:u1], ci, where=vis)
+        window = ((v0, v1, u0, u1) if window is None else
+                  (min(window[0], v0), max(window[1], v1), min(window[2], u0), max(window[3], u1)))
+    return window
+
+
+def _LAYERS(name: str, shape: Tuple[int, ...], dtype) -> np.ndarray:
+    """render_rgbd's layers: work arrays of the thread's Scratch (its images are new)."""
+    return thread_scratch()("layers." + name, shape, dtype)
 
 
 def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D, camera,
@@ -285,7 +338,7 @@ def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D,
     source of noise (same state => same images). Bad obstacles raise planning.errors.InputError.
     """
     p = params or DEFAULT_RENDER_PARAMS
-    layers = render_layers(grid, cones, obstacles, camera_pose, camera, p)
+    layers = _render(grid, cones, obstacles, camera_pose, camera, p, _LAYERS)   # reused from frame to frame
     bgr = sensor_rgb(layers, rng, p)
     depth = sensor_depth(layers, camera, rng, p)
     return bgr, depth

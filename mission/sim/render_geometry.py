@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import Any, Iterable, List, Tuple
+from typing import Any, Iterable, List, Optional, Tuple
 
 import numpy as np
 
@@ -58,26 +58,168 @@ def obstacle_shapes(obstacles: Iterable, t: float) -> List[Tuple[str, Tuple[floa
 # ------------------------------------------------------------------------------------------
 # walls: one exact grid ray per column
 
-_PADDED: "weakref.WeakKeyDictionary[Any, np.ndarray]" = weakref.WeakKeyDictionary()
+_MARGIN = 1e-6   # cells
+_CHUNK = 4       # grid lines per ray and axis looked at first from the first rectangle on
+_MAX_RECTS = 200  # rectangles in view beyond which rays cross cells from their start
+
+_OCCUPANCY: "weakref.WeakKeyDictionary[Any, Tuple[np.ndarray, np.ndarray]]" = weakref.WeakKeyDictionary()
 
 
-def _padded_occupancy(grid) -> np.ndarray:
-    """The grid's occupied cells with a one-cell free border, flattened (cached per grid)."""
+def _rectangles(occ: np.ndarray) -> np.ndarray:
+    """The occupied cells as rectangles ``(x0, x1, y0, y1)`` (cell units; runs of a row, merged
+    with the same run of the rows after it), float64 (R, 4), a hair (_MARGIN) larger all round:
+    the cell-by-cell rays round a position on a grid line to either side."""
+    rects: List[Tuple[int, int, int, int]] = []
+    open_runs: dict = {}                                  # (x0, x1) -> first row
+    edges = np.diff(np.pad(occ.astype(np.int8), ((0, 1), (1, 1))), axis=1)
+    for y in range(occ.shape[0] + 1):                     # the last row is a free one
+        runs = set(zip(np.flatnonzero(edges[y] == 1).tolist(), np.flatnonzero(edges[y] == -1).tolist()))
+        for run in [r for r in open_runs if r not in runs]:
+            rects.append((run[0], run[1], open_runs.pop(run), y))
+        for run in runs:
+            open_runs.setdefault(run, y)
+    out = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    out += np.array([-_MARGIN, _MARGIN, -_MARGIN, _MARGIN])
+    return out
+
+
+def _occupancy(grid) -> Tuple[np.ndarray, np.ndarray]:
+    """(the grid's occupied cells with a one-cell free border, flattened; its occupied cells
+    as :func:`_rectangles`), cached per grid."""
     try:
-        cached = _PADDED.get(grid)
+        cached = _OCCUPANCY.get(grid)
     except TypeError:           # an unhashable grid-like object
         cached = None
     occ = np.asarray(grid.occupied, dtype=bool)
-    if cached is not None and cached.size == (occ.shape[0] + 2) * (occ.shape[1] + 2):
+    if cached is not None and cached[0].size == (occ.shape[0] + 2) * (occ.shape[1] + 2):
         return cached
     pad = np.zeros((occ.shape[0] + 2, occ.shape[1] + 2), dtype=bool)
     pad[1:-1, 1:-1] = occ
-    flat = pad.ravel()
+    rects = _rectangles(occ)
+    out = (pad.ravel(), rects)
     try:
-        _PADDED[grid] = flat
+        _OCCUPANCY[grid] = out
     except TypeError:
         pass
-    return flat
+    return out
+
+
+_CORNER_X, _CORNER_Y = [0, 1, 1, 0], [2, 2, 3, 3]     # a rectangle's corners in its (x0, x1, y0, y1)
+
+
+def _in_fan(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray) -> np.ndarray:
+    """The rectangles that rays from ``(gx, gy)`` along ``(dgx, dgy)`` may meet: all of them
+    unless the directions lie within 80 degrees of their mean, else those not wholly behind
+    the start or beyond the fan's edge rays (each a half-plane test on the four corners)."""
+    mx, my = float(dgx.mean()), float(dgy.mean())
+    norm = math.hypot(mx, my)
+    if not norm > 0:
+        return rects
+    mx, my = mx / norm, my / norm
+    ang = np.arctan2(mx * dgy - my * dgx, mx * dgx + my * dgy)
+    lo, hi = float(ang.min()), float(ang.max())
+    if not (-1.4 < lo and hi < 1.4):
+        return rects
+    cx = rects[:, _CORNER_X] - gx                                  # (R, 4) corners
+    cy = rects[:, _CORNER_Y] - gy
+    tol = np.abs(cx) + np.abs(cy)
+    tol += 1.0
+    tol *= -1e-6
+    out = np.zeros(rects.shape[0], dtype=bool)
+    for a, sign in ((lo - 1e-6, 1.0), (hi + 1e-6, -1.0)):           # left of the lowest, right of the highest
+        ex, ey = mx * math.cos(a) - my * math.sin(a), my * math.cos(a) + mx * math.sin(a)
+        out |= (sign * (ex * cy - ey * cx) < tol).all(axis=1)
+    out |= (mx * cx + my * cy < tol).all(axis=1)                   # behind
+    return rects[~out]
+
+
+def _first_entry(rects: np.ndarray, gx: float, gy: float, dgx: np.ndarray, dgy: np.ndarray
+                 ) -> Optional[np.ndarray]:
+    """Per ray ``(gx, gy) + t (dgx, dgy)`` (cell units): the smallest ``t >= 0`` at which it is in
+    one of ``rects`` (inf = none; 0 where a direction component is 0: not worked out); None
+    when more than _MAX_RECTS may be met (then crossing cells from the start costs less)."""
+    n = dgx.shape[0]
+    if rects.shape[0] == 0:
+        return np.full(n, np.inf)
+    rects = _in_fan(rects, gx, gy, dgx, dgy)
+    if rects.shape[0] == 0:
+        return np.full(n, np.inf)
+    if rects.shape[0] > _MAX_RECTS:
+        return None
+    axis_aligned = (dgx == 0) | (dgy == 0)
+    with np.errstate(divide="ignore"):
+        ix = (1.0 / np.where(dgx == 0, 1.0, dgx))[:, None]
+        iy = (1.0 / np.where(dgy == 0, 1.0, dgy))[:, None]
+    tx1 = (rects[None, :, 0] - gx) * ix
+    tx2 = (rects[None, :, 1] - gx) * ix
+    ty1 = (rects[None, :, 2] - gy) * iy
+    ty2 = (rects[None, :, 3] - gy) * iy
+    t_in = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
+    t_out = np.minimum(np.maximum(tx1, tx2, out=tx1), np.maximum(ty1, ty2, out=ty1), out=tx2)
+    hit = t_out >= t_in
+    hit &= t_out >= 0
+    np.maximum(t_in, 0.0, out=t_in)
+    np.copyto(t_in, np.inf, where=~hit)
+    entry = t_in.min(axis=1)
+    entry[axis_aligned] = 0.0
+    return entry
+
+
+def _first_crossings(occ: np.ndarray, gw: int, gh: int, gx: float, gy: float, dgx: np.ndarray,
+                     dgy: np.ndarray, limit: np.ndarray, t0: np.ndarray, chunk: int
+                     ) -> Tuple[np.ndarray, np.ndarray]:
+    """Per ray ``(gx, gy) + t (dgx, dgy)`` (grid units of a gw x gh grid, ``occ`` padded and
+    flat): ``t`` of the first grid-line crossing into an occupied cell with ``t0 <= t <= limit``
+    (inf = none) and the axis of that line (0 = x, 1 = y; 0 on a tie). Crossings before ``t0``
+    are not tested (the caller knows their cells are free); neither is the start cell. Every
+    grid line is visited, in chunks that grow: one row per ray and axis (x lines, then y
+    lines), all at once."""
+    n = dgx.shape[0]
+    dims = (gh + 2, gw + 2)
+    g0 = np.repeat([gx, gy], n)[:, None]                 # along the row's axis ...
+    g1 = np.repeat([gy, gx], n)[:, None]                 # ... and across it
+    d = np.concatenate([dgx, dgy])
+    d1 = np.concatenate([dgy, dgx])[:, None]
+    step = np.sign(d).astype(np.int64)
+    # first line ahead: the next one up when going up, the one at or below when going down
+    k0 = np.floor(g0[:, 0]).astype(np.int64) + (step > 0)
+    a_off = (1 - (step < 0))[:, None]                    # 1 + the cell entered - the line
+    lim = np.concatenate([limit, limit])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(step != 0, 1.0 / np.where(d == 0, 1.0, d), 0.0)
+        # lines crossed before t0 are skipped (one more kept for rounding)
+        skip = np.floor(np.concatenate([t0, t0]) * np.abs(d) - np.abs(k0 - g0[:, 0])) - 1.0
+    j0 = np.where(np.isfinite(skip) & (skip > 0), skip, 0.0).astype(np.int64)
+    # (a start a rounding error beyond the limit may still have its wall right at it)
+    active = (step != 0) & (lim > 0) & (lim * (1.0 + 1e-9) + 1e-9 >= np.concatenate([t0, t0]))
+    best = np.full(2 * n, np.inf)                        # per row
+    while True:
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        s = int(np.searchsorted(idx, n))                 # rows [0, s) cross x lines
+        j = j0[idx, None] + np.arange(chunk, dtype=np.int64)[None, :]
+        k = k0[idx, None] + step[idx, None] * j          # grid line index
+        t = (k - g0[idx]) * inv[idx, None]               # X-depth at the crossing
+        ca = k + a_off[idx]                              # the cell entered (+ 1: padding) ...
+        cb = t * d1[idx]
+        cb += g1[idx]
+        np.floor(cb, out=cb)
+        cb += 1.0
+        cb = cb.astype(np.int64)                         # ... and across the line
+        hit = np.empty(t.shape, dtype=bool)
+        np.take(occ, np.ravel_multi_index((cb[:s], ca[:s]), dims, mode="clip"), out=hit[:s])
+        np.take(occ, np.ravel_multi_index((ca[s:], cb[s:]), dims, mode="clip"), out=hit[s:])
+        hit &= t <= lim[idx, None]
+        any_hit = hit.any(axis=1)
+        if any_hit.any():
+            rows = np.flatnonzero(any_hit)
+            best[idx[rows]] = t[rows, np.argmax(hit[rows], axis=1)]
+        done = np.minimum(best[:n], best[n:])
+        active[idx] = t[:, -1] < np.minimum(np.concatenate([done, done])[idx], lim[idx])
+        j0[idx] += chunk
+        chunk = min(chunk * 2, 256)
+    return np.minimum(best[:n], best[n:]), (best[n:] < best[:n]).astype(np.int8)
 
 
 def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
@@ -86,66 +228,28 @@ def cast_walls(grid, ox: float, oy: float, dx: np.ndarray, dy: np.ndarray,
 
     Returns ``t`` of the entry point (inf when no wall within ``max_range`` or the map) and
     the face hit: 0 = a face normal to x, 1 = normal to y. Exact: every grid line crossed is
-    visited (in chunks that grow, all rays at once); the camera's own cell is not tested.
+    visited; the camera's own cell is not tested. Each ray starts at the first of the
+    grid's occupied rectangles it meets (cells before it are free), so the result is the
+    cell-by-cell one.
     """
     res = float(grid.resolution)
     gh, gw = np.asarray(grid.occupied).shape
-    occ = _padded_occupancy(grid)
-    stride = gw + 2
+    occ, rects = _occupancy(grid)
     gx = (ox - float(grid.origin[0])) / res
     gy = (oy - float(grid.origin[1])) / res
     n = dx.shape[0]
-    best = np.full(n, np.inf)
-    face = np.zeros(n, dtype=np.int8)
     with np.errstate(divide="ignore", invalid="ignore"):
-        dg = (np.asarray(dx, np.float64) / res, np.asarray(dy, np.float64) / res)
+        dgx, dgy = np.asarray(dx, np.float64) / res, np.asarray(dy, np.float64) / res
         # where the ray leaves the map's box (grid units); beyond it every cell is free
         limit = np.full(n, float(max_range))
-        for g0, d, size in ((gx, dg[0], gw), (gy, dg[1], gh)):
+        for g0, d, size in ((gx, dgx, gw), (gy, dgy, gh)):
             far = np.where(d > 0, (size - g0) / d, np.where(d < 0, -g0 / d, np.inf))
             limit = np.minimum(limit, far)
-    axes = []
-    for a, (g0, g1, d, d1) in enumerate(((gx, gy, dg[0], dg[1]), (gy, gx, dg[1], dg[0]))):
-        step = np.sign(d).astype(np.int64)
-        # first line ahead: the next one up when going up, the one at or below when going down
-        k0 = np.where(step > 0, math.floor(g0) + 1, math.floor(g0)).astype(np.int64)
-        with np.errstate(divide="ignore"):
-            inv = np.where(step != 0, 1.0 / np.where(d == 0, 1.0, d), 0.0)
-        active = (step != 0) & (limit > 0)
-        axes.append([a, g0, g1, d1, step, k0, inv, active, 0])
-    chunk = 16
-    while any(ax[7].any() for ax in axes):
-        for ax in axes:
-            a, g0, g1, d1, step, k0, inv, active, j0 = ax
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
-                continue
-            j = np.arange(j0, j0 + chunk, dtype=np.int64)
-            k = k0[idx, None] + step[idx, None] * j[None, :]        # grid line index
-            t = (k - g0) * inv[idx, None]                           # X-depth at the crossing
-            cell_a = k - (step[idx, None] < 0)                      # the cell entered
-            cell_b = np.floor(g1 + t * d1[idx, None]).astype(np.int64)
-            if a == 0:
-                cx_, cy_ = cell_a, cell_b
-            else:
-                cx_, cy_ = cell_b, cell_a
-            np.clip(cx_, -1, gw, out=cx_)
-            np.clip(cy_, -1, gh, out=cy_)
-            hit = occ[(cy_ + 1) * stride + (cx_ + 1)]
-            hit &= t <= limit[idx, None]
-            any_hit = hit.any(axis=1)
-            if any_hit.any():
-                rows = np.flatnonzero(any_hit)
-                first = np.argmax(hit[rows], axis=1)
-                th = t[rows, first]
-                r = idx[rows]
-                better = th < best[r]
-                best[r[better]] = th[better]
-                face[r[better]] = a
-            ax[7][idx] = t[:, -1] < np.minimum(best[idx], limit[idx])
-            ax[8] = j0 + chunk
-        chunk = min(chunk * 2, 256)
-    return best, face
+    # the first occupied rectangle on each ray: the cells before it are free
+    t0 = _first_entry(rects, gx, gy, dgx, dgy)
+    if t0 is None:                  # a cluttered map: every ray from its start
+        return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, np.zeros(n), 16)
+    return _first_crossings(occ, gw, gh, gx, gy, dgx, dgy, limit, t0, _CHUNK)
 
 
 # ------------------------------------------------------------------------------------------
@@ -211,13 +315,13 @@ def cone_pixel_box(Xc: float, Yc: float, camera, h: float, hc: float, r0: float,
     """Pixel box ``(u0, u1, v0, v1)`` (half-open, clipped to the W x H image) that holds a cone
     of height ``hc`` and base radius ``r0`` at camera-frame ``(Xc, Yc)`` (m); camera at
     height ``h``, nothing nearer than ``near`` (m)."""
-    xs = np.array([max(Xc - r0, near), max(Xc + r0, near)])
-    us = camera.cx - camera.fx * np.array([Yc - r0, Yc + r0])[:, None] / xs[None, :]
-    vs = camera.cy - camera.fy * np.array([-h, hc - h])[:, None] / xs[None, :]
-    u0 = max(int(math.floor(us.min())) - 1, 0)
-    u1 = min(int(math.ceil(us.max())) + 1, W)
-    v0 = max(int(math.floor(vs.min())) - 1, 0)
-    v1 = min(int(math.ceil(vs.max())) + 1, H)
+    xs = (max(Xc - r0, near), max(Xc + r0, near))
+    us = [camera.cx - camera.fx * y / x for y in (Yc - r0, Yc + r0) for x in xs]
+    vs = [camera.cy - camera.fy * z / x for z in (-h, hc - h) for x in xs]
+    u0 = max(int(math.floor(min(us))) - 1, 0)
+    u1 = min(int(math.ceil(max(us))) + 1, W)
+    v0 = max(int(math.floor(min(vs))) - 1, 0)
+    v1 = min(int(math.ceil(max(vs))) + 1, H)
     return u0, u1, v0, v1
 
 
@@ -234,17 +338,26 @@ def cone_surface(Xc: float, Yc: float, Yu: np.ndarray, Zv: np.ndarray, h: float,
     B = -2.0 * (Xc + Yc * Yu) + 2.0 * kk * w * Zv
     C = Xc * Xc + Yc * Yc - kk * w * w
     disc = B * B - 4.0 * A * C
+    real = disc >= 0
     sq = np.sqrt(np.maximum(disc, 0.0))
+    B = np.negative(B, out=B)
+    A *= 2.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        s1 = (-B - sq) / (2.0 * A)
-        s2 = (-B + sq) / (2.0 * A)
+        s1 = (B - sq) / A
+        s2 = (B + sq) / A
     s = np.full(A.shape, np.inf)
     for root in (s1, s2):
         z = h + root * Zv
-        ok = (disc >= 0) & (root > near) & (z >= 0.0) & (z <= hc)
-        s = np.where(ok & (root < s), root, s)
-    # the top cap (seen from above)
+        ok = real & (root > near)
+        ok &= z >= 0.0
+        ok &= z <= hc
+        ok &= root < s
+        np.copyto(s, root, where=ok)
+    # the top cap (seen from above): one depth per row
     with np.errstate(divide="ignore", invalid="ignore"):
-        sc = np.where(Zv < 0, (hc - h) / Zv, np.inf) * np.ones_like(Yu)
-    cap = ((sc - Xc) ** 2 + (sc * Yu - Yc) ** 2 <= rt * rt) & (sc > near) & (sc < s)
-    return np.where(cap, sc, s), cap
+        sc = np.where(Zv < 0, (hc - h) / Zv, np.inf)
+    cap = (sc - Xc) ** 2 + (sc * Yu - Yc) ** 2 <= rt * rt
+    cap &= sc > near
+    cap &= sc < s
+    np.copyto(s, sc, where=cap)
+    return s, cap

@@ -6,8 +6,9 @@ Units: metres, BGR colours 0..255; see :mod:`mission.sim.render` for the frames.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
-from typing import Any, Tuple
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
@@ -136,7 +137,8 @@ class RenderLayers:
     index in the given list, -1 elsewhere; per column (W,): ``wall_depth_m`` and
     ``glare_prob`` (share of that column's wall pixels with glare); ``backdrop_depth_m``
     float32 (H, W): the depth of the wall behind a pixel before the cones were drawn (inf
-    where that was not a wall).
+    where that was not a wall); ``cone_window`` ``(v0, v1, u0, u1)``: rows and columns
+    (half-open) that hold every cone pixel, None = not known (look at all).
     """
 
     depth_m: np.ndarray
@@ -146,7 +148,49 @@ class RenderLayers:
     wall_depth_m: np.ndarray
     glare_prob: np.ndarray
     backdrop_depth_m: np.ndarray
+    cone_window: Optional[Tuple[int, int, int, int]] = None
 
 
-__all__ = ["RenderParams", "RenderLayers", "DEFAULT_RENDER_PARAMS", "FLOOR", "WALL", "CEILING", "BOX",
-           "CYLINDER", "BAND", "CONE_MATERIAL0", "CONE_COLOURS"]
+Alloc = Callable[[str, Tuple[int, ...], Any], np.ndarray]
+
+
+def fresh(name: str, shape: Tuple[int, ...], dtype: Any) -> np.ndarray:
+    """A new uninitialised array (the :data:`Alloc` of results the caller keeps)."""
+    return np.empty(shape, dtype)
+
+
+class Scratch:
+    """Work arrays that one thread reuses from frame to frame, by name (an :data:`Alloc`).
+
+    A frame allocated afresh costs page faults as the allocator hands its megabytes back to
+    the system and takes them again; the renderer's intermediates come from here instead.
+    Each name (and dtype) keeps one flat buffer that only grows; an array handed out is a
+    C-contiguous view of its start, contents undefined, and the same memory the next time
+    its name is asked for: nothing from here may reach a caller.
+    """
+
+    def __init__(self) -> None:
+        self._buffers: dict = {}
+
+    def __call__(self, name: str, shape: Tuple[int, ...], dtype: Any) -> np.ndarray:
+        n = math.prod(shape)
+        key = (name, dtype)
+        buf = self._buffers.get(key)
+        if buf is None or buf.size < n:
+            buf = self._buffers[key] = np.empty(n, dtype)
+        return buf[:n].reshape(shape)
+
+
+_LOCAL = threading.local()
+
+
+def thread_scratch() -> Scratch:
+    """This thread's :class:`Scratch`."""
+    s = getattr(_LOCAL, "scratch", None)
+    if s is None:
+        s = _LOCAL.scratch = Scratch()
+    return s
+
+
+__all__ = ["RenderParams", "RenderLayers", "Scratch", "thread_scratch", "fresh", "DEFAULT_RENDER_PARAMS",
+           "FLOOR", "WALL", "CEILING", "BOX", "CYLINDER", "BAND", "CONE_MATERIAL0", "CONE_COLOURS"]

@@ -1,30 +1,58 @@
 """The rendered camera's sensor model: RGB (exposure, wash-out, luminance noise) and the OAK-D's
 aligned depth (noise, glare, far-cone bleed, holes, range limits) from the clean layers.
 
-All randomness comes from the caller's ``rng`` (same state => same images). Depth in mm, 0 = no data.
+All randomness comes from the caller's ``rng`` (same state => same images). Depth in mm, 0 = no
+data. Intermediates live in the thread's :class:`mission.sim.render_params.Scratch` (a few
+reused for more than one step, to keep a frame's memory small); the images returned are new
+arrays.
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Tuple
 
 import cv2
 import numpy as np
 
-from mission.sim.render_params import DEFAULT_RENDER_PARAMS, WALL, RenderLayers, RenderParams
+from mission.sim.render_params import (DEFAULT_RENDER_PARAMS, WALL, Alloc, RenderLayers, RenderParams,
+                                       fresh, thread_scratch)
 
 # ------------------------------------------------------------------------------------------
-# the sensor
+# random blob fields
 
-def _blob_field(rng: np.random.Generator, shape: Tuple[int, int], blob_px: int, smooth: bool) -> np.ndarray:
-    """Uniform [0, 1) random values on a coarse grid of ``blob_px`` cells, upsampled to ``shape``
-    (nearest: square blobs; smooth: bilinear, blobs of irregular shape)."""
+def _blob_cells(rng: np.random.Generator, shape: Tuple[int, int], blob_px: int) -> np.ndarray:
+    """Uniform [0, 1) float32 values on a coarse grid of ``blob_px`` cells covering ``shape``
+    (two cells to spare per axis)."""
     H, W = shape
     b = max(int(blob_px), 1)
-    gh, gw = H // b + 2, W // b + 2
-    small = rng.random((gh, gw), dtype=np.float32)
-    big = cv2.resize(small, (gw * b, gh * b), interpolation=cv2.INTER_LINEAR if smooth else cv2.INTER_NEAREST)
-    return big[:H, :W]
+    return rng.random((H // b + 2, W // b + 2), dtype=np.float32)
+
+
+def _upsample(small: np.ndarray, shape: Tuple[int, int], blob_px: int, smooth: bool,
+              alloc: Alloc, name: str) -> np.ndarray:
+    """``small`` (a coarse grid of ``blob_px`` cells) upsampled (nearest: square blobs;
+    smooth: bilinear, blobs of irregular shape) and cropped to ``shape``. Nearest upsampling
+    commutes with per-cell functions, so a threshold may go to the coarse grid first. (OpenCV's
+    exact nearest picks the same pixels as its plain nearest at a whole-number factor, faster.)"""
+    b = max(int(blob_px), 1)
+    gh, gw = small.shape
+    big = alloc(name, (gh * b, gw * b), small.dtype)
+    cv2.resize(small, (gw * b, gh * b), dst=big,
+               interpolation=cv2.INTER_LINEAR if smooth else cv2.INTER_NEAREST_EXACT)
+    return big[:shape[0], :shape[1]]
+
+
+# ------------------------------------------------------------------------------------------
+# RGB
+
+@functools.lru_cache(maxsize=32)
+def _material_luts(params: RenderParams) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One uint8 lookup table (256,) per B, G, R channel: the base colour of each material id."""
+    colours = np.clip(np.round(params.material_lut()), 0, 255).astype(np.uint8)
+    luts = np.zeros((3, 256), dtype=np.uint8)
+    luts[:, :colours.shape[0]] = colours.T
+    return luts[0], luts[1], luts[2]
 
 
 def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
@@ -32,24 +60,92 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
     """BGR uint8 image from the layers: material colour x shade x exposure, wash, noise.
 
     ``rgb_noise`` is the sigma (grey levels at a mid-grey surface) of a uniform luminance
-    noise, the same on the three channels.
+    noise, the same on the three channels. Per channel: ``round(colour x luminance)``
+    saturated to 0..255 (OpenCV's multiply), then ``+ round(255 wash)``.
     """
     p = params
-    lut = np.zeros((256, 1, 3), dtype=np.uint8)
-    colours = p.material_lut()
-    lut[:colours.shape[0], 0, :] = np.clip(np.round(colours), 0, 255).astype(np.uint8)
-    m = layers.material
-    base = cv2.LUT(cv2.merge([m, m, m]), lut)                    # (H, W, 3) uint8
+    new = thread_scratch()
+    shape = layers.shade.shape
     gain = np.float32(p.exposure * (1.0 - p.wash))
-    lum = layers.shade * gain
+    lum = layers.shade
+    if gain != 1.0:                                             # (x 1 is exact: skipped)
+        lum = np.multiply(lum, gain, out=new("rgb.lum", shape, np.float32))
     if p.rgb_noise > 0:
         # uniform noise of the given sigma at a surface of grey level 160
-        amp = np.float32(p.rgb_noise / 160.0 * math.sqrt(12.0))
-        lum = lum + (rng.random(lum.shape, dtype=np.float32) - np.float32(0.5)) * amp
-    out = cv2.multiply(base, cv2.merge([lum, lum, lum]), dtype=cv2.CV_8U)   # saturating
+        noise = rng.random(dtype=np.float32, out=new("rgb.noise", shape, np.float32))
+        noise -= np.float32(0.5)
+        noise *= np.float32(p.rgb_noise / 160.0 * math.sqrt(12.0))
+        lum = np.add(lum, noise, out=noise)
+    m = layers.material
+    channels = []
+    for c, lut in enumerate(_material_luts(p)):
+        base = cv2.LUT(m, lut, dst=new(f"rgb.{c}", shape, np.uint8))
+        channels.append(cv2.multiply(base, lum, dst=base, dtype=cv2.CV_8U))
+    out = cv2.merge(channels)                                   # saturating, above
     if p.wash > 0:
         w = float(round(255.0 * p.wash))
         out = cv2.add(out, (w, w, w, 0.0))
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# depth
+
+def _bleed(layers: RenderLayers, rng: np.random.Generator, p: RenderParams) -> np.ndarray:
+    """The depth with far cones in front of a wall partly at the wall's depth (a copy when
+    any pixel changes, else ``layers.depth_m`` itself)."""
+    d = layers.depth_m
+    w0, w1, w2, w3 = layers.cone_window or (0, d.shape[0], 0, d.shape[1])
+    cone_px = layers.object_id[w0:w1, w2:w3] >= 0
+    rows = np.flatnonzero(cone_px.any(axis=1))
+    if not rows.size:
+        return d
+    cols = np.flatnonzero(cone_px.any(axis=0))
+    cone_px = cone_px[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    r0, r1, c0, c1 = w0 + rows[0], w0 + rows[-1] + 1, w2 + cols[0], w2 + cols[-1] + 1
+    dd = d[r0:r1, c0:c1]
+    back = layers.backdrop_depth_m[r0:r1, c0:c1]
+    with np.errstate(invalid="ignore"):
+        prob = np.float32(p.bleed_max) * np.clip(
+            (dd - np.float32(p.bleed_start_m)) / np.float32(p.bleed_full_m - p.bleed_start_m), 0.0, 1.0)
+    field = _upsample(_blob_cells(rng, dd.shape, 3), dd.shape, 3, False, fresh, "")
+    bleed = cone_px & (back <= p.max_depth_m) & (field < prob)
+    if bleed.any():
+        d = d.copy()
+        np.copyto(d[r0:r1, c0:c1], back, where=bleed)
+    return d
+
+
+def _glare(layers: RenderLayers, d: np.ndarray, out: np.ndarray, valid: np.ndarray,
+           rng: np.random.Generator, p: RenderParams, new: Alloc) -> np.ndarray:
+    """Glare on the bright uniform walls: blobs of no depth (``valid`` cleared in place) or a
+    wrong one (0.5 .. 1.5 x the true depth ``d``); returns the depth (``out``, or a copy
+    when ``out`` is ``d``)."""
+    H, W = d.shape
+    cells = _blob_cells(rng, (H, W), p.glare_blob_px)
+    field = _upsample(cells, (H, W), p.glare_blob_px, True, new, "glare.field")
+    # a bilinear field is not uniform (it gathers around 0.5): the thresholds are moved
+    # so that about glare_prob of a column's wall pixels fall below them
+    gp = layers.glare_prob.astype(np.float32)
+    thr = (np.float32(0.5) + (gp - np.float32(0.5)) / np.float32(1.6))[None, :]
+    glare = np.less(field, thr, out=new("glare.mask", (H, W), bool))
+    glare &= np.equal(layers.material, WALL, out=new("depth.mask", (H, W), bool))
+    if not glare.any():
+        return out
+    thr_wrong = (np.float32(0.5)
+                 + (gp * np.float32(p.glare_wrong) - np.float32(0.5)) / np.float32(1.6))[None, :]
+    wrong = np.less(field, thr_wrong, out=new("glare.wrong", (H, W), bool))
+    wrong &= glare
+    wrong_px = np.flatnonzero(wrong)
+    if wrong_px.size:
+        b = max(int(p.glare_blob_px), 1)
+        scale = _blob_cells(rng, (H, W), p.glare_blob_px)
+        scale += np.float32(0.5)
+        out = out.copy() if out is d else out
+        r, c = np.divmod(wrong_px, W)
+        out.reshape(-1)[wrong_px] = d.reshape(-1)[wrong_px] * scale[r // b, c // b]
+        glare &= ~wrong
+    valid &= ~glare
     return out
 
 
@@ -63,63 +159,58 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
     depth image size.
     """
     p = params
+    new = thread_scratch()
     d = layers.depth_m
     H, W = d.shape
     # the seed's weak spot: far cones in front of a white wall take the wall's depth in places
     if p.bleed_max > 0 and p.bleed_full_m > p.bleed_start_m:
-        cone_px = layers.object_id >= 0
-        rows = np.flatnonzero(cone_px.any(axis=1))
-        if rows.size:
-            cols = np.flatnonzero(cone_px.any(axis=0))
-            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-            dd = d[r0:r1, c0:c1]
-            back = layers.backdrop_depth_m[r0:r1, c0:c1]
-            with np.errstate(invalid="ignore"):
-                prob = np.float32(p.bleed_max) * np.clip(
-                    (dd - np.float32(p.bleed_start_m)) / np.float32(p.bleed_full_m - p.bleed_start_m), 0.0, 1.0)
-            field = _blob_field(rng, dd.shape, 3, smooth=False)
-            bleed = cone_px[r0:r1, c0:c1] & (back <= p.max_depth_m) & (field < prob)
-            if bleed.any():
-                d = d.copy()
-                np.copyto(d[r0:r1, c0:c1], back, where=bleed)
+        d = _bleed(layers, rng, p)
     out = d
     if p.depth_noise_k > 0:
-        small = rng.standard_normal(((H + 1) // 2, (W + 1) // 2), dtype=np.float32)
-        noise = cv2.resize(small, (small.shape[1] * 2, small.shape[0] * 2),
-                           interpolation=cv2.INTER_NEAREST)[:H, :W]
+        gh, gw = (H + 1) // 2, (W + 1) // 2
+        small = rng.standard_normal(dtype=np.float32, out=new("depth.noise_cells", (gh, gw), np.float32))
+        noise = _upsample(small, (H, W), 2, False, new, "depth.noise")
         with np.errstate(invalid="ignore"):
-            out = d + np.float32(p.depth_noise_k) * d * d * noise
+            out = np.multiply(d, np.float32(p.depth_noise_k), out=new("depth.out", (H, W), np.float32))
+            out *= d                                         # d + k d d noise, in that order
+            out *= noise
+            out += d
+    valid = new("depth.valid", (H, W), bool)
     with np.errstate(invalid="ignore"):
-        valid = (d >= np.float32(p.min_depth_m)) & (d <= np.float32(p.max_depth_m))
-    # glare on the bright uniform walls: blobs of zero or wrong depth
+        np.greater_equal(d, np.float32(p.min_depth_m), out=valid)
+        valid &= np.less_equal(d, np.float32(p.max_depth_m), out=new("depth.mask", (H, W), bool))
     if p.glare > 0 and layers.glare_prob.max() > 0:
-        field = _blob_field(rng, (H, W), p.glare_blob_px, smooth=True)
-        # a bilinear field is not uniform (it gathers around 0.5): the thresholds are moved
-        # so that about glare_prob of a column's wall pixels fall below them
-        gp = layers.glare_prob.astype(np.float32)
-        thr = (np.float32(0.5) + (gp - np.float32(0.5)) / np.float32(1.6))[None, :]
-        glare = (field < thr) & (layers.material == WALL)
-        if glare.any():
-            thr_wrong = (np.float32(0.5) + (gp * np.float32(p.glare_wrong) - np.float32(0.5))
-                         / np.float32(1.6))[None, :]
-            wrong = glare & (field < thr_wrong)
-            if wrong.any():
-                scale = _blob_field(rng, (H, W), p.glare_blob_px, smooth=False) + np.float32(0.5)
-                out = out.copy() if out is d else out
-                np.copyto(out, d * scale, where=wrong)            # 0.5 .. 1.5 x the true depth
-            valid &= ~(glare & ~wrong)
+        out = _glare(layers, d, out, valid, rng, p, new)
     if p.hole_fraction > 0:
-        valid &= _blob_field(rng, (H, W), p.hole_blob_px, smooth=False) >= np.float32(p.hole_fraction)
+        keep = (_blob_cells(rng, (H, W), p.hole_blob_px) >= np.float32(p.hole_fraction)).view(np.uint8)
+        valid &= _upsample(keep, (H, W), p.hole_blob_px, False, new, "depth.keep").view(bool)
     if p.edge_hole_px > 0 and p.edge_jump > 0:
         # a depth jump (max / min of a neighbourhood above 1 + edge_jump) leaves a hole
         k = np.ones((2 * int(p.edge_hole_px) + 1,) * 2, np.uint8)
-        hi = cv2.dilate(d, k, borderType=cv2.BORDER_REPLICATE)
-        lo = cv2.erode(d, k, borderType=cv2.BORDER_REPLICATE)
-        valid &= ~(hi > lo * np.float32(1.0 + p.edge_jump))
+        hi = cv2.dilate(d, k, dst=new("depth.hi", (H, W), np.float32), borderType=cv2.BORDER_REPLICATE)
+        lo = cv2.erode(d, k, dst=new("depth.mm", (H, W), np.float32), borderType=cv2.BORDER_REPLICATE)
+        lo *= np.float32(1.0 + p.edge_jump)
+        jump = np.greater(hi, lo, out=new("depth.mask", (H, W), bool))
+        valid &= np.invert(jump, out=jump)
+    mask = new("depth.mask", (H, W), bool)
     with np.errstate(invalid="ignore", over="ignore"):
-        mm = out * np.float32(1000.0) + np.float32(0.5)
-        valid &= (mm >= 0.0) & (mm < 65535.0)
-    mm16 = mm.astype(np.uint16)
-    mm16[~valid] = 0
-    return cv2.resize(mm16, (int(camera.depth_width), int(camera.depth_height)),
+        mm = np.multiply(out, np.float32(1000.0), out=new("depth.mm", (H, W), np.float32))
+        mm += np.float32(0.5)
+        valid &= np.greater_equal(mm, 0.0, out=mask)
+        valid &= np.less(mm, 65535.0, out=mask)
+        mm16 = new("depth.mm16", (H, W), np.uint16)
+        np.copyto(mm16, mm, casting="unsafe")
+    mm16 *= valid
+    # to the depth image's size, nearest pixel centre: columns with OpenCV, then whole rows
+    dw, dh = int(camera.depth_width), int(camera.depth_height)
+    wide = cv2.resize(mm16, (dw, H), dst=new("depth.wide", (H, dw), np.uint16),
                       interpolation=cv2.INTER_NEAREST_EXACT)
+    return np.take(wide, _nearest_rows(H, dh), axis=0)
+
+
+@functools.lru_cache(maxsize=16)
+def _nearest_rows(h: int, dh: int) -> np.ndarray:
+    """The source row of each of ``dh`` rows in OpenCV's exact-nearest resize from ``h`` rows."""
+    rows = cv2.resize(np.arange(h, dtype=np.int32).reshape(h, 1), (1, dh),
+                      interpolation=cv2.INTER_NEAREST_EXACT)
+    return rows.reshape(dh).astype(np.intp)

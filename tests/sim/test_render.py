@@ -199,6 +199,26 @@ def test_cast_walls_agrees_with_dense_sampling_on_a_random_grid():
     assert set(np.unique(face)) <= {0, 1}
 
 
+def test_cast_walls_skipping_to_the_first_rectangle_equals_crossing_every_cell(monkeypatch):
+    from mission.sim import render_geometry
+    rng = np.random.default_rng(11)
+    cases = []
+    for _ in range(40):
+        occ = rng.random((70, 90)) < rng.choice([0.01, 0.05])
+        occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+        grid = OccupancyGrid.from_occupied(occ, 0.05, (-1.0, -2.0))
+        ox = -1.0 + 0.05 * (rng.integers(0, 90) if rng.random() < 0.3 else rng.uniform(0, 90))
+        oy = -2.0 + rng.uniform(0, 70) * 0.05
+        yaw, half = rng.uniform(-math.pi, math.pi), rng.uniform(0.1, 1.2)
+        ycol = np.tan(np.linspace(half, -half, 200))
+        dx, dy = math.cos(yaw) - math.sin(yaw) * ycol, math.sin(yaw) + math.cos(yaw) * ycol
+        cases.append((grid, ox, oy, dx, dy, cast_walls(grid, ox, oy, dx, dy, 60.0)))
+    monkeypatch.setattr(render_geometry, "_MAX_RECTS", -1)         # every ray from its start
+    for grid, ox, oy, dx, dy, (t, face) in cases:
+        t_all, face_all = cast_walls(grid, ox, oy, dx, dy, 60.0)
+        assert np.array_equal(t, t_all) and np.array_equal(face, face_all)
+
+
 def test_camera_outside_the_map_and_no_walls_give_floor_and_ceiling_to_the_horizon():
     grid = empty_grid(2.0, 2.0, origin=(0.0, 0.0))
     for pose in (Pose2D(-3.0, 1.0, 0.0), Pose2D(1.0, 1.0, 1.0)):
@@ -242,6 +262,17 @@ def test_obstacles_occlude_cones_and_have_the_right_depth():
     assert layers.material[220, 200] == CYLINDER
     assert layers.depth_m[220, 200] == pytest.approx(1.75, abs=2e-3)
     assert CLEAN.box_bgr != CLEAN.cylinder_bgr
+
+
+def test_obstacle_pixels_only_in_the_columns_that_see_an_obstacle():
+    # a principal point on a pixel centre puts a row exactly at the horizon (Z = 0)
+    cam = CameraModel(cy=200.5)
+    box = ("box", (1.5, -0.3, 1.9, 0.3))
+    layers = render_layers(empty_grid(), [], [box], Pose2D(0.0, 0.0, 0.0), cam, CLEAN)
+    on = layers.material == BOX
+    assert on.any() and np.isfinite(layers.depth_m[on]).all()
+    cols = np.flatnonzero(on.any(axis=0))
+    assert cols.size == cols[-1] - cols[0] + 1 < 200
 
 
 def test_nearer_cone_hides_the_one_behind():
