@@ -56,7 +56,8 @@ class Relocalize(MissionBehaviour):
     any cone it would pass (:func:`~behaviours.recovery.straight_room`: the cones the tree knows
     and those of the pending camera observations, placed with the estimate); while it drives,
     a cone seen in the last ``leg_fresh_s`` that the rest of the leg would pass stops it there.
-    The behavior server's collision check stops it short of anything sensed. Less than
+    The behavior server's collision check stops it short of anything sensed, and it ends once
+    localization has been back for ``settle_s`` (every metre moves the robot off its route). Less than
     ``leg_min_m`` of room: the circle. Which re-initialisation (:class:`AttemptKind`):
 
     * a loss of health with no sensed kidnap (``kidnap_sensed`` False) and not within
@@ -288,6 +289,11 @@ class Relocalize(MissionBehaviour):
         if call is None:
             return False
         if not call.done:
+            good = self.good_since is not None and self.now() - self.good_since >= self.config.relocalize.settle_s
+            if good:  # localized again: no more motion than it took (a leg moves the robot off its route)
+                self.robot.stop()
+                self.context.event("relocalize_leg_stopped", step=self.leg_step, error="localized")
+                return False
             if self.leg_blocked():
                 self.robot.stop()  # ends the manoeuvre
                 self.context.event("relocalize_leg_stopped", step=self.leg_step, error="a cone ahead")

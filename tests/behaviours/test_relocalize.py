@@ -321,3 +321,25 @@ def test_a_cone_the_camera_sees_shortens_the_leg_and_one_seen_while_driving_stop
     stopped = [e for e in events if e["type"] == "relocalize_leg_stopped"]
     assert stopped and stopped[0]["error"] == "a cone ahead"
     assert 0.5 < robot.pose.x < 1.0, "stopped at once, well before the cone"
+
+
+def test_the_leg_ends_once_localization_has_been_back_for_settle_s():
+    robot, events = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0)), []
+    node = make(robot, events, max_attempts=3, time_limit_s=200.0, cone_clear_m=0.0)
+    back_at = None
+    statuses = []
+    for _ in range(900):
+        driving = any(name == "drive_on_heading" and not call.done for name, _, call in robot.manoeuvres)
+        if driving and back_at is None and robot.pose.x > 0.4:
+            back_at = robot.t  # the filter converges 0.4 m into the leg
+        lost = back_at is None
+        set_bb(lost=lost, clearance_m=2.0, free_m=robot.free, kidnap_sensed=True,
+               pose=PoseEstimate(robot.pose, 0.2 if lost else 0.9, not lost, robot.t))
+        statuses.append(tick_behaviour(node, robot))
+        if statuses[-1] != Status.RUNNING:
+            break
+    assert statuses[-1] == Status.SUCCESS
+    stopped = [e for e in events if e["type"] == "relocalize_leg_stopped"]
+    assert stopped and stopped[0]["error"] == "localized"
+    assert stopped[0]["t"] == pytest.approx(back_at + 1.0, abs=0.15), "after settle_s (1 s) of good health"
+    assert robot.pose.x == pytest.approx(0.4 + 0.2, abs=0.05), "0.2 m further at 0.2 m/s, not the whole 3 m"
