@@ -127,7 +127,7 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     Key("clearance_m", (float, _NONE), "smallest lidar range around the robot (m), None without scan",
         "GatherScan", None),
     Key("free_m", tuple, "free distance (m) of a robot-wide strip along each of the scan summary's headings "
-        "(k * 2 pi / n from ahead, base_link), () without scan", "GatherScan", (), float),
+        "(k * 2 pi / n from ahead, base_link) while a relocalization is needed, else ()", "GatherScan", (), float),
     Key("observations", tuple, "pending GateObservations, oldest first, at most queue_size, none older "
         "than observation_max_age_s", "GatherObservations", (), GateObservation),
     Key("observation_clear_request", float, "time of the latest request to empty the observation queue "

@@ -84,21 +84,24 @@ class GatherKidnap(MissionBehaviour):
 
 
 class GatherScan(MissionBehaviour):
-    """The free distance around the robot (m) from the latest scan, overall and per heading
-    (:class:`~behaviours.robot.ScanSummary`); None / () without a scan.
+    """The free distance around the robot (m) from the latest scan (None without a scan) and,
+    while a relocalization is needed (its legs use them), per heading
+    (:meth:`~behaviours.robot.ScanSummary.free_distances`; () otherwise: no cost per scan).
 
     Blackboard:
-        reads: none
+        reads: ``relocalization_needed``
         writes: ``clearance_m``, ``free_m``
     """
 
     NAME = "gather scan"
+    READS = ("relocalization_needed",)
     WRITES = ("clearance_m", "free_m")
 
     def update(self) -> Status:
         summary = self.robot.scan_summary()
         self.bb.clearance_m = None if summary is None else float(summary.clearance)
-        self.bb.free_m = () if summary is None else tuple(float(v) for v in summary.free_m)
+        wanted = summary is not None and self.bb.relocalization_needed
+        self.bb.free_m = tuple(float(v) for v in summary.free_distances()) if wanted else ()
         return Status.SUCCESS
 
 

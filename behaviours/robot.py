@@ -17,9 +17,13 @@ superseded goal's result is never mistaken for the current one's.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
-from typing import Optional, Protocol, Sequence, runtime_checkable
+from typing import Callable, Optional, Protocol, Sequence, runtime_checkable
 
+import numpy as np
+
+from localization.scan import free_distances
 from perception.observation import GateObservation
 from planning.geometry import Pose2D
 from planning.rules import Cone, Gate
@@ -103,15 +107,30 @@ class ScanSummary:
     """What the manoeuvres need of the lidar: free distance around the robot (m).
 
     clearance: smallest valid range in the whole scan, measured from the robot centre.
-    free_m: free distance (m, from the robot centre) of a strip the robot's width along each of
-            :data:`~localization.scan.FREE_HEADINGS` directions in base_link, k * 2 pi / n
-            counter-clockwise from ahead (:func:`localization.scan.free_distances`); empty
-            when the backend does not say.
+    free_m:    free distance (m, from the robot centre) of a strip ``strip_half_width_m`` to each
+               side along each of :data:`~localization.scan.FREE_HEADINGS` directions in
+               base_link, k * 2 pi / n counter-clockwise from ahead; given, or () to have
+               :meth:`free_distances` work it out from ``hits`` when asked (only the
+               relocalize branch needs it: no cost on every scan).
+    hits:      a callable giving the scan's hits, (m, 2) in base_link (m); None: not known.
     """
 
     clearance: float
     stamp: float = 0.0
     free_m: tuple = ()
+    hits: Optional[Callable[[], np.ndarray]] = field(default=None, compare=False, repr=False)
+    range_max: float = math.inf
+    strip_half_width_m: float = 0.275
+
+    def free_distances(self) -> tuple:
+        """``free_m``, worked out (once) from ``hits`` when not given; () when neither is known."""
+        if self.free_m or self.hits is None:
+            return tuple(self.free_m)
+        cached = self.__dict__.get("_free")
+        if cached is None:
+            cached = free_distances(self.hits(), self.strip_half_width_m, self.range_max)
+            object.__setattr__(self, "_free", cached)
+        return cached
 
 
 @dataclass

@@ -140,11 +140,11 @@ def free_distances(points_base: np.ndarray, half_width: float, range_max: float,
     counter-clockwise). ``points_base``: (m, 2) hits in base_link; a direction with no hit in
     its strip is free to ``range_max`` (a beam with no echo is no obstacle)."""
     pts = np.asarray(points_base, dtype=float).reshape(-1, 2)
-    out = []
-    for k in range(int(n_headings)):
-        a = 2.0 * math.pi * k / n_headings
-        along = pts[:, 0] * math.cos(a) + pts[:, 1] * math.sin(a)
-        lateral = np.abs(-pts[:, 0] * math.sin(a) + pts[:, 1] * math.cos(a))
-        inside = (along > 0.0) & (lateral <= half_width)
-        out.append(float(min(range_max, along[inside].min())) if inside.any() else float(range_max))
-    return tuple(out)
+    if pts.shape[0] == 0:
+        return (float(range_max),) * int(n_headings)
+    a = 2.0 * np.pi * np.arange(int(n_headings)) / n_headings
+    c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+    along = c * pts[:, 0] + s * pts[:, 1]                 # (headings, points)
+    inside = (along > 0.0) & (np.abs(c * pts[:, 1] - s * pts[:, 0]) <= half_width)
+    free = np.where(inside, along, np.inf).min(axis=1)
+    return tuple(np.minimum(free, float(range_max)).tolist())

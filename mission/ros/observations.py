@@ -17,7 +17,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from sensor_msgs.msg import LaserScan
 
 from behaviours.robot import ScanSummary
-from localization.scan import STRIP_MARGIN_M, free_distances, valid_beams
+from localization.scan import STRIP_MARGIN_M, valid_beams
 from mission.ros import qos
 from mission.ros.constraints import GridView
 from mission.ros.health import ScanView
@@ -112,19 +112,20 @@ def scan_view_of(msg: LaserScan, lookup: Lookup, base_frame: str,
     sensor = Pose2D(off.translation[0], off.translation[1], off.yaw) if off is not None \
         else Pose2D(0.0, 0.0, 0.0)
     clearance = float("inf")
-    free = free_distances(np.empty((0, 2)), ROBOT_RADIUS_M + STRIP_MARGIN_M, float(msg.range_max))
+    hits = np.empty((0, 2))
     if valid.any():
         ang = msg.angle_min + msg.angle_increment * np.arange(r.size)
         a = ang[valid] + sensor.yaw
         x = sensor.x + r[valid] * np.cos(a)
         y = sensor.y + r[valid] * np.sin(a)
         clearance = float(np.min(np.hypot(x, y)))
-        free = free_distances(np.column_stack([x, y]), ROBOT_RADIUS_M + STRIP_MARGIN_M, float(msg.range_max))
+        hits = np.column_stack([x, y])
     at = lookup(map_frame, base_frame, stamp)
     view = ScanView(r, float(msg.angle_min), float(msg.angle_increment), float(msg.range_min),
                     float(msg.range_max), sensor, stamp,
                     None if at is None else Pose2D(at.translation[0], at.translation[1], at.yaw))
-    return view, ScanSummary(clearance, stamp, free)
+    return view, ScanSummary(clearance, stamp, hits=lambda: hits, range_max=float(msg.range_max),
+                             strip_half_width_m=ROBOT_RADIUS_M + STRIP_MARGIN_M)
 
 
 def grid_of(msg) -> GridView:

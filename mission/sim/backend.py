@@ -34,7 +34,7 @@ import numpy as np
 
 from behaviours.robot import (CallStatus, GoalState, PlanningConstraints, PoseEstimate, ScanSummary,
                            ServiceCall)
-from localization.scan import STRIP_MARGIN_M, Scan, free_distances
+from localization.scan import STRIP_MARGIN_M, Scan
 from localization.se2 import between
 from mission.scenario import Kidnap, Scenario
 from mission.sim.camera import GeometricCamera
@@ -479,8 +479,9 @@ class SimBackend:
             return None
         cached = self._scan_summary
         if cached is None or cached[0] is not s:  # one summary per scan (the tree asks every tick)
-            free = free_distances(s.points_base(), self.params.base.radius + STRIP_MARGIN_M, s.range_max)
-            cached = self._scan_summary = (s, ScanSummary(clearance=s.clearance(), stamp=s.stamp, free_m=free))
+            summary = ScanSummary(clearance=s.clearance(), stamp=s.stamp, hits=s.points_base, range_max=s.range_max,
+                                  strip_half_width_m=self.params.base.radius + STRIP_MARGIN_M)
+            cached = self._scan_summary = (s, summary)
         return cached[1]
 
     def take_gate_observations(self) -> list[GateObservation]:

@@ -343,3 +343,15 @@ def test_the_leg_ends_once_localization_has_been_back_for_settle_s():
     assert stopped and stopped[0]["error"] == "localized"
     assert stopped[0]["t"] == pytest.approx(back_at + 1.0, abs=0.15), "after settle_s (1 s) of good health"
     assert robot.pose.x == pytest.approx(0.4 + 0.2, abs=0.05), "0.2 m further at 0.2 m/s, not the whole 3 m"
+
+
+def test_gather_scan_writes_free_distances_only_while_a_relocalization_is_needed():
+    from behaviours.gather import GatherScan
+
+    robot = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0))
+    node = GatherScan(context(robot))
+    tick_behaviour(node, robot)
+    assert blackboard.read("free_m") == () and blackboard.read("clearance_m") == 2.0
+    set_bb(relocalization_needed=True)
+    tick_behaviour(node, robot)
+    assert blackboard.read("free_m") == free_at(0, 8.0)

@@ -43,3 +43,21 @@ def test_free_distances_per_heading_of_a_robot_wide_strip():
     free = free_distances(np.vstack([wall, post]), half_width=0.6, range_max=12.0, n_headings=4)
     assert free[1] == pytest.approx(1.0)          # a wider strip meets the post
     assert free_distances(np.empty((0, 2)), 0.3, 8.0, n_headings=3) == (8.0, 8.0, 8.0)
+
+
+def test_scan_summary_works_out_free_distances_only_when_asked_and_once():
+    from behaviours.robot import ScanSummary
+
+    calls = []
+
+    def hits():
+        calls.append(1)
+        return np.array([[2.0, 0.0]])
+
+    summary = ScanSummary(1.0, 0.0, hits=hits, range_max=8.0, strip_half_width_m=0.3)
+    assert calls == []
+    free = summary.free_distances()
+    assert len(free) == 16 and free[0] == pytest.approx(2.0) and free[8] == pytest.approx(8.0)
+    assert summary.free_distances() == free and calls == [1]
+    assert ScanSummary(1.0).free_distances() == ()
+    assert ScanSummary(1.0, free_m=(1.0, 2.0)).free_distances() == (1.0, 2.0)

@@ -298,7 +298,7 @@ def test_scan_clearance_from_robot_centre(make_stack):
     assert r.scan_summary().clearance == pytest.approx(math.hypot(0.1, 1.0), abs=1e-3)
     # free strips along 16 headings from base_link +x: the near hit lies 1.0 m along +y (0.1 m
     # aside), the others on a 5 m ring around the lidar, which sits 0.1 m off the centre along x
-    free = r.scan_summary().free_m
+    free = r.scan_summary().free_distances()
     assert len(free) == 16 and free[4] == pytest.approx(1.0, abs=1e-3)
     assert free[0] + free[8] == pytest.approx(10.0, abs=0.02) and abs(free[0] - free[8]) == pytest.approx(0.2, abs=0.02)
 
