@@ -14,12 +14,13 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional, Sequence, Union
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
 from planning.freespace import STEP_M, FreeSpace, Route, block_line, make_route
 from mission.bench.legality import crosses, legal_mask, legal_reachability, segment_distance
+from mission.bench.placing import Placer, away_from, gate_at, sample_index, section_ends
 from mission.scenario import Kidnap, Obstacle, Scenario
 from planning.geometry import Pose2D, wrap_angle
 from planning.rules import Cone
@@ -29,12 +30,13 @@ MAX_SPEED = 0.26  # m/s, the seed's velocity smoother: "shortest possible" time 
 #: The frozen scenario class mix: its name is printed with every bench table, so numbers
 #: compare across versions only under the same name; change the rates (or a placer's
 #: geometry) only together with a new name. Rates are per scenario, where the map leaves room.
-MIX_VERSION = "issue9-2"
+MIX_VERSION = "issue9-3"
 CLASS_MIX = {
     "reversed_gate": "35 % (only where closing its cross-section leaves a detour; the route is the detour)",
     "slalom": "70 % attempted: 3 single cones 2.8 m apart alternating sides of a straight corridor",
     "gates": "1-3 across corridors on the route, 0.9-2.5 m wide, legal along it, each on the way: "
-             "closing its corridor makes the legal way at least 10 % longer (or leaves none)",
+             "closing its corridor makes the legal way at least 10 % longer (or leaves none), and on the "
+             "way a robot re-plans 2, 4 and 6 m before a reversed gate",
     "person": "80 %: one crossing the route at 0.15-0.30 m/s, back and forth from near one wall to "
               "0.8 m before the other (passing room)",
     "single_cones": "0-2, 2.5 m down a straight stretch (red 30 %, orange 10 %, yellow 30 %, blue 20 %, "
@@ -55,7 +57,12 @@ def mix_table() -> str:
 #: this much (or leaves none): with a near-equal way round it, a robot that knows only the map
 #: has no reason to come by the gate (issue9-1's gates_missed runs were all such gates).
 ON_THE_WAY_RATIO = 1.10
-MIN_CONE_SPACING_M = 2.7  # cones of different features never pair into a gate (max 2.5 m)
+#: A robot that knows only the map drives its map route until it sees a reversed gate, then
+#: re-plans from there: from this far before the gate (m; the camera sees cones at 2-6 m). A
+#: route gate must lie on each such re-planned way as well as on the legal route, or no robot
+#: without foreknowledge of the cones could come by it (issue9-2's gates_missed runs).
+DISCOVERY_BEFORE_M = (2.0, 4.0, 6.0)
+DISCOVERY_NEAR_M = 0.5  # a route sample this close to a re-planned way lies on it
 LEFT_COLOURS = ("red", "orange")
 RIGHT_COLOURS = ("yellow", "blue")
 
@@ -69,52 +76,11 @@ class Generated:
     route: np.ndarray  # (M, 2) that route
     features: dict = field(default_factory=dict)  # counts: gates, reversed_gates, singles, slaloms, ...
     gate_sections: list = field(default_factory=list)  # (left_cone, right_cone, wall_a, wall_b, route_dir)
+    discovery: list = field(default_factory=list)  # ways re-planned at the reversed gate (DISCOVERY_BEFORE_M)
 
     @property
     def shortest_time_s(self) -> float:
         return self.shortest_m / MAX_SPEED
-
-
-class _Placer:
-    """Keeps track of the arc-length intervals and cones already used on a route."""
-
-    def __init__(self, route: Route, reserved: Sequence[np.ndarray] = ()):
-        self.route = route
-        self.intervals: list[tuple[float, float]] = []
-        self.cones: list[np.ndarray] = [np.asarray(c, dtype=float) for c in reserved]
-
-    def free_interval(self, s0: float, s1: float, end_margin: float = 2.5) -> bool:
-        if s0 < end_margin or s1 > self.route.length - end_margin:
-            return False
-        return all(s1 <= a or s0 >= b for a, b in self.intervals)
-
-    def cone_ok(self, xy: np.ndarray) -> bool:
-        return all(np.hypot(*(xy - c)) >= MIN_CONE_SPACING_M for c in self.cones)
-
-
-def _sample_index(rng: np.random.Generator, mask: np.ndarray) -> Optional[int]:
-    idx = np.nonzero(mask)[0]
-    return int(rng.choice(idx)) if len(idx) else None
-
-
-def _gate_at(route: Route, i: int, rng: np.random.Generator) -> Optional[tuple[np.ndarray, np.ndarray]]:
-    """Cone positions (left, right w.r.t. the route direction) of a gate across sample i."""
-    w = route.width[i]
-    half = w / 2.0
-    g_lo, g_hi = max(0.9, w - 0.9), min(2.5, w - 0.2)
-    if g_lo > g_hi:
-        return None
-    g = float(rng.uniform(g_lo, g_hi))
-    o_max = half - 0.1 - g / 2.0
-    if o_max < 0.0:
-        return None
-    o = float(rng.uniform(-o_max, o_max))
-    c = route.centre(i)
-    return c + route.n[i] * (o + g / 2.0), c + route.n[i] * (o - g / 2.0)
-
-
-def _section_ends(route: Route, i: int) -> tuple[np.ndarray, np.ndarray]:
-    return route.p[i] + route.n[i] * route.wl[i], route.p[i] - route.n[i] * route.wr[i]
 
 
 def _r3(v: float) -> float:
@@ -124,13 +90,6 @@ def _r3(v: float) -> float:
 def _yaw_deg_rounded(yaw: float) -> float:
     """A yaw (rad) rounded to whole degrees, so the YAML reads cleanly."""
     return wrap_angle(math.radians(round(math.degrees(yaw))))
-
-
-def _away_from(route: Route, points: Sequence[np.ndarray]) -> np.ndarray:
-    """Route samples at least MIN_CONE_SPACING_M from every point (all samples when none)."""
-    if not len(points):
-        return np.ones(len(route.s), dtype=bool)
-    return np.min(np.stack([np.hypot(*(route.p - c).T) for c in points]), axis=0) >= MIN_CONE_SPACING_M
 
 
 @dataclass
@@ -153,8 +112,17 @@ class _Draft:
     gate_sections: list = field(default_factory=list)  # (left, right, wall_a, wall_b, direction)
     obstacles: list[Obstacle] = field(default_factory=list)
     spans: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
-    placer: Optional[_Placer] = None
+    placer: Optional[Placer] = None
     usable: Optional[np.ndarray] = None
+    discovery: list[np.ndarray] = field(default_factory=list)  # re-planned ways (K, 2), see DISCOVERY_BEFORE_M
+
+    def on_discovery_ways(self) -> np.ndarray:
+        """Route samples that lie on every re-planned way (all samples when there is none)."""
+        ok = np.ones(len(self.route.s), dtype=bool)
+        for way in self.discovery:
+            d2 = ((self.route.p[:, None, :] - way[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+            ok &= d2 <= DISCOVERY_NEAR_M ** 2
+        return ok
 
     def reserve(self, k: int, half: float) -> bool:
         """Take the route interval s[k] +- half (m) when it is still free."""
@@ -219,14 +187,14 @@ def _place_reversed_gate(d: _Draft) -> None:
     mask = route.straight & route.stable & (route.width <= 3.3) & (route.width >= 1.2)
     mask &= (route.s > 0.2 * route.length) & (route.s < 0.8 * route.length)
     for _ in range(6):
-        k = _sample_index(rng, mask)
+        k = sample_index(rng, mask)
         if k is None:
             break
-        pos = _gate_at(route, k, rng)
+        pos = gate_at(route, k, rng)
         if pos is None:
             mask[k] = False
             continue
-        wa, wb = _section_ends(route, k)
+        wa, wb = section_ends(route, k)
         blocked = fs.passable.copy()
         block_line(fs, blocked, wa, wb)
         dist2, prev2 = fs.dijkstra(fs.to_coarse(*d.start_xy), blocked)
@@ -240,8 +208,25 @@ def _place_reversed_gate(d: _Draft) -> None:
         rdir = math.atan2(route.t[k][1], route.t[k][0])
         d.gate_sections.append((right_pos, left_pos, wa, wb, wrap_angle(rdir + math.pi)))
         d.features["reversed_gates"] += 1
+        d.discovery = _discovery_ways(fs, route, k, blocked, gcell)
         d.route = make_route(fs, fs.path_to(prev2, gcell))
         break
+
+
+def _discovery_ways(fs: FreeSpace, route: Route, k: int, blocked: np.ndarray,
+                    gcell: tuple[int, int]) -> list[np.ndarray]:
+    """The ways of a robot that drives the map route until DISCOVERY_BEFORE_M before the reversed
+    gate at sample k, then takes the shortest way to the goal with that gate closed."""
+    ways = []
+    for before in DISCOVERY_BEFORE_M:
+        j = int(np.searchsorted(route.s, max(0.0, route.s[k] - before)))
+        src = fs.to_coarse(*route.p[j])
+        if not (0 <= src[0] < blocked.shape[1] and 0 <= src[1] < blocked.shape[0] and blocked[src[1], src[0]]):
+            continue
+        dist, prev = fs.dijkstra(src, blocked)
+        if np.isfinite(dist[gcell[1], gcell[0]]):
+            ways.append(np.vstack([route.p[:j + 1], make_route(fs, fs.path_to(prev, gcell)).p]))
+    return ways
 
 
 def _slalom_starts(d: _Draft, gap: int) -> np.ndarray:
@@ -270,7 +255,7 @@ def _place_slalom(d: _Draft) -> None:
     gap = int(round(2.8 / STEP_M))
     run_ok = _slalom_starts(d, gap)
     for _ in range(10):
-        k = _sample_index(rng, run_ok)
+        k = sample_index(rng, run_ok)
         if k is None:
             break
         run_ok[k] = False
@@ -314,24 +299,26 @@ def _on_the_way(d: _Draft, wall_a: np.ndarray, wall_b: np.ndarray) -> bool:
 
 
 def _place_gates(d: _Draft) -> None:
-    """1 to 3 gates across corridors, legal along the route, each on the way (_on_the_way)."""
+    """1 to 3 gates across corridors, legal along the route, each on the way (_on_the_way) and on
+    the ways re-planned at a reversed gate (DISCOVERY_BEFORE_M)."""
     rng, route = d.rng, d.route
     n_gates = int(rng.integers(1, 4))
     mask = d.usable & route.straight & route.stable & (route.width <= 3.3) & (route.width >= 1.2)
+    mask &= d.on_discovery_ways()
     for _ in range(n_gates * 8):
         if d.features["gates"] >= n_gates:
             break
-        k = _sample_index(rng, mask)
+        k = sample_index(rng, mask)
         if k is None:
             break
         mask[k] = False
-        pos = _gate_at(route, k, rng)
+        pos = gate_at(route, k, rng)
         if pos is None:
             continue
         left_pos, right_pos = pos
         if not (d.placer.cone_ok(left_pos) and d.placer.cone_ok(right_pos)):
             continue
-        wa, wb = _section_ends(route, k)
+        wa, wb = section_ends(route, k)
         if not _on_the_way(d, wa, wb):
             continue
         if not d.reserve(k, 1.5):
@@ -373,7 +360,7 @@ def _reserve_cone_features(d: _Draft) -> None:
     samples away from the reversed gates."""
     route = d.route
     n_reversed = d.features["reversed_gates"]
-    d.placer = _Placer(route, reserved=[np.array([c.x, c.y]) for c in d.cones])
+    d.placer = Placer(route, reserved=[np.array([c.x, c.y]) for c in d.cones])
     for left_pos, right_pos, *_ in d.gate_sections[n_reversed:]:
         k = int(np.argmin(np.hypot(*(route.p - (left_pos + right_pos) / 2.0).T)))
         d.placer.intervals.append((route.s[k] - 1.5, route.s[k] + 1.5))
@@ -381,7 +368,7 @@ def _reserve_cone_features(d: _Draft) -> None:
         ka = int(np.argmin(np.hypot(*(route.p - a).T)))
         kb = int(np.argmin(np.hypot(*(route.p - b).T)))
         d.placer.intervals.append((route.s[min(ka, kb)] - 1.5, route.s[max(ka, kb)] + 1.5))
-    d.usable = _away_from(route, [c for sec in d.gate_sections[:n_reversed] for c in sec[:2]])
+    d.usable = away_from(route, [c for sec in d.gate_sections[:n_reversed] for c in sec[:2]])
 
 
 PERSON_SPEED_MAX = 0.30  # m/s: people walk at most this fast (feasible scenarios, issue 9)
@@ -397,7 +384,7 @@ def _place_moving_obstacle(d: _Draft) -> None:
         return
     mask = d.usable & route.stable & (route.width >= 1.8)
     for _ in range(12):
-        k = _sample_index(rng, mask)
+        k = sample_index(rng, mask)
         if k is None:
             break
         mask[k] = False
@@ -443,7 +430,7 @@ def _place_single_cones(d: _Draft) -> None:
         mask = (d.usable & route.straight & route.stable & (route.width >= 1.4) & (route.width <= 3.5)
                 & _straight_before(route, SEEN_AHEAD_M))
         for _ in range(8):
-            k = _sample_index(rng, mask)
+            k = sample_index(rng, mask)
             if k is None:
                 break
             mask[k] = False
@@ -471,7 +458,7 @@ def _place_static_obstacles(d: _Draft) -> None:
     for _ in range(int(rng.integers(0, 3))):
         mask = d.usable & route.stable & (route.width >= 1.6)
         for _ in range(8):
-            k = _sample_index(rng, mask)
+            k = sample_index(rng, mask)
             if k is None:
                 break
             mask[k] = False
@@ -564,7 +551,7 @@ def _finish(d: _Draft, kidnaps: list[Kidnap], map_path: Optional[Union[str, Path
     time_limit = float(round(max(300.0, 4.0 * t_route + 120.0 * (1 + len(kidnaps))), -1))
     scenario = Scenario(start=start, goal=goal, map_path=Path(map_path).resolve() if map_path else None,
                         cones=cones, obstacles=d.obstacles, kidnaps=kidnaps, time_limit=time_limit, seed=int(seed))
-    return Generated(scenario, route.length, route.p, dict(d.features), d.gate_sections)
+    return Generated(scenario, route.length, route.p, dict(d.features), d.gate_sections, d.discovery)
 
 
 def scenario_seed(base_seed: int, index: int) -> int:
@@ -578,8 +565,8 @@ def generate_scenario(grid: Any, map_path: Optional[Union[str, Path]], rng: np.r
     the placers below draw from it in this order."""
     d = _pick_start_goal(fs or FreeSpace(grid), rng, tries)
     _place_reversed_gate(d)
-    d.placer = _Placer(d.route, reserved=[np.array([c.x, c.y]) for c in d.cones])
-    d.usable = _away_from(d.route, [np.array([c.x, c.y]) for c in d.cones])
+    d.placer = Placer(d.route, reserved=[np.array([c.x, c.y]) for c in d.cones])
+    d.usable = away_from(d.route, [np.array([c.x, c.y]) for c in d.cones])
     _place_slalom(d)
     _place_gates(d)
     _legalise_route(d)

@@ -100,6 +100,27 @@ def test_legal_gates_are_passed_along_the_route_and_reversed_ones_avoided(world,
     assert reversed_seen >= 1
 
 
+def test_route_gates_lie_on_the_way_a_robot_replans_at_a_reversed_gate(world):
+    """A robot that knows only the map meets a reversed gate on its map route and re-plans
+    from 2-6 m before it: every route gate must be on those ways too (issue9-2 drew gates on
+    the legal route from the start that such a robot never comes by)."""
+    from mission.bench.legality import crosses
+    grid, fs = world
+    checked = 0
+    for i in range(40):
+        gen = generate_scenario(grid, default_map_path(), np.random.default_rng([2, i]), seed=i, fs=fs)
+        n_rev = gen.features.get("reversed_gates", 0)
+        if not n_rev:
+            assert gen.discovery == []
+            continue
+        assert gen.discovery, "a reversed gate comes with the re-planned ways"
+        for _, _, wall_a, wall_b, _ in gen.gate_sections[n_rev:]:
+            for way in gen.discovery:   # the way comes through the gate's corridor (its cross-section)
+                assert crosses(way, wall_a, wall_b)
+            checked += 1
+    assert checked >= 3
+
+
 def test_cones_obstacles_and_kidnaps_are_placed_sensibly(world, generated):
     _, fs = world
     kinds = set()
