@@ -62,6 +62,10 @@ __all__ = ["GateTrack", "GateTracker", "TrackConstraints", "TrackKind", "TrackPa
 
 PASS_RADIUS_M = 1.5  # SPEC section 1: a cone is passed when it goes behind within 1.5 m
 CONE_CLEARANCE_M = 0.25  # cone base + robot radius (m)
+#: Room a single cone's aim keeps beyond contact on both sides of it (m): a gap that leaves the
+#: robot less than this to the cone and to the wall is not driven through (the robot stopped
+#: 8 cm from a gate's blue cone seen alone, 0.5 m from a wall: bench issue9-3 seed 2 run 92).
+SINGLE_PASS_MARGIN_M = 0.1
 CUT_ALIGN_RAD = math.radians(30.0)  # two single cones pair into a gate only this near a corridor's cross-section
 
 
@@ -275,7 +279,7 @@ class GateTracker:
         """Aim a single cone's target into its legal gap: on the line from the cone to its
         virtual partner, at the seed's distance but at most the middle of the free gap, at least
         ``CONE_CLEARANCE_M`` from the cone and ``target_clearance`` from the first non-free
-        cell. No such point: not a target (``aimable`` False), still a constraint."""
+        cell, each plus ``SINGLE_PASS_MARGIN_M``. No such point: not a target (``aimable`` False), still a constraint."""
         tr._aim, tr.aimable = None, True
         if tr.kind != TrackKind.SINGLE:
             return
@@ -292,7 +296,7 @@ class GateTracker:
                 break
             gap += step
         clear = max(self.params.target_clearance, 0.0)
-        lo, hi = CONE_CLEARANCE_M, gap - clear
+        lo, hi = CONE_CLEARANCE_M + SINGLE_PASS_MARGIN_M, gap - clear - SINGLE_PASS_MARGIN_M
         if hi < lo - 1e-9:
             tr.aimable = False
             return

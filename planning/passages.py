@@ -17,9 +17,12 @@ navigation server (``mission.sim.nav``) and the ROS constraint cloud
   the cone, :func:`cut_direction`), and each half of the cut may be crossed only in the
   direction that goes round the cone the legal way. For a red cone in a corridor running
   east, the gap on its south (its right, going east) may be crossed eastwards only, the gap on
-  its north westwards only. Each half reaches the wall, or ``PASS_RADIUS_M`` + 0.1 m where the
-  wall is farther: beyond 1.5 m from a cone nothing is a pass. A green cone (no side) is an
+  its north westwards only. Each half reaches the wall, or ``CUT_REACH_M`` where the wall is
+  farther: beyond 1.5 m from a cone nothing is a pass, but a robot that turns round the end of
+  a shorter cut sweeps the cone from ahead to behind while still within 1.5 m of it. A green cone (no side) is an
   obstacle, no passage.
+
+A half-cut too narrow for the robot (``SINGLE_MIN_GAP_M``) is closed both ways.
 
 A passage is *closed* (an obstacle for the planner) while the robot is on its exit side: the
 planner then cannot cross it against its direction. :class:`PassageState` adds the
@@ -41,10 +44,15 @@ from planning.geometry import Point2D, wrap_angle
 from planning.rules import DEFAULT_SIDES, Cone, Gate, Side, side_of
 
 PASS_RADIUS_M = 1.5          # SPEC section 1: a cone is passed only within 1.5 m
-CUT_REACH_M = PASS_RADIUS_M + 0.1   # a single cone's cut ends at a wall or this far
+CUT_REACH_M = PASS_RADIUS_M + 1.0   # a single cone's cut ends at a wall or this far (module doc)
 CUT_SEARCH_M = 4.0           # walls farther than this do not steer the cut's orientation
 SAME_CONE_M = 0.3            # a cone this close to a gate's cone is that cone, not a single one
 MATCH_RADIUS_M = 0.5         # the same passage between calls: midpoint this close, same way
+#: A single cone's half-cut shorter than this (cone centre to wall, m) is too narrow to drive
+#: through: cone base 0.075 + the TurtleBot4's 0.34 m disc + about 0.1 m to the cone and to
+#: the wall. It is closed both ways (``Passage.narrow``) unless the robot is already at it.
+SINGLE_MIN_GAP_M = 0.65
+NARROW_AT_M = 0.5            # a narrow passage this close to the robot follows the one-way rule
 
 
 @dataclass(frozen=True)
@@ -52,13 +60,15 @@ class Passage:
     """A segment ``a``-``b`` (map frame, m) that may be crossed only along ``direction`` (rad).
 
     ``kind``: ``"gate"`` (the gap between a gate's cones) or ``"single"`` (one half of a
-    single cone's cut, ``a`` the cone). Points on the line through a and b have depth 0.
+    single cone's cut, ``a`` the cone); ``narrow``: a half-cut shorter than
+    ``SINGLE_MIN_GAP_M``, closed both ways. Points on the line through a and b have depth 0.
     """
 
     a: Point2D
     b: Point2D
     direction: float
     kind: str
+    narrow: bool = False
 
     @property
     def midpoint(self) -> Point2D:
@@ -149,8 +159,17 @@ def single_cone_passages(cone: Cone, grid=None, sides: Mapping[str, Side] = DEFA
     for heading in (phi, phi + math.pi):
         (reach,) = wall_distances(grid, cone.x, cone.y, np.array([heading]), CUT_REACH_M)
         end = Point2D(cone.x + reach * math.cos(heading), cone.y + reach * math.sin(heading))
-        out.append(Passage(cone.point, end, wrap_angle(heading + turn * math.pi / 2.0), "single"))
+        out.append(Passage(cone.point, end, wrap_angle(heading + turn * math.pi / 2.0), "single",
+                           narrow=bool(reach < SINGLE_MIN_GAP_M)))
     return out
+
+
+def narrow_shut(p: Passage, robot_xy: Optional[Sequence[float]]) -> bool:
+    """Whether a narrow passage is closed both ways now: always, unless the robot is within
+    ``NARROW_AT_M`` of it (then only the one-way rule applies, so it never closes on the robot)."""
+    if not p.narrow:
+        return False
+    return robot_xy is None or distance_to_passage(p, float(robot_xy[0]), float(robot_xy[1])) > NARROW_AT_M
 
 
 def single_cones(cones: Iterable[Cone], gates: Sequence[Gate]) -> List[Cone]:
@@ -209,6 +228,8 @@ class PassageState:
                     state = True
                 elif s < -self.margin:
                     state = False
+            if narrow_shut(p, robot_xy):
+                state = True
             out.append(bool(state))
         self._prev = list(zip(passages, out))
         return out

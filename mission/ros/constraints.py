@@ -27,7 +27,7 @@ from typing import Optional, Protocol, Sequence, Tuple
 import numpy as np
 
 from behaviours.robot import PlanningConstraints
-from planning.passages import PassageState, one_way_passages, passage_points
+from planning.passages import PassageState, narrow_shut, one_way_passages, passage_points
 from planning.rules import CONE_BASE_RADIUS_M
 
 
@@ -142,7 +142,8 @@ def constraint_points(constraints: PlanningConstraints, robot_xy: Optional[Tuple
     if doors is not None:
         closed = doors.update(passages, robot_xy)
     else:
-        closed = [robot_xy is not None and p.depth(*robot_xy) > params.door_margin_m for p in passages]
+        closed = [narrow_shut(p, robot_xy) or (robot_xy is not None and p.depth(*robot_xy) > params.door_margin_m)
+                  for p in passages]
     parts.append(passage_points(passages, closed, sp))
     parts = [p for p in parts if len(p)]
     if not parts:

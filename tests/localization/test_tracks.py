@@ -267,16 +267,18 @@ def test_single_cone_target_is_clamped_into_free_space():
     tracker = GateTracker(TrackParams(confirm_after=1), grid=grid)
     # a red (keep-left) cone near the south wall: its virtual partner lies to its right
     # (south) beyond the wall, and the midpoint inside the wall
-    obs = gate_obs((3.0, -1.0), (3.0, -2.4), 0.0, virtual="right")
-    assert obs.target.y == pytest.approx(-1.7)  # midpoint inside the wall band
+    obs = gate_obs((3.0, -0.8), (3.0, -2.4), 0.0, virtual="right")
+    assert obs.target.y == pytest.approx(-1.6)  # midpoint inside the wall band
     tracker.update([obs])
     (tr,) = tracker.tracks
     assert tr.legal, tr.reject_reason
     t = tr.target
     assert grid.is_free_world(t.x, t.y)
-    assert -1.42 <= t.y <= -1.25 and t.x == pytest.approx(3.0)  # ~0.2 m clear of the wall (0.1 m cells)
+    # the middle of the 0.7 m gap: 0.35 m from the cone (contact 0.25 + margin 0.1), 0.35 m
+    # from the first wall cell at y = -1.5 (clearance 0.2 + margin 0.1 at least)
+    assert -1.2 <= t.y <= -1.1 and t.x == pytest.approx(3.0)
     # numpy scalars in observations are fine
-    tracker.update([gate_obs((np.float32(3.0), np.float32(-1.0)), (3.0, -2.4), 0.1, virtual="right")])
+    tracker.update([gate_obs((np.float32(3.0), np.float32(-0.8)), (3.0, -2.4), 0.1, virtual="right")])
     assert tr.n_obs == 2
 
 
@@ -306,6 +308,18 @@ def test_single_cone_without_room_on_its_side_is_a_constraint_not_a_target():
     assert tr.legal and not tr.aimable
     assert tracker.targets_ahead(Pose2D(0.0, 0.0, 0.0)) == []
     assert [c.colour for c in tracker.planning_constraints().cones] == ["red"]
+
+
+def test_single_cone_whose_gap_leaves_no_margin_is_not_a_target():
+    """A 0.58 m gap from a cone to the wall (a gate's blue cone seen alone, seed 2 run 92 of
+    the bench) fits the robot's 0.34 m disc with 8 cm to spare: not driven through."""
+    grid = _corridor_grid()  # first wall cell south of the cone at y = -1.5
+    tight = GateTracker(TrackParams(confirm_after=1), grid=grid)
+    tight.update([gate_obs((3.0, -0.92), (3.0, -2.4), 0.0, virtual="right")])
+    assert tight.tracks[0].legal and not tight.tracks[0].aimable
+    roomy = GateTracker(TrackParams(confirm_after=1), grid=grid)
+    roomy.update([gate_obs((3.0, -0.8), (3.0, -2.4), 0.0, virtual="right")])
+    assert roomy.tracks[0].aimable
 
 
 def _single(cone, colour, stamp, partner_offset=-0.9):

@@ -10,8 +10,8 @@ import pytest
 from planning.costmap import build_costmap
 from planning.geometry import wrap_angle
 from planning.maps import OccupancyGrid
-from planning.passages import (CUT_REACH_M, PassageState, cut_direction, one_way_passages,
-                               passage_points, single_cone_passages, single_cones)
+from planning.passages import (CUT_REACH_M, SINGLE_MIN_GAP_M, PassageState, cut_direction, narrow_shut,
+                               one_way_passages, passage_points, single_cone_passages, single_cones)
 from planning.planner import plan_path
 from planning.rules import Cone, make_gate
 
@@ -159,3 +159,23 @@ def test_crossing_against_a_passage_is_found_only_within_its_segment():
     assert distance_to_passage(door, 5.0, 1.0) == pytest.approx(0.0)
     assert distance_to_passage(door, 5.0, 3.45) == pytest.approx(2.0)
     assert distance_to_passage(door, 8.0, 1.0) == pytest.approx(3.0)
+
+
+def test_a_half_cut_too_narrow_for_the_robot_is_closed_both_ways():
+    g = corridor()  # walls at y = 0 and y = 2
+    red = Cone(5.0, 1.45, "red")   # 0.55 m to the north wall: too narrow; 1.45 m to the south
+    north, south = single_cone_passages(red, g)
+    assert north.narrow and not south.narrow
+    assert north.a.distance_to(north.b) < SINGLE_MIN_GAP_M <= south.a.distance_to(south.b)
+    # from the east the north half (westwards only) would be open: narrow, it is closed
+    assert PassageState(0.4).update([north, south], (7.0, 1.0)) == [True, True]
+    assert narrow_shut(north, (7.0, 1.0)) and narrow_shut(north, None)
+    # the robot already at the gap: only the one-way rule, so it never closes on the robot
+    assert not narrow_shut(north, (5.2, 1.8))
+    assert PassageState(0.4).update([north, south], (5.2, 1.8)) == [False, True]
+    # going west there is then no legal way past the cone (its south side is eastwards only)
+    assert plan_with_passages(g, [red], [], (8.0, 1.0), (2.0, 1.0)) is None
+    # a roomy north gap is driven through westwards
+    roomy = Cone(5.0, 1.0, "red")
+    plan = plan_with_passages(g, [roomy], [], (8.0, 1.0), (2.0, 1.0))
+    assert plan is not None and side_at_pass(np.asarray(plan.points), roomy) > 0
