@@ -163,6 +163,9 @@ KEYS: dict[str, Key] = {k.name: k for k in (
         "the planner (empty with fusion tracks: see gate_tracks)", "ShareKnownCones", (), Gate),
     Key("gate_tracks", tuple, "fusion tracks: TrackedGates by id; the confirmed legal ones (passed "
         "included) are the planner's cones and gates", "TrackGates", (), TrackedGate),
+    Key("obstacle_cones", tuple, "cones with no side rule (green) seen while the pose was trusted, merged "
+        "and confirmed (map): obstacles for the planner and the manoeuvres, never targets",
+        "GatherObstacleCones", (), Cone),
     Key("mission_phase", str, "name of the active branch after the last tick", "MissionRunner", ""),
 )}
 

@@ -149,6 +149,69 @@ class GatherObservations(MissionBehaviour):
         return Status.SUCCESS
 
 
+class GatherObstacleCones(MissionBehaviour):
+    """Owns ``obstacle_cones``: the cones with no side rule (green) the camera saw.
+
+    The backend's cone observations made while the estimated pose is trusted (not ``lost``,
+    not ``kidnapped``, no relocalization pending) are merged with a cone of the same colour
+    within ``MERGE_RADIUS_M`` (running mean); a cone seen ``min_observations`` times is
+    written (map frame, rounded to mm) and stays. Emptied on an ``observation_clear_request``
+    (a kidnap: positions placed with a wrong pose would block good paths). No rule applies to
+    such a cone, but touching it is contact (SPEC section 1) and the lidar does not see it
+    (below the scan plane), so the planner and the manoeuvres must know it.
+
+    Blackboard:
+        reads: ``observation_clear_request``, ``pose``, ``lost``, ``kidnapped``,
+            ``relocalization_needed``
+        writes: ``obstacle_cones``
+    """
+
+    NAME = "gather obstacle cones"
+    READS = ("observation_clear_request", "pose", "lost", "kidnapped", "relocalization_needed")
+    WRITES = ("obstacle_cones",)
+    MERGE_RADIUS_M = 0.35
+
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
+        self._cones: list[list] = []  # [x_sum, y_sum, n, colour]
+        self._announced: set[int] = set()  # indices into _cones confirmed (an event each)
+        self._cleared_at = float("-inf")
+        self._untrusted_at = float("-inf")
+        self._written: tuple = ()
+
+    def update(self) -> Status:
+        if self.bb.observation_clear_request > self._cleared_at:
+            self._cleared_at = self.bb.observation_clear_request
+            self._cones, self._announced = [], set()
+        trusted = (self.bb.pose is not None and not self.bb.lost and not self.bb.kidnapped
+                   and not self.bb.relocalization_needed)
+        if not trusted:
+            self._untrusted_at = self.now()
+        for obs in self.robot.take_cone_observations():
+            if trusted and obs.stamp > self._untrusted_at and obs.stamp > self._cleared_at:
+                self._merge(obs.cone.x, obs.cone.y, obs.cone.colour)
+        need = max(1, self.config.waypoints.min_observations)
+        cones = []
+        for i, (sx, sy, n, c) in enumerate(self._cones):
+            if n >= need:
+                cones.append(Cone(round(sx / n, 3), round(sy / n, 3), c))
+                if i not in self._announced:
+                    self._announced.add(i)
+                    self.context.event("obstacle_cone", x=cones[-1].x, y=cones[-1].y, colour=c)
+        cones = tuple(cones)
+        if cones != self._written:
+            self._written = cones
+            self.bb.obstacle_cones = cones  # a new tuple only when it changed
+        return Status.SUCCESS
+
+    def _merge(self, x: float, y: float, colour: str) -> None:
+        for i, (sx, sy, n, c) in enumerate(self._cones):
+            if c == colour and math.hypot(sx / n - x, sy / n - y) <= self.MERGE_RADIUS_M:
+                self._cones[i] = [sx + x, sy + y, n + 1, c]
+                return
+        self._cones.append([x, y, 1, colour])
+
+
 class LatchRelocalization(MissionBehaviour):
     """Owns ``relocalization_needed``: latched by a kidnap request, released by success.
 
@@ -175,16 +238,17 @@ class ShareKnownCones(MissionBehaviour):
 
     Real (not virtual) cones of every observation are merged with known cones of the same
     colour within ``merge_radius`` (running mean); gates are formed from observations whose
-    both cones are real. The port is told only when something changed. Cleared on a kidnap
+    both cones are real. The port is told them and the ``obstacle_cones`` only when something
+    changed. Cleared on a kidnap
     request (positions seen under a wrong pose would block good paths).
 
     Blackboard:
-        reads: ``observations``, ``observation_clear_request``
+        reads: ``observations``, ``observation_clear_request``, ``obstacle_cones``
         writes: ``known_cones``, ``known_gates``
     """
 
     NAME = "share known cones"
-    READS = ("observations", "observation_clear_request")
+    READS = ("observations", "observation_clear_request", "obstacle_cones")
     WRITES = ("known_cones", "known_gates")
     MERGE_RADIUS_M = 0.35
 
@@ -225,9 +289,10 @@ class ShareKnownCones(MissionBehaviour):
         gates_t: tuple[Gate, ...] = tuple(gates)
         self.bb.known_cones = cones
         self.bb.known_gates = gates_t
-        if (cones, gates_t) != self._shared:
-            self.robot.set_planning_constraints(PlanningConstraints(cones=cones, gates=gates_t))
-            self._shared = (cones, gates_t)
+        planned = cones + self.bb.obstacle_cones
+        if (planned, gates_t) != self._shared:
+            self.robot.set_planning_constraints(PlanningConstraints(cones=planned, gates=gates_t))
+            self._shared = (planned, gates_t)
         return Status.SUCCESS
 
 
@@ -251,17 +316,17 @@ class TrackGates(MissionBehaviour):
     = the tracker's ``targets_ahead`` from the estimated pose) and, when they changed, gives the
     port the tracker's planning constraints: the real cones and the gates (passed ones
     included) with their legal direction, so that a gate approached from its exit side is a
-    one-way door. Tracker records go out as ``gate_track`` events.
+    one-way door, and the ``obstacle_cones``. Tracker records go out as ``gate_track`` events.
 
     Blackboard:
         reads: ``observations``, ``observation_clear_request``, ``pose``, ``lost``, ``kidnapped``,
-            ``relocalization_needed``
+            ``relocalization_needed``, ``obstacle_cones``
         writes: ``gate_tracks``
     """
 
     NAME = "track gates"
     READS = ("observations", "observation_clear_request", "pose", "lost", "kidnapped",
-             "relocalization_needed")
+             "relocalization_needed", "obstacle_cones")
     WRITES = ("gate_tracks",)
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -330,6 +395,7 @@ class TrackGates(MissionBehaviour):
             self._stale = False
         self.bb.gate_tracks = self._snapshot(None if estimate is None else estimate.pose)
         cones, gates = self._constraints
+        cones = cones + self.bb.obstacle_cones
         if (cones, gates) != self._shared:
             self.robot.set_planning_constraints(PlanningConstraints(cones=cones, gates=gates))
             self._shared = (cones, gates)

@@ -156,12 +156,13 @@ class BackUpIfClear(_Manoeuvre):
     keeps within the scan's clearance.
 
     Blackboard:
-        reads: ``pose``, ``gate_tracks``, ``known_cones``, ``known_gates``, ``clearance_m``
+        reads: ``pose``, ``gate_tracks``, ``known_cones``, ``known_gates``, ``clearance_m``,
+            ``obstacle_cones``
         writes: none
     """
 
     NAME = "back up"
-    READS = ("pose", "gate_tracks", "known_cones", "known_gates", "clearance_m")
+    READS = ("pose", "gate_tracks", "known_cones", "known_gates", "clearance_m", "obstacle_cones")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
         super().__init__(context, name)
@@ -175,7 +176,7 @@ class BackUpIfClear(_Manoeuvre):
         if estimate is None:
             self.feedback_message = "no pose estimate"
             return
-        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates)
+        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates) + list(self.bb.obstacle_cones)
         room = backup_room(estimate.pose, cfg.backup_m, cones, cfg.backup_cone_margin_m)
         if self.manoeuvres is None:
             clearance = self.bb.clearance_m

@@ -78,13 +78,13 @@ class Relocalize(MissionBehaviour):
 
     Blackboard:
         reads: ``lost``, ``clearance_m``, ``free_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``,
-        ``known_cones``, ``known_gates``, ``observations``
+        ``known_cones``, ``known_gates``, ``observations``, ``obstacle_cones``
         writes: ``relocalization_done``, ``relocalization_failed``
     """
 
     NAME = "relocalize"
     READS = ("lost", "clearance_m", "free_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones",
-             "known_gates", "observations")
+             "known_gates", "observations", "obstacle_cones")
     WRITES = ("relocalization_done", "relocalization_failed")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -121,7 +121,8 @@ class Relocalize(MissionBehaviour):
         if estimate is None:
             return False
         p = estimate.pose
-        cones = [c for track in self.bb.gate_tracks for c in track.cones] + list(self.bb.known_cones)
+        cones = ([c for track in self.bb.gate_tracks for c in track.cones] + list(self.bb.known_cones)
+                 + list(self.bb.obstacle_cones))
         return any(math.hypot(c.x - p.x, c.y - p.y) <= reach_m for c in cones)
 
     def cones_passed_by(self, heading: float, distance_m: float, seen_since: float = -math.inf) -> float:
@@ -129,7 +130,7 @@ class Relocalize(MissionBehaviour):
         ``distance_m``) past every cone known to the tree and every real cone of the pending
         observations stamped at or after ``seen_since`` (map frame, placed with the estimate)."""
         cfg = self.config.relocalize
-        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates)
+        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates) + list(self.bb.obstacle_cones)
         for obs in self.bb.observations:
             if obs.stamp >= seen_since:
                 cones += [Cone(c.x, c.y, c.colour) for c in (obs.left, obs.right) if not c.virtual]

@@ -24,7 +24,7 @@ from typing import Callable, Optional, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from localization.scan import free_distances
-from perception.observation import GateObservation
+from perception.observation import ConeObservation, GateObservation
 from planning.geometry import Pose2D
 from planning.rules import Cone, Gate
 
@@ -194,6 +194,10 @@ class Robot(Protocol):
     def take_gate_observations(self) -> list[GateObservation]:
         """Gate observations (map frame) produced since the last call, oldest first."""
 
+    def take_cone_observations(self) -> list[ConeObservation]:
+        """Cones with no side rule (green; map frame) seen since the last call, oldest first:
+        obstacles, never targets."""
+
     # -- planning input -----------------------------------------------------------
     def set_planning_constraints(self, constraints: PlanningConstraints) -> None:
         """Tell the planner the known cones and gates (Nav2 costmap points on the robot)."""
@@ -275,6 +279,9 @@ class NullRobot:
         return None
 
     def take_gate_observations(self) -> list[GateObservation]:
+        return []
+
+    def take_cone_observations(self) -> list[ConeObservation]:
         return []
 
     def set_planning_constraints(self, constraints: PlanningConstraints) -> None:

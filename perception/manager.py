@@ -34,8 +34,9 @@ from perception.colour import classify_colour, seed_colour
 from perception.detection import UNKNOWN, Detection
 from perception.detectors import make_detector
 from perception.detectors.base import Detector
-from perception.observation import GateObservation
-from perception.waypoint import DEFAULT_PARAMS, CameraGate, WaypointParams, compute_gates, gate_to_map
+from perception.observation import ConeObservation, GateObservation
+from perception.waypoint import (DEFAULT_PARAMS, CameraGate, WaypointParams, compute_gates, cone_to_map, gate_to_map,
+                                 obstacle_cones)
 from planning.geometry import Pose2D
 from planning.rules import DEFAULT_SIDES, Side
 
@@ -78,6 +79,7 @@ class PerceptionResult:
     stamp: the image's backend time (s); started: ``now`` when processing began;
     ready_at: when the modelled processing ends (deliver the result then);
     observations: the gates in the map frame, when a base pose was given;
+    obstacles: the cones with no side rule (green) in the map frame, likewise;
     timings: measured seconds per stage (statistics only).
     """
 
@@ -88,6 +90,7 @@ class PerceptionResult:
     gates: List[CameraGate]
     observations: List[GateObservation] = field(default_factory=list)
     timings: Dict[str, float] = field(default_factory=dict)
+    obstacles: List[ConeObservation] = field(default_factory=list)
 
 
 def apply_colour(bgr: np.ndarray, dets: List[Detection], mode: str = "auto") -> List[Detection]:
@@ -225,10 +228,14 @@ class PerceptionManager:
             gates = compute_gates(dets, self.camera, depth, self.params, self.sides)
             obs = ([gate_to_map(g, base_pose, self.camera, stamp) for g in gates]
                    if base_pose is not None else [])
+            free = ([cone_to_map(c, base_pose, self.camera, stamp)
+                     for c in obstacle_cones(dets, self.camera, depth, self.params, self.sides)]
+                    if base_pose is not None else [])
             t3 = time.perf_counter()
             timings = {"detect": t1 - t0, "colour": t2 - t1, "waypoint": t3 - t2, "total": t3 - t0}
             busy_for = self._modelled_time(timings)
-            result = PerceptionResult(float(stamp), float(now), float(now) + busy_for, dets, gates, obs, timings)
+            result = PerceptionResult(float(stamp), float(now), float(now) + busy_for, dets, gates, obs, timings,
+                                      free)
         except BadFrame as err:
             self._count_error("bad_frame", str(err), bad=True)
         except Exception as err:   # noqa: BLE001 - a stage must never stop the pipeline

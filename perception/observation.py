@@ -3,7 +3,8 @@
 Positions are in the map frame (metres) once the backend has transformed them with the
 pose at the image's stamp; ``direction`` is the gate's legal traversal heading in the map
 frame (radians). A single cone yields a gate with one ``virtual`` partner (the seed's
-6x box width offset).
+6x box width offset). A cone with no side rule (green) is a :class:`ConeObservation`: an
+obstacle, never a gate.
 """
 from __future__ import annotations
 
@@ -50,3 +51,14 @@ class GateObservation:
     @property
     def is_single_cone(self) -> bool:
         return self.left.virtual or self.right.virtual
+
+
+@dataclass(frozen=True)
+class ConeObservation:
+    """A cone with no side rule (green, SPEC section 1) seen in one frame: an obstacle to keep
+    clear of, never a target. stamp: backend time of the image (s); cone: its map-frame centre
+    (m) and colour; distance: from the camera when seen (m)."""
+
+    stamp: float
+    cone: ConeSighting
+    distance: float

@@ -4,7 +4,8 @@ The seed's ``compute_waypoint`` (report 3.4, SPEC.md section 5), made robust:
 
 1. box filters: area 150-15000 px^2 (400 x 400 image), width < height, bottom edge not on
    the image's bottom border, a colour with a side (red/orange left, yellow/blue right by
-   default; green and unknown have no rule and are dropped);
+   default; unknown is dropped; green has no rule: located like the others, it is an
+   obstacle (``obstacle_cones``), never part of a gate);
 2. depth: ``Detection.depth_m`` when the camera knows it (the simulator's geometric camera),
    else the **median** of the valid pixels (not 0, NaN or 65535) of a centred ROI of 1/8 of
    the box's width x 1/8 of its height, scaled into the aligned depth image (uint16 mm or
@@ -38,7 +39,7 @@ import numpy as np
 
 from perception.camera import CameraModel
 from perception.detection import UNKNOWN, Detection
-from perception.observation import ConeSighting, GateObservation
+from perception.observation import ConeObservation, ConeSighting, GateObservation
 from planning.geometry import Point2D, Pose2D, wrap_angle
 from planning.rules import DEFAULT_SIDES, GATE_MAX_WIDTH_M, GATE_MIN_WIDTH_M, Side
 
@@ -182,8 +183,9 @@ def roi_depth(depth_image: np.ndarray, bbox: Sequence[float], camera: CameraMode
 
 def locate_cones(detections: Sequence[Detection], camera: CameraModel,
                  depth_image: Optional[np.ndarray] = None, params: WaypointParams = DEFAULT_PARAMS,
-                 sides: Mapping[str, Side] = DEFAULT_SIDES) -> List[LocatedCone]:
-    """The detections that pass the filters and have a valid depth, as 3D foot points."""
+                 sides: Mapping[str, Side] = DEFAULT_SIDES, rule_free: bool = False) -> List[LocatedCone]:
+    """The detections that pass the filters and have a valid depth, as 3D foot points: those
+    with a side rule, or with ``rule_free`` those of a colour in ``sides`` without one (green)."""
     if depth_image is not None:
         if depth_image.ndim != 2 or depth_image.shape != (camera.depth_height, camera.depth_width):
             raise ValueError(f"depth image must be {camera.depth_height}x{camera.depth_width} "
@@ -191,7 +193,8 @@ def locate_cones(detections: Sequence[Detection], camera: CameraModel,
     out: List[LocatedCone] = []
     for i, det in enumerate(detections):
         side = sides.get(det.colour, Side.NONE)
-        if side is Side.NONE:
+        wanted = (side is Side.NONE and det.colour in sides) if rule_free else side is not Side.NONE
+        if not wanted:
             continue
         if box_rejection(det, camera, params) is not None:
             continue
@@ -331,6 +334,15 @@ def compute_gates(detections: Sequence[Detection], camera: CameraModel,
     return gates
 
 
+def obstacle_cones(detections: Sequence[Detection], camera: CameraModel,
+                   depth_image: Optional[np.ndarray] = None, params: WaypointParams = DEFAULT_PARAMS,
+                   sides: Mapping[str, Side] = DEFAULT_SIDES) -> List[LocatedCone]:
+    """The cones of a colour with no side rule (green) seen in one frame, nearest first:
+    obstacles for the planner, never gates (same filters and depth as the gate cones)."""
+    cones = locate_cones(detections, camera, depth_image, params, sides, rule_free=True)
+    return sorted(cones, key=lambda c: (c.depth_m, c.index))
+
+
 def nearest_gate(detections: Sequence[Detection], camera: CameraModel,
                  depth_image: Optional[np.ndarray] = None, params: WaypointParams = DEFAULT_PARAMS,
                  sides: Mapping[str, Side] = DEFAULT_SIDES) -> Optional[CameraGate]:
@@ -357,3 +369,12 @@ def gate_to_map(gate: CameraGate, base_pose: Pose2D, camera: CameraModel, stamp:
         left=ConeSighting(lp.x, lp.y, gate.left.colour, gate.left.virtual),
         right=ConeSighting(rp.x, rp.y, gate.right.colour, gate.right.virtual),
         distance=float(gate.distance), reversed=bool(gate.reversed))
+
+
+def cone_to_map(cone: LocatedCone, base_pose: Pose2D, camera: CameraModel, stamp: float) -> ConeObservation:
+    """A rule-free cone (``obstacle_cones``) in the map frame, with the ESTIMATED base pose at
+    the image ``stamp`` (s); distance: from the camera (m)."""
+    x, y, _ = cone.point
+    p = camera_to_map(x, y, base_pose, camera)
+    return ConeObservation(stamp=float(stamp), cone=ConeSighting(p.x, p.y, cone.colour, False),
+                           distance=float(math.hypot(x, y)))

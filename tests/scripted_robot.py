@@ -12,7 +12,7 @@ from typing import Optional
 
 from behaviours.robot import (CallStatus, GoalState, GoalStatus, PlanningConstraints, PoseEstimate,
                            ScanSummary, ServiceCall)
-from perception.observation import ConeSighting, GateObservation
+from perception.observation import ConeObservation, ConeSighting, GateObservation
 from planning.geometry import Point2D, Pose2D, wrap_angle
 
 
@@ -46,6 +46,7 @@ class DriveOnlyRobot:
     reloc_calls: list[tuple[ServiceCall, Optional[Pose2D], tuple[float, float]]] = field(default_factory=list)
     constraints: list[PlanningConstraints] = field(default_factory=list)
     _observations: list[GateObservation] = field(default_factory=list)
+    _cone_observations: list[ConeObservation] = field(default_factory=list)
     _next_goal: int = 1
     _v: float = 0.0
     _w: float = 0.0
@@ -127,6 +128,10 @@ class DriveOnlyRobot:
         out, self._observations = self._observations, []
         return out
 
+    def take_cone_observations(self) -> list[ConeObservation]:
+        out, self._cone_observations = self._cone_observations, []
+        return out
+
     def set_planning_constraints(self, constraints: PlanningConstraints) -> None:
         self.constraints.append(constraints)
 
@@ -179,6 +184,13 @@ class DriveOnlyRobot:
             left=ConeSighting(lx, ly, "red"), right=ConeSighting(rx, ry, "yellow", virtual=single),
             distance=self.pose.distance_to(Point2D(x, y)), reversed=reversed_)
         self._observations.append(obs)
+        return obs
+
+    def see_cone(self, x: float, y: float, colour: str = "green", stamp: Optional[float] = None) -> ConeObservation:
+        """Queue one observation of a cone with no side rule at (x, y)."""
+        obs = ConeObservation(self.t if stamp is None else stamp, ConeSighting(x, y, colour),
+                              self.pose.distance_to(Point2D(x, y)))
+        self._cone_observations.append(obs)
         return obs
 
     def start_manoeuvre(self, name: str, args: tuple, amount: float, v: float, w: float) -> ServiceCall:

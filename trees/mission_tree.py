@@ -35,8 +35,8 @@ from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRecove
                                    IsRelocalizationNeeded, IsViewAroundDue, IsWaypointReady)
 from behaviours.costmap import ClearLocalCostmap
 from behaviours.fusion import Fusion, SelectWaypoint, fuse_observations
-from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherScan,
-                               LatchRelocalization, SetMissionPoses, ShareKnownCones, TrackGates)
+from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherObstacleCones,
+                               GatherScan, LatchRelocalization, SetMissionPoses, ShareKnownCones, TrackGates)
 from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
 from behaviours.recovery import BackUpIfClear, EndRecoveryRound, SpinInPlace, WaitForWay
@@ -76,7 +76,7 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_eve
     share = TrackGates(ctx) if fusion == FusionPolicy.TRACKS else ShareKnownCones(ctx)
     gather = Sequence("gather", memory=False, children=[
         SetMissionPoses(ctx), GatherLocalization(ctx), GatherKidnap(ctx), GatherScan(ctx),
-        GatherObservations(ctx), LatchRelocalization(ctx), share,
+        GatherObservations(ctx), LatchRelocalization(ctx), GatherObstacleCones(ctx), share,
     ])
 
     silent = Sequence("silent kidnap?", memory=False, children=[

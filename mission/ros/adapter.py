@@ -29,7 +29,8 @@ Owns, all on one rclpy node (topic names relative, so a robot namespace applies)
   as points for Nav2's obstacle/voxel layer (see :mod:`mission.ros.constraints`), republished
   at ``constraints_rate_hz`` because the door closure depends on the robot's side.
 - gate observations from in-process sources (:class:`GateSource`, e.g. the perception node of
-  :mod:`mission.ros.perception`), drained by :meth:`take_gate_observations`.
+  :mod:`mission.ros.perception`), drained by :meth:`take_gate_observations`, and their
+  cones with no side rule (green), drained by :meth:`take_cone_observations`.
 
 Built from: :mod:`mission.ros.parameters` (the ROS parameters), :mod:`mission.ros.qos` (the
 named QoS profiles), :mod:`mission.ros.messages` (message building), :mod:`mission.ros.observations`
@@ -69,7 +70,7 @@ from mission.ros.navigation import NavigateToPose, NavigationClient
 from mission.ros.observations import TfListener, covariance_of, grid_of, pose_of, scan_view_of
 from mission.ros.parameters import DEFAULT_PARAMETERS, declare_parameters
 from mission.ros.tf_buffer import Transform
-from perception.observation import GateObservation
+from perception.observation import ConeObservation, GateObservation
 from planning.geometry import Pose2D
 
 try:  # nav2_msgs: the robot's Nav2, or the project's test-only copy (scripts/ros_build_interfaces.sh)
@@ -96,6 +97,10 @@ class GateSource(Protocol):
 
     def drain(self) -> List[GateObservation]:
         """Observations produced since the last call, oldest first."""
+
+    def drain_cones(self) -> List[ConeObservation]:
+        """Cones with no side rule (green) seen since the last call, oldest first (optional:
+        a source without it reports none)."""
 
 
 #: health_fn(pose, covariance 6x6 or None, scan or None, grid or None) -> (health 0..1, localized)
@@ -474,6 +479,15 @@ class RosRobot:
         out: List[GateObservation] = []
         for src in self._gate_sources:
             out.extend(src.drain())
+        out.sort(key=lambda o: o.stamp)
+        return out
+
+    def take_cone_observations(self) -> List[ConeObservation]:
+        out: List[ConeObservation] = []
+        for src in self._gate_sources:
+            drain = getattr(src, "drain_cones", None)
+            if drain is not None:
+                out.extend(drain())
         out.sort(key=lambda o: o.stamp)
         return out
 

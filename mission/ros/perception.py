@@ -35,7 +35,7 @@ from mission.ros import qos
 from mission.ros.messages import seconds
 from perception.camera import CameraModel
 from perception.detectors import DEFAULT_DETECTOR
-from perception.observation import GateObservation
+from perception.observation import ConeObservation, GateObservation
 from planning.geometry import Pose2D
 
 try:
@@ -184,6 +184,7 @@ class RosPerception:
         self._lock = threading.Lock()
         self._latest: Optional[Tuple[Image, Image]] = None
         self._out: Deque[GateObservation] = collections.deque(maxlen=int(p["perception.max_observations"]))
+        self._cones_out: Deque[ConeObservation] = collections.deque(maxlen=int(p["perception.max_observations"]))
         self.no_tf = 0
         self.bad_frames = 0
         self.rgb_depth_delay: List[float] = []
@@ -292,6 +293,7 @@ class RosPerception:
             return
         with self._lock:
             self._out.extend(result.observations)
+            self._cones_out.extend(result.obstacles)
         if self._markers is not None and result.observations:
             self._markers.publish(self.markers(result.observations, rgb_msg.header.stamp))
         if self._annotated is not None and self._annotated.get_subscription_count() > 0:
@@ -304,6 +306,13 @@ class RosPerception:
         with self._lock:
             out = list(self._out)
             self._out.clear()
+        return out
+
+    def drain_cones(self) -> List[ConeObservation]:
+        """Cones with no side rule (green) seen since the last call, oldest first."""
+        with self._lock:
+            out = list(self._cones_out)
+            self._cones_out.clear()
         return out
 
     def markers(self, observations, stamp) -> MarkerArray:

@@ -47,7 +47,7 @@ from mission.sim.nav import NavigationServer
 from mission.sim.params import SimParams
 from mission.sim.world import Contact, World
 from perception.camera import CameraModel
-from perception.observation import GateObservation
+from perception.observation import ConeObservation, GateObservation
 from planning.geometry import Pose2D
 
 LocalizerFactory = Callable[..., Localizer]
@@ -142,6 +142,7 @@ class SimBackend:
         self._calls: list[_Call] = []
         self._fail_next: dict[str, int] = {}
         self._observations: list[GateObservation] = []
+        self._cone_observations: list[ConeObservation] = []
         self.last_scan: Optional[Scan] = None
         self._scan_summary: Optional[tuple] = None  # (scan, its ScanSummary)
         self._next_lidar = 0.0
@@ -288,6 +289,7 @@ class SimBackend:
             self._next_camera += 1.0 / p.camera.rate_hz
             if not first:
                 self.camera.frame(self.world, self.true_pose, est, t)
+        self._cone_observations.extend(self.camera.ready_cones(t))
         for o in self.camera.ready(t):
             self._observations.append(o)
             self._events.append({"t": t, "type": "waypoint", "stamp": o.stamp,
@@ -486,6 +488,10 @@ class SimBackend:
 
     def take_gate_observations(self) -> list[GateObservation]:
         out, self._observations = self._observations, []
+        return out
+
+    def take_cone_observations(self) -> list[ConeObservation]:
+        out, self._cone_observations = self._cone_observations, []
         return out
 
     def set_planning_constraints(self, constraints: PlanningConstraints) -> None:

@@ -29,10 +29,10 @@ from mission.sim.params import CameraSimParams
 from mission.sim.world import World
 from perception.camera import CameraModel
 from perception.detection import Detection
-from perception.observation import GateObservation
+from perception.observation import ConeObservation, GateObservation
 from planning.geometry import Pose2D
 
-from perception.manager import PerceptionManager
+from perception.manager import PerceptionManager, PerceptionResult
 
 _N_RIM = 16
 _RIM = np.stack([np.cos(np.linspace(0, 2 * math.pi, _N_RIM, endpoint=False)),
@@ -59,6 +59,7 @@ class GeometricCamera:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.pipeline = PerceptionManager(camera=self.model, processing_time_s=float(params.processing_s))
         self.pending: list[tuple[float, GateObservation]] = []
+        self.pending_cones: list[tuple[float, ConeObservation]] = []
         self.stats = CameraStats()
         self.last_detections: list[Detection] = []
         m = self.model
@@ -146,12 +147,27 @@ class GeometricCamera:
             self.stats.errors += 1
             return
         self.stats.processed += 1
+        self.queue(result, t)
+
+    def queue(self, result: PerceptionResult, t: float) -> None:
+        """Hold a frame's gate and rule-free cone observations until its latency has passed."""
         obs = list(result.observations)
         if self.p.gates_per_frame > 0:
             obs = obs[: self.p.gates_per_frame]
         ready = max(t + self.p.latency_s, result.ready_at)
         for o in obs:
             self.pending.append((ready, o))
+        for c in result.obstacles:
+            self.pending_cones.append((ready, c))
+
+    def ready_cones(self, t: float) -> list[ConeObservation]:
+        """Rule-free (green) cone observations whose latency has passed by sim time ``t``."""
+        if not self.pending_cones:
+            return []
+        out = [o for r, o in self.pending_cones if r <= t + 1e-9]
+        if out:
+            self.pending_cones = [(r, o) for r, o in self.pending_cones if r > t + 1e-9]
+        return out
 
     def ready(self, t: float) -> list[GateObservation]:
         """Observations whose latency has passed by sim time ``t``, oldest first."""

@@ -106,12 +106,7 @@ class RenderedCamera(GeometricCamera):
         self.stats.processed += 1
         self.last_detections = list(result.detections)
         self.stats.detections += len(result.detections)
-        obs = list(result.observations)
-        if self.p.gates_per_frame > 0:
-            obs = obs[: self.p.gates_per_frame]
-        ready = max(t + self.p.latency_s, result.ready_at)
-        for o in obs:
-            self.pending.append((ready, o))
+        self.queue(result, t)
 
 
 __all__ = ["RenderedCamera", "RenderedCameraStats"]

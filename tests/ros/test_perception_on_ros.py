@@ -79,8 +79,9 @@ def test_rendered_gate_becomes_a_map_observation(tmp_path):
         fake.publish_tf("map", "oakd_rgb_camera_frame", 0.0, 1.0, 0.0, math.pi / 2, static=True)
         assert wait_until(lambda: robot.lookup_transform("map", "oakd_rgb_camera_frame") is not None)
         cam = CameraModel()
-        rgb, depth, boxes = render_scene([SceneCone(2.5, 0.5, "red"), SceneCone(2.5, -0.5, "yellow")], cam)
-        got = []
+        rgb, depth, boxes = render_scene([SceneCone(2.5, 0.5, "red"), SceneCone(2.5, -0.5, "yellow"),
+                                          SceneCone(2.5, 1.4, "green")], cam)
+        got, green = [], []
 
         def publish_and_check():
             t = 10.0
@@ -90,7 +91,8 @@ def test_rendered_gate_becomes_a_map_observation(tmp_path):
             rgb_pub.publish(array_to_image(rgb, "bgr8", h))
             depth_pub.publish(array_to_image(depth, "16UC1", h))
             got.extend(robot.take_gate_observations())
-            return bool(got)
+            green.extend(robot.take_cone_observations())
+            return bool(got) and bool(green)
 
         assert wait_until(publish_and_check, 15.0, period=0.2)
         obs = got[0]
@@ -101,6 +103,10 @@ def test_rendered_gate_becomes_a_map_observation(tmp_path):
         assert obs.left.colour == "red" and obs.right.colour == "yellow"
         assert not obs.reversed and obs.stamp == pytest.approx(10.0)
         assert obs.left.x < obs.right.x  # looking along +y, the left (red) cone is at smaller x
+        # the green cone: an obstacle sighting (no gate) 2.4 m ahead, 1.34 m to the camera's left
+        cone = green[0].cone
+        assert cone.colour == "green" and not cone.virtual
+        assert cone.x == pytest.approx(1.0 - 1.34, abs=0.15) and cone.y == pytest.approx(2.4, abs=0.2)
         assert wait_until(lambda: bool(markers))
         assert perception.manager.frames_processed >= 1
     finally:
