@@ -155,7 +155,7 @@ class _Recording:
         self.collisions = 0
         self._particles = getattr(backend.localizer, "particles", None)
         self._reinit_after: Optional[float] = None  # re-initialisation asked then: cloud after the next scan
-        self._last_plan_id: Optional[int] = None
+        self._last_plan = None  # the plan last recorded, kept: an id() of a freed one can recur
 
     def emit(self, event: dict) -> None:
         self.events.append(event)
@@ -194,8 +194,8 @@ class _Recording:
             self._reinit_after = None
             self._record_cloud("reinit")
         plan = getattr(self.backend, "current_plan", None)
-        if self.recorder is not None and plan is not None and id(plan) != self._last_plan_id:
-            self._last_plan_id = id(plan)
+        if self.recorder is not None and plan is not None and plan is not self._last_plan:
+            self._last_plan = plan
             self.recorder.record_plan(self.backend.time, np.asarray(plan))
 
     def _note(self, event: dict) -> None:

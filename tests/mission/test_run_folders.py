@@ -196,3 +196,41 @@ def test_tree_of_a_killed_run_skips_its_half_written_last_record(tmp_path, capsy
     (tmp_path / "ticks.jsonl").write_text('{"t": 0.2, "ti\n' + json.dumps(record) + "\n")
     assert main(["tree", "--run", str(tmp_path)]) == 2  # a broken record in the middle is an error
     assert "ticks.jsonl:1" in capsys.readouterr().err
+
+
+def test_every_new_plan_is_recorded_even_where_python_reuses_the_old_ones_id():
+    """The recording keeps the last plan it recorded: a plan dropped (freed) at the end of a
+    navigation and the next one made at the same address (same id()) was once taken for the
+    old one and left out of mission.png (which then depended on the allocator)."""
+    import types
+
+    import numpy as np
+
+    from mission.sim.run import _Recording
+
+    class Recorder:
+        def __init__(self):
+            self.plans = []
+
+        def record_step(self, *args):
+            pass
+
+        def record_plan(self, t, plan):
+            self.plans.append((t, plan.copy()))
+
+    from planning.geometry import Pose2D
+
+    backend = types.SimpleNamespace(localizer=None, time=0.0, true_pose=Pose2D(0.0, 0.0, 0.0), last_scan=None,
+                                    current_plan=None, obstacle_states=lambda: [],
+                                    pose_estimate=lambda: None, drain_events=lambda: [])
+    recorder = Recorder()
+    recording = _Recording(backend, recorder)
+    for k in range(20):
+        backend.time = float(k)
+        backend.current_plan = np.array([[float(k), 0.0], [float(k), 1.0]])
+        recording.after_step()
+        recording.after_step()  # the same plan: not recorded again
+        backend.current_plan = None  # the goal is reached: the plan is dropped (freed)
+        recording.after_step()
+    assert [t for t, _ in recorder.plans] == [float(k) for k in range(20)]
+    assert all(p[0, 0] == t for t, p in recorder.plans)
