@@ -52,6 +52,13 @@ class DistanceField:
         else:
             dist = np.full(occ.shape, self.max_dist, dtype=np.float32)
         self.dist = np.minimum(dist, np.float32(self.max_dist))
+        # the lookups' tables: one ring of "outside" cells around the map (see _flat), so a
+        # lookup is one gather; built once -- the field's arrays are not changed afterwards
+        self._wp = self.width + 2
+        self._dist_p = self.padded_table(self.dist, 1, np.float32(self.max_dist)).ravel()
+        self._occ_p = self.padded_table(occ, 1, False).ravel()
+        self._free_p = self.padded_table(free, 1, False).ravel()
+        self._inside_p = self.padded_table(np.ones(occ.shape, dtype=bool), 1, False).ravel()
 
     # -- geometry -------------------------------------------------------------------
     def to_cell(self, x, y):
@@ -69,21 +76,35 @@ class DistanceField:
         return (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
 
     # -- lookups --------------------------------------------------------------------
+    def _flat(self, x, y) -> np.ndarray:
+        """Map-frame metres -> flat indices into the padded lookup tables (the cell of
+        :meth:`to_cell`; every cell outside the map -> the ring around it)."""
+        ix, iy = self.to_cell(x, y)
+        # np.minimum/np.maximum, not np.clip: the same values, at a fraction of the overhead
+        ix = np.minimum(np.maximum(ix, -1), self.width)
+        iy = np.minimum(np.maximum(iy, -1), self.height)
+        iy *= self._wp
+        iy += ix
+        iy += self._wp + 1
+        return iy
+
+    def lookup(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(distance, occupied, inside) at map-frame points, in one pass: :meth:`distance`,
+        occupied cell (False outside) and :meth:`inside` of :meth:`to_cell`."""
+        k = self._flat(x, y)
+        return self._dist_p[k], self._occ_p[k], self._inside_p[k]
+
     def distance(self, x, y) -> np.ndarray:
         """Distance (m) to the nearest occupied cell at map-frame points; ``max_dist`` outside."""
-        ix, iy = self.to_cell(x, y)
-        ok = self.inside(ix, iy)
-        out = np.full(np.shape(ix), self.max_dist, dtype=np.float32)
-        out[ok] = self.dist[iy[ok], ix[ok]]
-        return out
+        return np.asarray(self._dist_p[self._flat(x, y)])
 
     def is_free(self, x, y) -> np.ndarray:
         """True where the point lies inside the map on a free cell."""
-        ix, iy = self.to_cell(x, y)
-        ok = self.inside(ix, iy)
-        out = np.zeros(np.shape(ix), dtype=bool)
-        out[ok] = self.free[iy[ok], ix[ok]]
-        return out
+        return np.asarray(self._free_p[self._flat(x, y)])
+
+    def occupied_at(self, x, y) -> np.ndarray:
+        """True where the point lies inside the map on an occupied cell."""
+        return np.asarray(self._occ_p[self._flat(x, y)])
 
     def free_cells(self, min_clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Indices (ix, iy) of free cells at least ``min_clearance`` m from any occupied cell."""

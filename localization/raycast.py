@@ -21,14 +21,6 @@ from localization.se2 import compose
 from planning.geometry import Pose2D
 
 
-def _occupied_at(field: DistanceField, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ix, iy = field.to_cell(x, y)
-    inside = field.inside(ix, iy)
-    occ = np.zeros(x.shape, dtype=bool)
-    occ[inside] = field.occupied[iy[inside], ix[inside]]
-    return occ, inside
-
-
 def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_max) -> np.ndarray:
     """Ranges (m) from ``origin`` (map frame) along ``origin.yaw + angles``; ``inf`` = no hit
     within ``range_max`` (m: one for all rays, or one per ray -- a ray stops marching there,
@@ -38,42 +30,39 @@ def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_ma
     n = angles.size
     reach = np.broadcast_to(np.asarray(range_max, dtype=float), (n,))
     out = np.full(n, np.inf)
-    t = np.zeros(n)
-    last = np.zeros(n)  # length of each ray's previous step: the bisection bracket
-    active = np.arange(n)
     res = field.resolution
     min_step, margin = 0.25 * res, 1.5 * res
-    occ0, _ = _occupied_at(field, np.array([origin.x]), np.array([origin.y]))
-    if occ0[0]:
+    if n == 0:
+        return out
+    if field.occupied_at(np.array([origin.x]), np.array([origin.y]))[0]:
         out[:] = 0.0
         return out
+    # the running rays only, compacted as they stop: index, t, last step (the bisection
+    # bracket), direction and reach -- each ray's arithmetic is the same as one by one
+    active, t, last = np.arange(n), np.zeros(n), np.zeros(n)
+    rdx, rdy, rreach = dx, dy, np.array(reach)
     for _ in range(int(4 * float(reach.max(initial=0.0)) / res) + 8):
-        if active.size == 0:
-            break
-        xa = origin.x + t[active] * dx[active]
-        ya = origin.y + t[active] * dy[active]
-        occ, inside = _occupied_at(field, xa, ya)
-        # hits: bisect the last step back to the cell boundary
-        hit = occ
-        if hit.any():
-            ids = active[hit]
-            lo = np.maximum(t[ids] - last[ids], 0.0)
-            hi = t[ids].copy()
+        xa = origin.x + t * rdx
+        ya = origin.y + t * rdy
+        dist, hit, inside = field.lookup(xa, ya)
+        if np.count_nonzero(hit):  # bisect the last step back to the cell boundary
+            lo = np.maximum(t[hit] - last[hit], 0.0)
+            hi = t[hit]
+            hdx, hdy = rdx[hit], rdy[hit]
             for _b in range(10):
                 mid = 0.5 * (lo + hi)
-                m_occ, _ = _occupied_at(field, origin.x + mid * dx[ids], origin.y + mid * dy[ids])
+                m_occ = field.occupied_at(origin.x + mid * hdx, origin.y + mid * hdy)
                 hi = np.where(m_occ, mid, hi)
                 lo = np.where(m_occ, lo, mid)
-            out[ids] = hi
-        gone = hit | ~inside | (t[active] > reach[active])
-        keep = ~gone
-        active = active[keep]
-        if active.size == 0:
-            break
-        d = field.distance(xa[keep], ya[keep]).astype(float)
-        step = np.maximum(d - margin, min_step)
-        last[active] = step
-        t[active] += step
+            out[active[hit]] = hi
+        keep = ~hit & inside & ~(t > rreach)
+        if np.count_nonzero(keep) < keep.size:
+            active, t, rdx, rdy, rreach, dist = (active[keep], t[keep], rdx[keep], rdy[keep],
+                                                 rreach[keep], dist[keep])
+            if active.size == 0:
+                break
+        last = np.maximum(dist.astype(float) - margin, min_step)
+        t = t + last
     out[out > reach] = np.inf
     return out
 

@@ -214,3 +214,29 @@ def test_params_are_validated():
     with pytest.raises(LocalizationError) as err:
         MonteCarloLocalization(empty)
     assert "free" in err.value.one_line()
+
+
+def test_distance_field_lookups_match_the_cells_on_and_off_the_map():
+    """The padded one-gather lookups (distance, is_free, occupied_at, lookup) read exactly
+    the cell of to_cell, and the "outside" values for points off the map in every direction."""
+    grid = asymmetric_room()
+    f = DistanceField(grid, max_dist=2.0)
+    rng = np.random.default_rng(5)
+    x = rng.uniform(f.origin[0] - 3.0, f.origin[0] + f.width * f.resolution + 3.0, 4000)
+    y = rng.uniform(f.origin[1] - 3.0, f.origin[1] + f.height * f.resolution + 3.0, 4000)
+    x[:4], y[:4] = [-1e9, 1e9, 0.0, 0.0], [0.0, 0.0, -1e9, 1e9]
+    ix, iy = f.to_cell(x, y)
+    ok = f.inside(ix, iy)
+    assert 0 < ok.sum() < ok.size
+    want_d = np.full(x.shape, np.float32(2.0))
+    want_d[ok] = f.dist[iy[ok], ix[ok]]
+    want_occ = np.zeros(x.shape, dtype=bool)
+    want_occ[ok] = f.occupied[iy[ok], ix[ok]]
+    want_free = np.zeros(x.shape, dtype=bool)
+    want_free[ok] = f.free[iy[ok], ix[ok]]
+    d = f.distance(x, y)
+    assert d.dtype == np.float32 and np.array_equal(d, want_d)
+    assert np.array_equal(f.occupied_at(x, y), want_occ) and want_occ.any()
+    assert np.array_equal(f.is_free(x, y), want_free) and want_free.any()
+    ld, locc, lin = f.lookup(x, y)
+    assert np.array_equal(ld, want_d) and np.array_equal(locc, want_occ) and np.array_equal(lin, ok)
