@@ -160,23 +160,30 @@ class StaticMap:
         t_prev = t
         hit_i, hit_lo, hit_hi = [], [], []
         i64 = np.int64
+        # the loops' scalars as 0-d arrays of the dtype each operation had with Python floats
+        # (float32 beside the float32 distance field): the same values, less overhead a call
+        gx0, gy0, rmax_a = np.array(gx0), np.array(gy0), np.array(rmax)
+        margin32, h32, zero32 = (np.array(v, dtype=np.float32) for v in (margin, h, 0.0))
         for _ in range(trace_iter):
-            d = edt[(gy0 + t * ddy).astype(i64) * wp + (gx0 + t * ddx).astype(i64)]
-            hit = d == 0.0
-            if hit.any():
-                hit_i.append(idx[hit])
-                hit_lo.append(t_prev[hit])
-                hit_hi.append(t[hit])
-            t_prev = t
-            t = np.minimum(t + np.maximum(d - margin, h), rmax)
-            keep = (d > 0.0) & (t_prev < rmax)
-            if not keep.all():
-                idx, t, t_prev, ddx, ddy = idx[keep], t[keep], t_prev[keep], ddx[keep], ddy[keep]
+            k = (gy0 + t * ddy).astype(i64)
+            k *= wp
+            k += (gx0 + t * ddx).astype(i64)
+            d = edt[k]
+            keep = (d > zero32) & (t < rmax_a)
+            if np.count_nonzero(keep) < keep.size:  # rays stop here (np.count_nonzero: cheaper than .all())
+                hit = d == 0.0
+                if np.count_nonzero(hit):
+                    hit_i.append(idx[hit])
+                    hit_lo.append(t_prev[hit])
+                    hit_hi.append(t[hit])
+                idx, t, ddx, ddy, d = idx[keep], t[keep], ddx[keep], ddy[keep], d[keep]
                 if idx.size == 0:
                     break
+            t_prev = t
+            t = np.minimum(t + np.maximum(d - margin32, h32), rmax_a)
         steps = h * np.arange(chunk, dtype=np.float64)[None, :]
         while idx.size:  # the rays still running: blocks of dense samples from t
-            tt = np.minimum(t[:, None] + steps, rmax)
+            tt = np.minimum(t[:, None] + steps, rmax_a)
             dd = edt[(gy0 + tt * ddy[:, None]).astype(i64) * wp + (gx0 + tt * ddx[:, None]).astype(i64)]
             stop = dd <= 0.0  # occupied (0) or off the map (-1)
             done = stop.any(axis=1)
@@ -190,7 +197,7 @@ class StaticMap:
                 hit_lo.append(np.where(f > 0, tt[rows, np.maximum(f - 1, 0)], t_prev[rows]))
             t_prev = tt[:, -1]
             t = t_prev + h
-            keep = ~done & (t_prev < rmax)
+            keep = ~done & (t_prev < rmax_a)
             idx, t, t_prev, ddx, ddy = idx[keep], t[keep], t_prev[keep], ddx[keep], ddy[keep]
         if hit_i:
             hi_idx = np.concatenate(hit_i)
