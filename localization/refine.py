@@ -54,6 +54,15 @@ class RefineResult:
     reason: str = ""
 
 
+def huber_weights(a: np.ndarray, inliers: np.ndarray, huber: float) -> np.ndarray:
+    """IRLS weights of residuals with magnitude ``a`` (m): 1 within ``huber``, huber / a
+    beyond, 0 for the outliers. (For huber >= 1e-12 as huber / max(a, huber), which is
+    exactly 1.0 within huber: the same values with fewer numpy calls.)"""
+    if huber >= 1e-12:
+        return np.where(inliers, huber / np.maximum(a, huber), 0.0)
+    return np.where(inliers, np.where(a <= huber, 1.0, huber / np.maximum(a, 1e-12)), 0.0)
+
+
 class _Bilinear:
     """Bilinear interpolation of the distance field and its gradient at map-frame points."""
 
@@ -67,10 +76,15 @@ class _Bilinear:
         # continuous padded-grid coordinates with cell centres on integers: u = x * inv + u0
         self.u0 = -field.origin[0] * self.inv + 0.5
         self.v0 = -field.origin[1] * self.inv + 0.5
+        # the same scalars as 0-d float64 arrays (the same values, less overhead a numpy call)
+        self._inv, self._u0, self._v0 = np.array(self.inv), np.array(self.u0), np.array(self.v0)
+        self._zero = np.array(0.0)
+        self._umax, self._vmax = np.array(self.w - 1.000001), np.array(self.h - 1.000001)
 
     def __call__(self, x: np.ndarray, y: np.ndarray):
-        u = np.clip(x * self.inv + self.u0, 0.0, self.w - 1.000001)
-        v = np.clip(y * self.inv + self.v0, 0.0, self.h - 1.000001)
+        # np.minimum(np.maximum()): np.clip's values at a fraction of its call overhead
+        u = np.minimum(np.maximum(x * self._inv + self._u0, self._zero), self._umax)
+        v = np.minimum(np.maximum(y * self._inv + self._v0, self._zero), self._vmax)
         i0 = u.astype(np.int64)
         j0 = v.astype(np.int64)
         fu = u - i0
@@ -84,8 +98,8 @@ class _Bilinear:
         b = d01 - d00
         c = d11 - d10 - d01 + d00
         val = d00 + a * fu + b * fv + c * fu * fv
-        du = (a + c * fv) * self.inv
-        dv = (b + c * fu) * self.inv
+        du = (a + c * fv) * self._inv
+        dv = (b + c * fu) * self._inv
         return val, du, dv
 
 
@@ -115,18 +129,17 @@ class PoseRefiner:
             d, gx, gy = self._interp(ex, ey)
             r = d - half
             inl = d < p.max_dist
-            if inl.sum() < p.min_beams:
+            if np.count_nonzero(inl) < p.min_beams:
                 return RefineResult(pose, False, float(inl.mean()), float("inf"), it, "too few inliers")
-            a = np.abs(r)
-            w = np.where(inl, np.where(a <= p.huber, 1.0, p.huber / np.maximum(a, 1e-12)), 0.0)
+            w = huber_weights(np.abs(r), inl, p.huber)
             jt = gx * (-s * px - c * py) + gy * (c * px - s * py)
             wx, wy, wt = w * gx, w * gy, w * jt
-            H = np.array([[wx @ gx, wx @ gy, wx @ jt],
-                          [0.0, wy @ gy, wy @ jt],
-                          [0.0, 0.0, wt @ jt]])
-            H[1, 0], H[2, 0], H[2, 1] = H[0, 1], H[0, 2], H[1, 2]
+            hxx, hxy, hxt = float(wx @ gx), float(wx @ gy), float(wx @ jt)
+            hyy, hyt, htt = float(wy @ gy), float(wy @ jt), float(wt @ jt)
+            # LM damping on the diagonal: h + (damping * h + 1e-9), as float64 scalars
+            hxx, hyy, htt = (h + (p.damping * h + 1e-9) for h in (hxx, hyy, htt))
+            H = np.array([[hxx, hxy, hxt], [hxy, hyy, hyt], [hxt, hyt, htt]])
             g = np.array([wx @ r, wy @ r, wt @ r])
-            H[np.diag_indices(3)] += p.damping * np.diag(H) + 1e-9
             try:
                 delta = -np.linalg.solve(H, g)
             except np.linalg.LinAlgError:

@@ -43,3 +43,18 @@ def test_refinement_refuses_implausible_results(setup):
     assert not far.accepted and far.pose == Pose2D(5.5, 1.2, -2.5)
     few = refiner.refine(truth, pts[:5])
     assert not few.accepted and few.reason == "too few beams"
+
+
+@pytest.mark.parametrize("huber", [0.05, 1e-12, 0.3, 0.0])
+def test_huber_weights_are_the_textbook_ones_bit_for_bit(huber):
+    """huber / max(a, huber) gives exactly the weights of the textbook form (1 within huber,
+    huber / a beyond, 0 for outliers), so the refinement is unchanged to the last bit."""
+    from localization.refine import huber_weights
+
+    rng = np.random.default_rng(2)
+    a = np.concatenate([rng.uniform(0.0, 0.4, 2000), [0.0, huber, np.nextafter(huber, 1.0), 1e-13]])
+    inl = rng.random(a.size) < 0.9
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = np.where(inl, np.where(a <= huber, 1.0, huber / np.maximum(a, 1e-12)), 0.0)
+        got = huber_weights(a, inl, huber)
+    assert np.array_equal(got, want, equal_nan=True)
