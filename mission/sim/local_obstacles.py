@@ -31,14 +31,23 @@ def to_frame(pose: Pose2D, pts_base: np.ndarray) -> np.ndarray:
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     x = pose.x + c * pts_base[:, 0] - s * pts_base[:, 1]
     y = pose.y + s * pts_base[:, 0] + c * pts_base[:, 1]
-    return np.stack([x, y], axis=1)
+    return _columns(x, y)
 
 
 def from_frame(pose: Pose2D, pts: np.ndarray) -> np.ndarray:
     """Points (N,2) in the pose's parent frame -> base_link."""
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     dx, dy = pts[:, 0] - pose.x, pts[:, 1] - pose.y
-    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1)
+    return _columns(c * dx + s * dy, -s * dx + c * dy)
+
+
+def _columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``np.stack([x, y], axis=1)`` (the same array, dtype included) for 1-D x, y of one
+    length, filled by column: np.stack costs several microseconds a call in Python."""
+    out = np.empty((x.shape[0], 2), dtype=np.result_type(x, y))
+    out[:, 0] = x
+    out[:, 1] = y
+    return out
 
 
 @dataclass
