@@ -138,6 +138,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
         "HandleKidnap", False),
     Key("relocalization_done", float, "time relocalization last succeeded (-inf: never)", "Relocalize",
         _NEVER),
+    Key("return_pose", (tuple, _NONE), "(time, Pose2D map) of the latest relocalization whose legs moved "
+        "the robot off where it began: where it began, to drive back to; None: none", "Relocalize", None),
     Key("relocalization_failed", bool, "relocalization gave up: the mission ends localization_lost",
         "Relocalize", False),
     Key("relocalization_needed", bool, "latched from a kidnap until relocalization succeeds",

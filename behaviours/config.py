@@ -144,6 +144,11 @@ class RelocalizeConfig:
     leg_wall_margin_m: float = 0.4
     leg_cone_margin_m: float = 0.3
     leg_fresh_s: float = 1.0  # while driving, camera sightings this recent can stop the leg
+    # After legs moved the robot more than return_min_m from where the relocalization began (the
+    # landing pose of a kidnap: the route counts from there, SPEC 1), it drives back there
+    # (through the planner, by the cone rules), at most return_time_s; then the mission goes on.
+    return_min_m: float = 1.0
+    return_time_s: float = 60.0
 
 
 @dataclass(frozen=True)

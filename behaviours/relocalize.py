@@ -1,5 +1,5 @@
 """relocalize: re-initialise localization (locally first when the prior is trusted) and move so
-that it converges."""
+that it converges; return to landing: drive back to where it began when its legs moved the robot."""
 from __future__ import annotations
 
 import math
@@ -10,9 +10,11 @@ from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.recovery import known_cones, straight_room
-from behaviours.robot import CallStatus, Manoeuvres, ServiceCall
+from behaviours.navigate import _GoalKeeper
+from behaviours.robot import CallStatus, GoalStatus, Manoeuvres, ServiceCall
 from localization.health import HEALTH_THRESHOLD
-from planning.geometry import wrap_angle
+from localization.se2 import between, compose
+from planning.geometry import Pose2D, wrap_angle
 from planning.rules import Cone
 
 
@@ -72,23 +74,28 @@ class Relocalize(MissionBehaviour):
       attempt is **global** (the backend commits to an unambiguous hypothesis only).
 
     SUCCESS when localization is back (not ``lost``) for ``settle_s`` at the end of an
-    attempt: ``relocalization_done`` is written, which releases the latch. When the attempts
+    attempt: ``relocalization_done`` is written, which releases the latch, and, when legs drove
+    the robot more than ``return_min_m`` from where the branch began (by the odometry of the
+    estimate: the landing pose of a kidnap, whose route the mission must complete, SPEC 1),
+    ``return_pose`` with that place in the map frame. When the attempts
     or the time run out the behaviour writes ``relocalization_failed`` (the mission ends with
     reason ``localization_lost`` instead of driving blind) and holds the robot still.
 
     Blackboard:
         reads: ``lost``, ``clearance_m``, ``free_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``,
         ``known_cones``, ``known_gates``, ``observations``, ``obstacle_cones``
-        writes: ``relocalization_done``, ``relocalization_failed``
+        writes: ``relocalization_done``, ``relocalization_failed``, ``return_pose``
     """
 
     NAME = "relocalize"
     READS = ("lost", "clearance_m", "free_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones",
              "known_gates", "observations", "obstacle_cones")
-    WRITES = ("relocalization_done", "relocalization_failed")
+    WRITES = ("relocalization_done", "relocalization_failed", "return_pose")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
         super().__init__(context, name)
+        self.begin_odom: Optional[Pose2D] = None  # odometry where the branch began
+        self.legs = 0  # leg drives started in this branch
         self.attempt = 0
         self.phase = Phase.IDLE
         self.phase_end = 0.0
@@ -201,8 +208,10 @@ class Relocalize(MissionBehaviour):
     def initialise(self) -> None:
         cfg = self.config.relocalize
         self.attempt = 0
+        self.legs = 0
         self.started = self.now()
         pose = self.bb.pose
+        self.begin_odom = None if pose is None else pose.odom
         recent = self.started - self.bb.relocalization_done <= cfg.recheck_window_s
         trusted = pose is not None and not self.bb.kidnap_sensed and not recent
         self.prior = pose.pose if trusted else None
@@ -279,6 +288,7 @@ class Relocalize(MissionBehaviour):
             if step == "turn":
                 self.leg_call = self.robot.spin(turn, allowance)
             else:
+                self.legs += 1
                 self.leg_call = self.robot.drive_on_heading(distance, cfg.leg_speed_m_s, allowance)
         except Exception as err:  # a failing behavior server is logged; the leg ends there
             self.leg_call = None
@@ -356,6 +366,7 @@ class Relocalize(MissionBehaviour):
             settled = self.good_since is not None and now - self.good_since >= cfg.settle_s
             if settled:
                 self.bb.relocalization_done = now
+                self.bb.return_pose = self._return_pose(now)
                 self.context.event("relocalized", attempts=self.attempt, duration_s=round(now - self.started, 3))
                 self.feedback_message = f"localized after {self.attempt} attempt(s)"
                 return Status.SUCCESS
@@ -364,6 +375,56 @@ class Relocalize(MissionBehaviour):
             self._start_attempt()
         return Status.RUNNING
 
+    def _return_pose(self, now: float) -> Optional[tuple]:
+        """(now, where the branch began in the map frame) when its legs moved the robot more than
+        ``return_min_m`` from there: the estimate now composed with the odometry from now back to
+        the beginning; None otherwise or without odometry."""
+        est = self.bb.pose
+        if not self.legs or est is None or est.odom is None or self.begin_odom is None:
+            return None
+        back = compose(est.pose, between(est.odom, self.begin_odom))
+        moved = est.pose.distance_to(back)
+        if moved <= self.config.relocalize.return_min_m:
+            return None
+        self.context.event("return_pose", x=round(back.x, 3), y=round(back.y, 3), yaw=round(back.yaw, 4),
+                           moved_m=round(moved, 3))
+        return (now, back)
+
     def terminate(self, new_status: Status) -> None:
         if new_status != Status.RUNNING:
             self.robot.stop()
+
+
+class ReturnToLanding(_GoalKeeper):
+    """return to landing -- after a relocalization whose legs moved the robot off where it began
+    (``return_pose`` of that relocalization, ``relocalization_done``), navigate back there (the
+    planner keeps the cone rules), so that the mission goes on from the landing pose as the
+    route counts it. SUCCESS at once without such a pose, once there, or when the goal fails
+    (the mission goes on from here); its ClockTimeout bounds it (``return_time_s``).
+
+    Blackboard:
+        reads: ``return_pose``, ``relocalization_done``
+        writes: none
+    """
+
+    NAME = "return to landing"
+    READS = ("return_pose", "relocalization_done")
+
+    def initialise(self) -> None:
+        self.goal_id = None
+        request = self.bb.return_pose
+        if request is not None and request[0] == self.bb.relocalization_done:
+            self.send(request[1], "return to landing")
+
+    def update(self) -> Status:
+        if self.goal_id is None:
+            return Status.SUCCESS
+        state = self.robot.goal_state(self.goal_id)
+        if state.status is GoalStatus.SUCCEEDED:
+            self.context.event("returned_to_landing")
+            return Status.SUCCESS
+        if state.status.done:
+            self.context.event("return_to_landing_failed", status=state.status.value)
+            return Status.SUCCESS
+        self.feedback_message = "driving back to where the relocalization began"
+        return Status.RUNNING

@@ -94,12 +94,15 @@ class PoseEstimate:
             with a tight spread (see localization/health.py for the threshold).
     localized: the backend's verdict that health is above its threshold.
     stamp: backend time of the estimate (s).
+    odom: base_link in the odom frame now (dead reckoning: smooth, no jumps when localization
+          re-initialises), None where the backend has none.
     """
 
     pose: Pose2D
     health: float = 1.0
     localized: bool = True
     stamp: float = 0.0
+    odom: Optional[Pose2D] = None
 
 
 @dataclass(frozen=True)

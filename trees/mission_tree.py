@@ -40,7 +40,7 @@ from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservati
 from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
 from behaviours.recovery import BackUpIfClear, EndRecoveryRound, SpinInPlace, WaitForWay
-from behaviours.relocalize import Relocalize
+from behaviours.relocalize import Relocalize, ReturnToLanding
 from behaviours.timeout import ClockTimeout
 from behaviours.config import FusionPolicy, MissionConfig
 from behaviours.robot import Robot
@@ -89,8 +89,10 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_eve
 
     clear = FailureIsSuccess("clear costmap, go on", ClockTimeout(
         "clear costmap timeout", ClearLocalCostmap(ctx), config.costmap.clear_timeout_s, clock))
+    back = FailureIsSuccess("return, go on", ClockTimeout(
+        "return timeout", ReturnToLanding(ctx), config.relocalize.return_time_s, clock))
     relocalize = SuccessIsRunning("relocalize done", Sequence("relocalize", memory=True, children=[
-        IsRelocalizationNeeded(ctx), clear, Relocalize(ctx, name="relocalize manoeuvre"),
+        IsRelocalizationNeeded(ctx), clear, Relocalize(ctx, name="relocalize manoeuvre"), back,
     ]))
 
     rc = config.recovery

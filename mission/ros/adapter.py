@@ -420,7 +420,9 @@ class RosRobot:
             health, localized = self.health_fn(pose, covariance_of(amcl), scan, grid)
         if tf is None and self.now() - stamp > float(self._p["pose_max_age_s"]):
             localized = False  # a stale amcl_pose without TF: not to be trusted
-        return PoseEstimate(pose, float(health), bool(localized), float(stamp))
+        odom_tf = self.lookup_transform(self._p["odom_frame"], self._p["base_frame"])
+        odom = None if odom_tf is None else Pose2D(odom_tf.translation[0], odom_tf.translation[1], odom_tf.yaw)
+        return PoseEstimate(pose, float(health), bool(localized), float(stamp), odom)
 
     def has_map(self) -> bool:
         with self._lock:

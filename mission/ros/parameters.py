@@ -7,6 +7,7 @@ from typing import Any, Dict, Mapping, Optional
 DEFAULT_PARAMETERS: Dict[str, Any] = {
     "map_frame": "map",
     "base_frame": "base_link",
+    "odom_frame": "odom",             # odometry (dead reckoning): where a relocalization's legs began
     "navigate_action": "navigate_to_pose",
     # the mission's own velocity commands go into Nav2's chain, never straight to cmd_vel: the
     # velocity smoother's input (Jazzy navigation_launch.py), then the collision monitor

@@ -27,6 +27,8 @@ runs its command replaces cmd_vel; a drive()/stop() or a navigation goal ends it
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from typing import Callable, Optional
 
@@ -334,7 +336,9 @@ class SimBackend:
     def _pose_estimate(self) -> Optional[PoseEstimate]:
         """The localizer's estimate as the robot gets it (late or missing under faults)."""
         e = self.localizer.estimate()
-        return self.faults.pose(self.time, e) if self.faults.active else e
+        if self.faults.active:
+            e = self.faults.pose(self.time, e)
+        return None if e is None else dataclasses.replace(e, odom=self.odometry.pose)
 
     # ================================================================ observers ====
     @property

@@ -8,6 +8,7 @@
     mission_config: "mission_config.yaml"
     map_frame: "map"
     base_frame: "base_link"
+    odom_frame: "odom"
     navigate_action: "navigate_to_pose"
     # the mission's own motions enter Nav2's chain (velocity smoother, collision monitor), never cmd_vel
     cmd_vel_topic: "cmd_vel_nav"

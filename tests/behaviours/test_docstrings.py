@@ -106,7 +106,7 @@ def test_every_behaviour_module_class_is_found():
     names = {c.__name__ for c in BEHAVIOURS}
     assert {"IsKidnapped", "GatherObservations", "TrackGates", "SelectWaypoint", "NavigateToWaypoint",
             "Relocalize", "ViewAround", "ClearLocalCostmap", "HandleKidnap"} <= names
-    assert len(BEHAVIOURS) == 27
+    assert len(BEHAVIOURS) == 28
 
 
 @pytest.mark.parametrize("cls", BEHAVIOURS, ids=lambda c: c.__name__)

@@ -355,3 +355,91 @@ def test_gather_scan_writes_free_distances_only_while_a_relocalization_is_needed
     set_bb(relocalization_needed=True)
     tick_behaviour(node, robot)
     assert blackboard.read("free_m") == free_at(0, 8.0)
+
+
+# -- back to where the relocalization began once legs moved the robot off it ---------------
+
+from behaviours.relocalize import ReturnToLanding  # noqa: E402
+from behaviours.robot import GoalStatus  # noqa: E402
+from localization.se2 import between  # noqa: E402
+
+#: the odom frame in the map: odometry reads differently from the map pose, as on a robot
+MAP_FROM_ODOM = Pose2D(5.0, -2.0, 0.7)
+
+
+def localized_after(robot, node, converge_x, events):
+    """Lost until the leg has taken the robot ``converge_x`` along +x; the estimate carries
+    the odometry (the true pose seen from MAP_FROM_ODOM)."""
+    back_at, statuses = None, []
+    for _ in range(900):
+        driving = any(name == "drive_on_heading" and not call.done for name, _, call in robot.manoeuvres)
+        if driving and back_at is None and robot.pose.x > converge_x:
+            back_at = robot.t
+        lost = back_at is None
+        set_bb(lost=lost, clearance_m=2.0, free_m=robot.free, kidnap_sensed=True,
+               pose=PoseEstimate(robot.pose, 0.2 if lost else 0.9, not lost, robot.t,
+                                 odom=between(MAP_FROM_ODOM, robot.pose)))
+        statuses.append(tick_behaviour(node, robot))
+        if statuses[-1] != Status.RUNNING:
+            break
+    return statuses
+
+
+def test_legs_that_moved_the_robot_leave_where_the_relocalization_began_as_return_pose():
+    robot, events = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0)), []
+    robot.pose = Pose2D(1.0, 2.0, 0.0)   # the landing pose
+    node = make(robot, events, max_attempts=3, time_limit_s=200.0, cone_clear_m=0.0)
+    statuses = localized_after(robot, node, 2.5, events)
+    assert statuses[-1] == Status.SUCCESS and robot.pose.x > 2.5
+    t, back = blackboard.read("return_pose")
+    assert t == blackboard.read("relocalization_done")
+    assert (back.x, back.y) == (pytest.approx(1.0, abs=0.02), pytest.approx(2.0, abs=0.02))
+    assert back.yaw == pytest.approx(0.0, abs=1e-6)
+    assert [e["type"] for e in events].count("return_pose") == 1
+
+
+def test_no_return_pose_after_a_short_leg_or_without_odometry():
+    robot = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0))
+    node = make(robot, max_attempts=3, time_limit_s=200.0, cone_clear_m=0.0)
+    assert localized_after(robot, node, 0.4, [])[-1] == Status.SUCCESS   # 0.6 m: within return_min_m
+    assert blackboard.read("return_pose") is None
+    robot = ScriptedRobot(clearance=2.0, free=free_at(0, 8.0))
+    node = make(robot, max_attempts=3, time_limit_s=200.0, cone_clear_m=0.0)
+    assert run_legs(node, robot, seconds=30.0)[-1] == Status.RUNNING       # estimates without odometry
+    set_bb(lost=False)
+    assert blackboard.read("return_pose") is None
+
+
+def test_return_to_landing_drives_back_and_ends_on_the_goals_result():
+    robot, events = ScriptedRobot(), []
+    node = ReturnToLanding(context(robot, events=events))
+    landing = Pose2D(1.0, 2.0, 0.5)
+    set_bb(return_pose=(5.0, landing), relocalization_done=5.0)
+    assert tick_behaviour(node, robot) == Status.RUNNING
+    record = robot.active_goal()
+    assert record is not None and record.goal == landing
+    robot.finish_active(GoalStatus.SUCCEEDED)
+    assert tick_behaviour(node, robot) == Status.SUCCESS
+    assert events[-1]["type"] == "returned_to_landing"
+    # a failed goal: the mission goes on from here
+    set_bb(return_pose=(6.0, landing), relocalization_done=6.0)
+    assert tick_behaviour(node, robot) == Status.RUNNING
+    robot.finish_active(GoalStatus.FAILED)
+    assert tick_behaviour(node, robot) == Status.SUCCESS
+    assert events[-1]["type"] == "return_to_landing_failed"
+    # a pose of an older relocalization, or none: nothing to do
+    set_bb(relocalization_done=7.0)
+    n_goals = len(robot.goals)
+    assert tick_behaviour(node, robot) == Status.SUCCESS and len(robot.goals) == n_goals
+    set_bb(return_pose=None)
+    assert tick_behaviour(node, robot) == Status.SUCCESS
+
+
+def test_return_to_landing_preempted_cancels_its_goal():
+    robot = ScriptedRobot()
+    node = ReturnToLanding(context(robot))
+    set_bb(return_pose=(5.0, Pose2D(1.0, 2.0, 0.0)), relocalization_done=5.0)
+    assert tick_behaviour(node, robot) == Status.RUNNING
+    goal_id = node.goal_id
+    node.stop(Status.INVALID)
+    assert goal_id in robot.canceled

@@ -276,6 +276,7 @@ def test_pose_from_tf_with_amcl_covariance(make_stack):
     assert (est.pose.x, est.pose.y, est.pose.yaw) == pytest.approx((1.0, 1.0, math.pi / 2))
     assert est.stamp == pytest.approx(5.0)
     assert est.health == 1.0 and est.localized  # no covariance yet: TF trusted
+    assert (est.odom.x, est.odom.y, est.odom.yaw) == pytest.approx((1.0, 0.0, 0.0))  # odom -> base_link
     fake.publish_amcl(t, 1.0, 1.0, math.pi / 2, std_xy=0.4, std_yaw=0.05)
     assert wait_until(lambda: r.pose_estimate().health < 1.0)
     est = r.pose_estimate()
