@@ -1,4 +1,5 @@
-"""Navigation behaviours over the port's NavigateToPose semantics.
+"""Navigation behaviours over the port's NavigateToPose semantics: waypoints, the final goal and the
+return to where a relocalization began.
 
 Goals are tracked by id: a re-sent goal supersedes the old one, whose result is ignored.
 A behaviour that sent a goal cancels it in ``terminate()`` when it is preempted.
@@ -225,4 +226,39 @@ class NavigateToFinalGoal(_GoalKeeper):
             self.first_distance = remaining if self.first_distance is None else self.first_distance
             self.best_distance = min(self.best_distance, remaining)
         self.feedback_message = f"{'?' if remaining is None else f'{remaining:.2f}'} m to the goal"
+        return Status.RUNNING
+
+
+class ReturnToLanding(_GoalKeeper):
+    """return to landing -- after a relocalization whose legs moved the robot off where it began
+    (``return_pose`` of that relocalization, ``relocalization_done``), navigate back there (the
+    planner keeps the cone rules), so that the mission goes on from the landing pose as the
+    route counts it. SUCCESS at once without such a pose, once there, or when the goal fails
+    (the mission goes on from here); its ClockTimeout bounds it (``return_time_s``).
+
+    Blackboard:
+        reads: ``return_pose``, ``relocalization_done``
+        writes: none
+    """
+
+    NAME = "return to landing"
+    READS = ("return_pose", "relocalization_done")
+
+    def initialise(self) -> None:
+        self.goal_id = None
+        request = self.bb.return_pose
+        if request is not None and request[0] == self.bb.relocalization_done:
+            self.send(request[1], "return to landing")
+
+    def update(self) -> Status:
+        if self.goal_id is None:
+            return Status.SUCCESS
+        state = self.robot.goal_state(self.goal_id)
+        if state.status is GoalStatus.SUCCEEDED:
+            self.context.event("returned_to_landing")
+            return Status.SUCCESS
+        if state.status.done:
+            self.context.event("return_to_landing_failed", status=state.status.value)
+            return Status.SUCCESS
+        self.feedback_message = "driving back to where the relocalization began"
         return Status.RUNNING

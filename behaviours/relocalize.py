@@ -1,5 +1,5 @@
 """relocalize: re-initialise localization (locally first when the prior is trusted) and move so
-that it converges; return to landing: drive back to where it began when its legs moved the robot."""
+that it converges."""
 from __future__ import annotations
 
 import math
@@ -10,8 +10,7 @@ from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.recovery import known_cones, straight_room
-from behaviours.navigate import _GoalKeeper
-from behaviours.robot import CallStatus, GoalStatus, Manoeuvres, ServiceCall
+from behaviours.robot import CallStatus, Manoeuvres, ServiceCall
 from localization.health import HEALTH_THRESHOLD
 from localization.se2 import between, compose
 from planning.geometry import Pose2D, wrap_angle
@@ -394,37 +393,3 @@ class Relocalize(MissionBehaviour):
         if new_status != Status.RUNNING:
             self.robot.stop()
 
-
-class ReturnToLanding(_GoalKeeper):
-    """return to landing -- after a relocalization whose legs moved the robot off where it began
-    (``return_pose`` of that relocalization, ``relocalization_done``), navigate back there (the
-    planner keeps the cone rules), so that the mission goes on from the landing pose as the
-    route counts it. SUCCESS at once without such a pose, once there, or when the goal fails
-    (the mission goes on from here); its ClockTimeout bounds it (``return_time_s``).
-
-    Blackboard:
-        reads: ``return_pose``, ``relocalization_done``
-        writes: none
-    """
-
-    NAME = "return to landing"
-    READS = ("return_pose", "relocalization_done")
-
-    def initialise(self) -> None:
-        self.goal_id = None
-        request = self.bb.return_pose
-        if request is not None and request[0] == self.bb.relocalization_done:
-            self.send(request[1], "return to landing")
-
-    def update(self) -> Status:
-        if self.goal_id is None:
-            return Status.SUCCESS
-        state = self.robot.goal_state(self.goal_id)
-        if state.status is GoalStatus.SUCCEEDED:
-            self.context.event("returned_to_landing")
-            return Status.SUCCESS
-        if state.status.done:
-            self.context.event("return_to_landing_failed", status=state.status.value)
-            return Status.SUCCESS
-        self.feedback_message = "driving back to where the relocalization began"
-        return Status.RUNNING

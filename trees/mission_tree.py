@@ -38,9 +38,9 @@ from behaviours.fusion import Fusion, SelectWaypoint, fuse_observations
 from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherObstacleCones,
                                GatherScan, LatchRelocalization, SetMissionPoses, ShareKnownCones, TrackGates)
 from behaviours.kidnap import HandleKidnap
-from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint
+from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint, ReturnToLanding
 from behaviours.recovery import BackUpIfClear, EndRecoveryRound, SpinInPlace, WaitForWay
-from behaviours.relocalize import Relocalize, ReturnToLanding
+from behaviours.relocalize import Relocalize
 from behaviours.timeout import ClockTimeout
 from behaviours.config import FusionPolicy, MissionConfig
 from behaviours.robot import Robot

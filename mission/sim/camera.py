@@ -162,19 +162,22 @@ class GeometricCamera:
 
     def ready_cones(self, t: float) -> list[ConeObservation]:
         """Rule-free (green) cone observations whose latency has passed by sim time ``t``."""
-        if not self.pending_cones:
-            return []
-        out = [o for r, o in self.pending_cones if r <= t + 1e-9]
-        if out:
-            self.pending_cones = [(r, o) for r, o in self.pending_cones if r > t + 1e-9]
+        out, self.pending_cones = _take_due(self.pending_cones, t)
         return out
 
     def ready(self, t: float) -> list[GateObservation]:
         """Observations whose latency has passed by sim time ``t``, oldest first."""
-        if not self.pending:
-            return []
-        out = [o for r, o in self.pending if r <= t + 1e-9]
-        if out:
-            self.pending = [(r, o) for r, o in self.pending if r > t + 1e-9]
-            self.stats.observations += len(out)
+        out, self.pending = _take_due(self.pending, t)
+        self.stats.observations += len(out)
         return out
+
+
+def _take_due(pending: list, t: float) -> tuple[list, list]:
+    """(the items of ``pending`` ((ready time, item) pairs) due by sim time ``t``, oldest first;
+    the pairs still waiting) -- the same list object back when nothing is due."""
+    if not pending:
+        return [], pending
+    due = [o for r, o in pending if r <= t + 1e-9]
+    if not due:
+        return [], pending
+    return due, [(r, o) for r, o in pending if r > t + 1e-9]

@@ -359,7 +359,7 @@ def test_gather_scan_writes_free_distances_only_while_a_relocalization_is_needed
 
 # -- back to where the relocalization began once legs moved the robot off it ---------------
 
-from behaviours.relocalize import ReturnToLanding  # noqa: E402
+from behaviours.navigate import ReturnToLanding  # noqa: E402
 from behaviours.robot import GoalStatus  # noqa: E402
 from localization.se2 import between  # noqa: E402
 
