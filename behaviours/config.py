@@ -144,6 +144,9 @@ class RelocalizeConfig:
     leg_wall_margin_m: float = 0.4
     leg_cone_margin_m: float = 0.3
     leg_fresh_s: float = 1.0  # while driving, camera sightings this recent can stop the leg
+    # A leg the behavior server stops for a collision ahead (a person coming the other way)
+    # backs off this far (no cone passed), at 0.15 m/s: standing in a person's way is contact.
+    leg_back_off_m: float = 0.4
     # After legs moved the robot more than return_min_m from where the relocalization began (the
     # landing pose of a kidnap: the route counts from there, SPEC 1), it drives back there
     # (through the planner, by the cone rules), at most return_time_s; then the mission goes on.

@@ -9,7 +9,7 @@ from typing import Optional
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from behaviours.recovery import known_cones, straight_room
+from behaviours.recovery import backup_room, known_cones, straight_room
 from behaviours.robot import CallStatus, Manoeuvres, ServiceCall
 from localization.health import HEALTH_THRESHOLD
 from localization.se2 import between, compose
@@ -57,7 +57,9 @@ class Relocalize(MissionBehaviour):
     any cone it would pass (:func:`~behaviours.recovery.straight_room`: the cones the tree knows
     and those of the pending camera observations, placed with the estimate); while it drives,
     a cone seen in the last ``leg_fresh_s`` that the rest of the leg would pass stops it there.
-    The behavior server's collision check stops it short of anything sensed, and it ends once
+    The behavior server's collision check stops it short of anything sensed (then it backs off
+    ``leg_back_off_m``, passing no cone: a person coming the other way; the next leg goes another
+    way where there is one), and it ends once
     localization has been back for ``settle_s`` (every metre moves the robot off its route). Less than
     ``leg_min_m`` of room: the circle. Which re-initialisation (:class:`AttemptKind`):
 
@@ -95,6 +97,7 @@ class Relocalize(MissionBehaviour):
         super().__init__(context, name)
         self.begin_odom: Optional[Pose2D] = None  # odometry where the branch began
         self.legs = 0  # leg drives started in this branch
+        self.blocked_yaw: Optional[float] = None  # map heading of the last leg stopped by a collision ahead
         self.attempt = 0
         self.phase = Phase.IDLE
         self.phase_end = 0.0
@@ -171,7 +174,10 @@ class Relocalize(MissionBehaviour):
                 room = min(room, self.cones_passed_by(yaw + turn, room))
             if room >= cfg.leg_min_m:
                 options.append((room, -abs(turn), turn))
-        if self.last_mode == "leg":  # go on rather than back: the body's +x is the last leg's heading
+        if self.blocked_yaw is not None:  # the last leg met something coming: another way first
+            clear = [o for o in options if abs(wrap_angle(yaw + o[2] - self.blocked_yaw)) > math.pi / 3.0]
+            options = clear or options
+        elif self.last_mode == "leg":  # go on rather than back: the body's +x is the last leg's heading
             ahead = [o for o in options if abs(o[2]) <= math.pi / 2.0 + 1e-9]
             options = ahead or options
         if not options:
@@ -208,6 +214,7 @@ class Relocalize(MissionBehaviour):
         cfg = self.config.relocalize
         self.attempt = 0
         self.legs = 0
+        self.blocked_yaw = None
         self.started = self.now()
         pose = self.bb.pose
         self.begin_odom = None if pose is None else pose.odom
@@ -311,10 +318,34 @@ class Relocalize(MissionBehaviour):
             return True
         if call.status is CallStatus.FAILED:
             self.context.event("relocalize_leg_stopped", step=self.leg_step, error=call.error)
+            if self.leg_step == "drive" and "collision" in call.error:
+                return self._back_off()
         if self.leg_step == "turn" and call.status is CallStatus.SUCCEEDED:
             self._leg_call("drive")
             return self.leg_call is not None
         return False
+
+    def _back_off(self) -> bool:
+        """Back up at most ``leg_back_off_m`` (passing no known cone) after the behavior server
+        stopped the leg for a collision ahead; False when there is no room or no server."""
+        cfg = self.config.relocalize
+        estimate = self.bb.pose
+        if estimate is None:
+            return False
+        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates) + list(self.bb.obstacle_cones)
+        room = backup_room(estimate.pose, cfg.leg_back_off_m, cones, cfg.leg_cone_margin_m)
+        if room < 0.1:
+            return False
+        self.leg_step = "back off"
+        self.blocked_yaw = estimate.pose.yaw
+        try:
+            self.leg_call = self.robot.back_up(room, 0.15, room / 0.15 + 5.0)
+        except Exception as err:  # a failing behavior server is logged; the leg ends there
+            self.leg_call = None
+            self.context.event("service_failed", service="relocalize back off", error=str(err))
+            return False
+        self.context.event("relocalize_back_off", distance_m=round(room, 3))
+        return True
 
     def update(self) -> Status:
         cfg = self.config.relocalize

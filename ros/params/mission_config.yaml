@@ -23,7 +23,7 @@ relocalize: {circle_radius_m: 0.2, circle_speed_m_s: 0.2, pause_fraction: 0.3333
   local_std_yaw_rad: 0.8, local_check_s: 5.0, retry_std_xy_m: 0.3, retry_std_yaw_rad: 0.3,
   trusted_prior_m: 3.0, recheck_window_s: 30.0, leg_m: 3.0, leg_min_m: 1.0, leg_speed_m_s: 0.2,
   leg_wall_margin_m: 0.4, leg_cone_margin_m: 0.3, leg_fresh_s: 1.0,
-  return_min_m: 1.0, return_time_s: 60.0}
+  leg_back_off_m: 0.4, return_min_m: 1.0, return_time_s: 60.0}
 costmap: {clear_timeout_s: 2.0}
 final_goal: {max_attempts: 20}
 sides: {red: left, orange: left, yellow: right, blue: right, green: none}

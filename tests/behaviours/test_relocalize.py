@@ -443,3 +443,44 @@ def test_return_to_landing_preempted_cancels_its_goal():
     goal_id = node.goal_id
     node.stop(Status.INVALID)
     assert goal_id in robot.canceled
+
+
+class BlockedAhead(ScriptedRobot):
+    """The behavior server stops every drive at once: something is coming the other way."""
+
+    def drive_on_heading(self, distance_m, speed_m_s=0.1, time_allowance_s=10.0):
+        from behaviours.robot import ServiceCall
+        call = ServiceCall("drive_on_heading", self.t)
+        self.manoeuvres.append(("drive_on_heading", (distance_m, speed_m_s, time_allowance_s), call))
+        call.fail("collision ahead")
+        return call
+
+
+def test_a_leg_stopped_for_a_collision_ahead_backs_off_passing_no_cone():
+    robot, events = BlockedAhead(clearance=2.0, free=free_at(0, 8.0)), []
+    node = make(robot, events, max_attempts=2, time_limit_s=200.0)
+    run_legs(node, robot, seconds=CIRCLE_S * 4 / 3 + 6.0)
+    backs = [args for name, args in legs(robot) if name == "back_up"]
+    assert backs and backs[0][0] == pytest.approx(0.4) and backs[0][1] == pytest.approx(0.15)
+    assert robot.pose.x == pytest.approx(-0.4, abs=0.05), "backed off 0.4 m"
+    assert any(e["type"] == "relocalize_back_off" for e in events)
+    # a known cone behind: the back-off stops 0.3 m before passing it (SPEC 1: reversing passes)
+    robot = BlockedAhead(clearance=2.0, free=free_at(0, 8.0))
+    node = make(robot, max_attempts=2, time_limit_s=200.0)
+    run_legs(node, robot, seconds=CIRCLE_S * 4 / 3 + 6.0, cones=[Cone(-0.5, 0.6, "red")])
+    backs = [args for name, args in legs(robot) if name == "back_up"]
+    assert backs and backs[0][0] == pytest.approx(0.2, abs=0.02)
+    robot = BlockedAhead(clearance=2.0, free=free_at(0, 8.0))
+    node = make(robot, max_attempts=2, time_limit_s=200.0)
+    run_legs(node, robot, seconds=CIRCLE_S * 4 / 3 + 6.0, cones=[Cone(-0.2, 0.6, "red")])
+    assert [name for name, _ in legs(robot)].count("back_up") == 0, "no room: no back-off"
+
+
+def test_after_a_back_off_the_next_leg_goes_another_way():
+    free = tuple(8.0 if k == 0 else (6.0 if k == 8 else 0.6) for k in range(16))
+    robot, events = BlockedAhead(clearance=2.0, free=free), []
+    node = make(robot, events, max_attempts=3, time_limit_s=200.0)
+    run_legs(node, robot, seconds=60.0)
+    turns = [e["turn_rad"] for e in events if e["type"] == "relocalize_manoeuvre" and e["mode"] == "leg"]
+    assert len(turns) == 2 and turns[0] == pytest.approx(0.0)
+    assert abs(turns[1]) == pytest.approx(math.pi, abs=1e-3), "not again into what stopped the first leg"
