@@ -18,6 +18,18 @@ from localization.tracks import GateTracker, TrackKind, TrackParams
 from planning.rules import Cone, Gate, make_gate
 
 
+def merge_sighting(cones: list, x: float, y: float, colour: str, radius_m: float) -> int:
+    """Add a cone sighting at (x, y) (map, m) to ``cones`` ([x_sum, y_sum, n, colour] running
+    means): into the first of the same colour whose mean is within ``radius_m``, else as a new
+    one. Returns its index."""
+    for i, (sx, sy, n, c) in enumerate(cones):
+        if c == colour and math.hypot(sx / n - x, sy / n - y) <= radius_m:
+            cones[i] = [sx + x, sy + y, n + 1, c]
+            return i
+    cones.append([x, y, 1, colour])
+    return len(cones) - 1
+
+
 class SetMissionPoses(MissionBehaviour):
     """Writes the mission's start and goal poses from the config.
 
@@ -205,11 +217,7 @@ class GatherObstacleCones(MissionBehaviour):
         return Status.SUCCESS
 
     def _merge(self, x: float, y: float, colour: str) -> None:
-        for i, (sx, sy, n, c) in enumerate(self._cones):
-            if c == colour and math.hypot(sx / n - x, sy / n - y) <= self.MERGE_RADIUS_M:
-                self._cones[i] = [sx + x, sy + y, n + 1, c]
-                return
-        self._cones.append([x, y, 1, colour])
+        merge_sighting(self._cones, x, y, colour, self.MERGE_RADIUS_M)
 
 
 class LatchRelocalization(MissionBehaviour):
@@ -261,12 +269,7 @@ class ShareKnownCones(MissionBehaviour):
         self._shared: tuple = ((), ())
 
     def _merge(self, x: float, y: float, colour: str) -> int:
-        for i, (sx, sy, n, c) in enumerate(self._cones):
-            if c == colour and math.hypot(sx / n - x, sy / n - y) <= self.MERGE_RADIUS_M:
-                self._cones[i] = [sx + x, sy + y, n + 1, c]
-                return i
-        self._cones.append([x, y, 1, colour])
-        return len(self._cones) - 1
+        return merge_sighting(self._cones, x, y, colour, self.MERGE_RADIUS_M)
 
     def update(self) -> Status:
         if self.bb.observation_clear_request > self._cleared_at:
