@@ -21,7 +21,7 @@ side (OpenCV with its default threads: 2 on this machine).
 classifiers (robust, the seed's k-means) on matched and labelled boxes, also brightened.
 
 Usage: python benchmarks/eval_detector.py [--data DIR] [--detector SPEC]... [--heldout N]
-       [--limit N] [--timing-frames N] [--markdown] [--classifiers [--pixel-aspect 0.75] [--confusion]]
+       [--limit N] [--timing-frames N] [--markdown] [--readme README.md] [--classifiers [--pixel-aspect 0.75] [--confusion]]
 Exits 0 with a "skipped" line when the data is absent.
 """
 from __future__ import annotations
@@ -304,6 +304,8 @@ def main(argv=None) -> int:
     ap.add_argument("--heldout", type=int, default=200, help="held-out rendered frames (default 200)")
     ap.add_argument("--timing-frames", type=int, default=50, help="400 x 400 frames for the timing")
     ap.add_argument("--markdown", action="store_true", help="the table as Markdown")
+    ap.add_argument("--readme", metavar="README.md", default=None,
+                    help="also write the output and the learned detector's targets into README's detector-eval section")
     ap.add_argument("--classifiers", action="store_true", help="the older detector + colour-classifier report")
     ap.add_argument("--confusion", action="store_true", help="(--classifiers) print colour confusion counts")
     ap.add_argument("--pixel-aspect", type=float, default=1.0, metavar="A",
@@ -319,13 +321,18 @@ def main(argv=None) -> int:
     from benchmarks._machine import cpu_name
     import os
     import platform
+    lines: list[str] = []
+
+    def emit(line: str = "") -> None:
+        print(line)
+        lines.append(line)
     specs = args.detector or ["color", "learned"]
     detectors = [(spec, make_detector(spec)) for spec in specs]
     sets = load_sets(data, args.limit, args.heldout)
-    print(f"machine: {cpu_name()}; {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}; "
+    emit(f"machine: {cpu_name()}; {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}; "
           f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__} "
           f"({cv2.getNumThreads()} threads)")
-    print(f"data: {data}: " + ", ".join(f"{k} {len(v)} images" for k, v in sets.items())
+    emit(f"data: {data}: " + ", ".join(f"{k} {len(v)} images" for k, v in sets.items())
           + "; native resolution (the learned model pads to a multiple of 32)")
     results = {spec: score_detector(det, sets) for spec, det in detectors}
     head = ["detector", "set", "images", "boxes >= 16 px", "ignored", "AP50", "recall", "precision",
@@ -338,30 +345,69 @@ def main(argv=None) -> int:
                          pct(s["recall"]), pct(s["precision"]), pct(s["colour_accuracy"]), str(s["side_flips"]),
                          f"{np.mean(times):.1f}"])
     if args.markdown:
-        print("| " + " | ".join(head) + " |")
-        print("|" + "---|" * len(head))
+        emit("| " + " | ".join(head) + " |")
+        emit("|" + "---|" * len(head))
         for r in rows:
-            print("| " + " | ".join(r) + " |")
+            emit("| " + " | ".join(r) + " |")
     else:
         widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
-        print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
+        emit("  ".join(h.ljust(w) for h, w in zip(head, widths)))
         for r in rows:
-            print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+            emit("  ".join(c.ljust(w) for c, w in zip(r, widths)))
     print("colour confusion on matched boxes (rows: label, columns: the detector's colour):")
+    swaps = []
     for spec in specs:
         for name, (score, _) in results[spec].items():
             print(f"  {spec} / {name}:")
-            for line in confusion_lines(score):
+            conf = confusion_lines(score)
+            for line in conf:
                 print(line)
+            if not conf[-1].endswith("none"):
+                swaps.append(f"{spec} / {name}: {conf[-1].split(': ', 1)[1]}")
+    lines.append("side-flipping colour swaps (truth->said count): " + ("; ".join(swaps) if swaps else "none"))
     if args.timing_frames > 0:
         t = timing_400(detectors, args.timing_frames)
-        print(f"time per 400 x 400 OAK-D frame ({args.timing_frames} rendered frames x 3, OpenCV "
+        emit(f"time per 400 x 400 OAK-D frame ({args.timing_frames} rendered frames x 3, OpenCV "
               f"{cv2.getNumThreads()} threads; wall clock, and the process's CPU time, which a busy "
               f"machine inflates less; load average {os.getloadavg()[0]:.1f}):")
         for spec, (med, mean, p95, cpu) in t.items():
-            print(f"  {spec:10s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms  "
+            emit(f"  {spec:10s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms  "
                   f"CPU median {cpu:6.2f} ms")
+    if args.readme:
+        from benchmarks._readme import replace_section
+        checks = target_checks(results, t if args.timing_frames > 0 else {})
+        met = "; ".join(f"{what}: {'met' if ok else 'NOT met'}" for what, ok in checks)
+        text = Path(args.readme).read_text()
+        Path(args.readme).write_text(replace_section(text, "detector-eval", "```\n" + "\n".join(lines)
+                                                     + f"\ntargets: {met}\n```"))
+        print(f"wrote the detector-eval section of {args.readme}")
     return 0
+
+
+def target_checks(results, timing) -> list:
+    """The learned detector's targets (issue: ven AP50 >= 0.80, colour >= 0.95, no side flips;
+    fsc AP50 >= color's + 0.10; held-out rendered AP50 >= 0.95, colour >= 0.98; <= 30 ms per
+    400 x 400 frame) as (what, met) pairs; empty unless both ``color`` and ``learned`` ran."""
+    if "learned" not in results or "color" not in results:
+        return []
+    got = {name: sc.summary() for name, (sc, _) in results["learned"].items()}
+    base = {name: sc.summary() for name, (sc, _) in results["color"].items()}
+    checks = []
+    if "ven" in got:
+        v = got["ven"]
+        checks.append(("ven AP50 >= 0.80, colour >= 0.95, 0 side flips",
+                       v["ap50"] >= 0.80 and v["colour_accuracy"] >= 0.95 and v["side_flips"] == 0))
+    if "fsc" in got:
+        checks.append((f"fsc AP50 >= color + 0.10 ({base['fsc']['ap50'] + 0.10:.3f})",
+                       got["fsc"]["ap50"] >= base["fsc"]["ap50"] + 0.10))
+    if "rendered" in got:
+        r = got["rendered"]
+        checks.append(("rendered AP50 >= 0.95, colour >= 0.98", r["ap50"] >= 0.95 and r["colour_accuracy"] >= 0.98))
+    if "learned" in timing:
+        checks.append(("<= 30 ms per 400 x 400 frame (median)", timing["learned"][0] <= 30.0))
+    return checks
+
+
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--crop", type=int, default=d.crop, help="training crop size (px, multiple of 32)")
     p.add_argument("--synth-frames", type=int, default=d.synth_frames, help="synthetic frames rendered")
     p.add_argument("--heldout-frames", type=int, default=d.heldout_frames)
-    p.add_argument("--threads", type=int, default=d.threads, help="torch threads (default 2)")
+    p.add_argument("--threads", type=int, default=d.threads, help=f"torch threads (default {d.threads}; the batches are augmented on one more thread)")
     p.add_argument("--real-limit", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--val-limit", type=int, default=0, help=argparse.SUPPRESS)
     p.add_argument("--cache", default="", metavar="DIR", help="keep the rendered synthetic frames here for later runs")
@@ -38,6 +38,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="no training: export these weights (a state_dict) to OUT/cone_detector.onnx")
     p.add_argument("--finish-from", metavar="WEIGHTS.pt", default=None,
                    help="no epochs: run the final stage (precise BN, validation, export) on these last-epoch weights")
+    p.add_argument("--ema-decay", type=float, default=d.ema_decay,
+                   help=f"decay of the weights' moving average that is validated and shipped (default {d.ema_decay}; 0: none)")
     p.add_argument("--bn-batches", type=int, default=d.bn_batches, help="precise-BN batches after training")
     p.add_argument("--ship", action="store_true",
                    help="copy the ONNX and summary into perception/models/ (the packaged model)")
@@ -57,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.seed <= 9999:
         raise PerceptionInputError(f"expected 0..9999 (held-out rendered frames use other seeds), got {args.seed}",
                                    field="--seed")
+    if not 0.0 <= args.ema_decay < 1.0:
+        raise PerceptionInputError(f"expected 0 <= decay < 1, got {args.ema_decay}", field="--ema-decay")
     for name in ("epochs", "samples_per_epoch", "batch"):
         if getattr(args, name) < 1:
             raise PerceptionInputError(f"expected >= 1, got {getattr(args, name)}", field="--" + name.replace("_", "-"))
@@ -65,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
                       crop=args.crop, synth_frames=args.synth_frames, heldout_frames=args.heldout_frames,
                       threads=args.threads, real_limit=args.real_limit, val_limit=args.val_limit,
                       progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every),
-                      bn_batches=max(0, args.bn_batches))
+                      bn_batches=max(0, args.bn_batches), ema_decay=args.ema_decay)
     if not (Path(cfg.train_data) / "images").is_dir():
         raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
     if args.export_from:

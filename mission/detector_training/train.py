@@ -24,6 +24,7 @@ import math
 import platform
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
@@ -45,8 +46,8 @@ class TrainConfig:
     train_data: str = str(ROOT.parent / "shared" / "data" / "cones-train")
     val_data: str = str(ROOT.parent / "shared" / "data" / "cones")
     seed: int = 13
-    epochs: int = 10
-    samples_per_epoch: int = 1024
+    epochs: int = 40
+    samples_per_epoch: int = 4096
     batch: int = 16
     crop: int = 224
     synth_frames: int = 1600
@@ -55,14 +56,15 @@ class TrainConfig:
     real_hue_shift: Sequence[float] = (5.0, 11.0)   # amber -> yellow (OpenCV hue units)
     lr: float = 2e-3
     width: int = 16
-    threads: int = 2
+    threads: int = 1
     heldout_frames: int = 100
     real_limit: int = 0          # only the first N real images (tests)
     val_limit: int = 0           # only the first N validation images per source (tests)
-    val_every: int = 1
+    val_every: int = 5
     progress: bool = True
     cache: str = ""              # folder for the rendered synthetic frames (reused across runs)
     bn_batches: int = 64         # precise-BN batches after the last epoch (0: none)
+    ema_decay: float = 0.999     # exponential moving average of the weights, validated and shipped (0: none)
 
 
 class Progress:
@@ -192,6 +194,25 @@ def _picks(rng, cfg: TrainConfig, n_real_items: int, n_synth_items: int, n: int)
     if n_synth_items:
         picks += [("s", int(i)) for i in rng.integers(0, n_synth_items, n - n_real)]
     return [picks[i] for i in rng.permutation(len(picks))]
+
+
+EMA_RAMP_STEPS = 1000.0    # the average's decay ramps up as decay * (1 - exp(-updates / this))
+
+
+def _ema(model, decay: float):
+    """The model's exponential moving average (weights and BatchNorm buffers; torch's
+    AveragedModel), or None for ``decay`` 0. The decay ramps up with the updates, as in
+    YOLOv5's ModelEMA, so the random initial weights leave the average within the first
+    epochs. The average is what is validated and shipped: single late steps move it little,
+    so the numbers do not jump between epochs."""
+    if not decay:
+        return None
+    from torch.optim.swa_utils import AveragedModel
+
+    def ema_avg(averaged, current, num_averaged):
+        d = float(decay) * (1.0 - math.exp(-float(num_averaged) / EMA_RAMP_STEPS))
+        return averaged * d + current * (1.0 - d)
+    return AveragedModel(model, avg_fn=ema_avg, use_buffers=True)
 
 
 def precise_bn(model, cfg: TrainConfig, real, synth) -> None:
@@ -334,37 +355,47 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
     warm = min(100, total_steps // 10 + 1)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(s, total_steps) / total_steps)))
+    ema = _ema(model, cfg.ema_decay)
+    shipped = ema.module if ema is not None else model
     history: List[dict] = []
-    for epoch in range(cfg.epochs):
-        model.train()
-        picks = _picks(np.random.default_rng([cfg.seed, epoch]), cfg, len(real), len(synth), cfg.samples_per_epoch)
-        bar = Progress(steps_per_epoch, f"epoch {epoch + 1}/{cfg.epochs}", cfg.progress)
-        losses, parts = [], []
-        for step in range(steps_per_epoch):
-            batch = picks[step * cfg.batch:(step + 1) * cfg.batch]
-            x, tgt = _batch(cfg, real, synth, batch, (cfg.seed, epoch, step))
-            loss, part = _loss(model(x), *tgt)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            losses.append(float(loss.detach()))
-            parts.append(part)
-            bar.update(step + 1, f"loss {np.mean(losses[-20:]):.3f}")
-        rec = {"epoch": epoch + 1, "loss": float(np.mean(losses)),
-               "loss_parts": dict(zip(("heat", "colour", "offset", "size"), np.mean(parts, axis=0).round(4).tolist())),
-               "lr": float(sched.get_last_lr()[0]), "wall_s": round(time.perf_counter() - t_start, 1)}
-        if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
-            model.eval()
-            rec["val"] = evaluate(torch_detect_fn(ExportModel(model).eval(), conf=0.05), sets, operating_score=0.3)
-            log(f"epoch {epoch + 1}: loss {rec['loss']:.3f}; " + "; ".join(
-                f"{k} AP50 {v['ap50']:.3f} R {v['recall']:.2f} P {v['precision']:.2f} colour {v['colour_accuracy']:.3f}"
-                for k, v in rec["val"].items()))
-        history.append(rec)
-        (out / "metrics.json").write_text(json.dumps(history, indent=1))
-        _curve_png(history, out / "training_curve.png")
+    with ThreadPoolExecutor(max_workers=1) as prefetch:     # the next batch is augmented during this step
+        for epoch in range(cfg.epochs):
+            model.train()
+            picks = _picks(np.random.default_rng([cfg.seed, epoch]), cfg, len(real), len(synth), cfg.samples_per_epoch)
+            bar = Progress(steps_per_epoch, f"epoch {epoch + 1}/{cfg.epochs}", cfg.progress)
+            losses, parts = [], []
 
-    return finish(cfg, model, real, synth, sets, history, t_start, log)
+            def batch_of(step: int, epoch: int = epoch, picks=picks):
+                return _batch(cfg, real, synth, picks[step * cfg.batch:(step + 1) * cfg.batch], (cfg.seed, epoch, step))
+            pending = prefetch.submit(batch_of, 0)
+            for step in range(steps_per_epoch):
+                x, tgt = pending.result()
+                if step + 1 < steps_per_epoch:
+                    pending = prefetch.submit(batch_of, step + 1)
+                loss, part = _loss(model(x), *tgt)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                if ema is not None:
+                    ema.update_parameters(model)
+                losses.append(float(loss.detach()))
+                parts.append(part)
+                bar.update(step + 1, f"loss {np.mean(losses[-20:]):.3f}")
+            rec = {"epoch": epoch + 1, "loss": float(np.mean(losses)),
+                   "loss_parts": dict(zip(("heat", "colour", "offset", "size"), np.mean(parts, axis=0).round(4).tolist())),
+                   "lr": float(sched.get_last_lr()[0]), "wall_s": round(time.perf_counter() - t_start, 1)}
+            if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
+                shipped.eval()
+                rec["val"] = evaluate(torch_detect_fn(ExportModel(shipped).eval(), conf=0.05), sets, operating_score=0.3)
+                log(f"epoch {epoch + 1}: loss {rec['loss']:.3f}; " + "; ".join(
+                    f"{k} AP50 {v['ap50']:.3f} R {v['recall']:.2f} P {v['precision']:.2f} colour {v['colour_accuracy']:.3f}"
+                    for k, v in rec["val"].items()))
+            history.append(rec)
+            (out / "metrics.json").write_text(json.dumps(history, indent=1))
+            _curve_png(history, out / "training_curve.png")
+
+    return finish(cfg, shipped, real, synth, sets, history, t_start, log)
 
 
 def finish(cfg: TrainConfig, model, real, synth, sets, history: List[dict], t_start: float,
@@ -423,7 +454,7 @@ def finish_from(cfg: TrainConfig, weights: str, log: Callable[[str], None] = pri
     sets = validation_sets(cfg)
     path = Path(cfg.out) / "metrics.json"
     history = [h for h in json.loads(path.read_text()) if h.get("stage") != "precise-bn"] if path.is_file() else []
-    return finish(cfg, model, real, synth, sets, history, t_start, log)
+    return finish(cfg, shipped, real, synth, sets, history, t_start, log)
 
 
 __all__ = ["TrainConfig", "train", "finish", "finish_from", "precise_bn", "export_onnx", "onnx_agreement", "evaluate", "validation_sets",
