@@ -20,6 +20,7 @@ from typing import Any, Iterable, Optional
 
 import py_trees
 
+from behaviours.coverage import CameraCoverage
 from behaviours.robot import PoseEstimate
 from localization.tracks import TrackKind
 from perception.observation import GateObservation
@@ -168,6 +169,10 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     Key("obstacle_cones", tuple, "cones with no side rule (green) seen while the pose was trusted, merged "
         "and confirmed (map): obstacles for the planner and the manoeuvres, never targets",
         "GatherObstacleCones", (), Cone),
+    Key("camera_coverage", (CameraCoverage, _NONE), "the static map's cells the camera has had in view from "
+        "the trusted estimated pose (behaviours.coverage; counts updated in place by its writer, readers only "
+        "query it); a new, empty one after a kidnap; None without a map or with peek disabled",
+        "GatherCameraCoverage", None),
     Key("mission_phase", str, "name of the active branch after the last tick", "MissionRunner", ""),
 )}
 

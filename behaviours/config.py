@@ -110,6 +110,46 @@ class ViewAroundConfig:
 
 
 @dataclass(frozen=True)
+class PeekConfig:
+    """Look for a single cone's hidden partner (the follow-waypoint branch's ``peek for
+    partner``) and the camera coverage it is judged on (``gather camera coverage``).
+
+    A single cone may be half of a gate whose other cone the camera has not had in view: hidden
+    behind a wall corner or outside its field of view. Before driving past a single-cone
+    target, the robot turns in place towards the free cells near the cone that it could see
+    from where it stands but has not seen yet (pure rotation passes no cone, SPEC section 1)."""
+
+    enabled: bool = True
+    # the camera: half of its horizontal field of view (the sim camera's atan2(cx 200, fx
+    # 322.03) = 31.8 deg) and the range it detects cones at (the 150 px^2 box-area floor of
+    # the 400 x 400 image: a 0.15 x 0.18 m cone is about 5 m away there)
+    half_fov_deg: float = 31.8
+    range_m: float = 5.0
+    coverage_resolution_m: float = 0.1  # cells of the coverage grid
+    coverage_rays: int = 33  # rays across the field of view, line of sight through the static map
+    coverage_ticks: int = 3  # a cell is covered after this many ticks in view (a few camera frames)
+    # where a partner may stand: free cells this far from the single cone (SPEC 1: gate cones
+    # stand 0.6-2.5 m apart) and within pass_radius_m + sweep_margin_m of the robot and of the
+    # way robot -> target -> goal (a cone farther off is not swept now: the SPEC's pass counts
+    # within 1.5 m; cells farther away come nearer, or into view, as the robot goes on)
+    partner_min_m: float = 0.6
+    partner_max_m: float = 2.5
+    pass_radius_m: float = 1.5
+    sweep_margin_m: float = 0.3
+    min_cells: int = 8  # fewer uncovered candidate cells than this: no peek (no dithering)
+    max_peeks: int = 5  # per target
+    # a wall corner shows the cells behind it a strip at a time as the robot goes on: the next
+    # peek for the same target only this far (m) from where the last one stood
+    min_travel_m: float = 0.25
+    view_margin_deg: float = 6.0  # the turn brings the cells this far inside the field of view
+    pause_s: float = 0.8  # stand and look after the turn (10 fps: several processed frames)
+    turn_rate_rad_s: float = 0.6  # as view_around
+    angular_accel_rad_s2: float = 3.2
+    heading_tolerance_deg: float = 3.0
+    time_limit_s: float = 8.0  # ClockTimeout of one peek
+
+
+@dataclass(frozen=True)
 class RelocalizeConfig:
     """Relocalization after a kidnap (sensed or silent)."""
 
@@ -197,6 +237,7 @@ class MissionConfig:
     tick_rate_hz: float = 10.0  # the seed looped at 2 Hz
     waypoints: WaypointConfig = WaypointConfig()
     view_around: ViewAroundConfig = ViewAroundConfig()
+    peek: PeekConfig = PeekConfig()
     relocalize: RelocalizeConfig = RelocalizeConfig()
     costmap: CostmapConfig = CostmapConfig()
     final_goal: FinalGoalConfig = FinalGoalConfig()
@@ -208,6 +249,7 @@ class MissionConfig:
 SECTIONS = {
     "waypoints": WaypointConfig,
     "view_around": ViewAroundConfig,
+    "peek": PeekConfig,
     "relocalize": RelocalizeConfig,
     "costmap": CostmapConfig,
     "final_goal": FinalGoalConfig,

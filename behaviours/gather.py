@@ -12,6 +12,7 @@ from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
 from behaviours.blackboard import TrackedGate
+from behaviours.coverage import CameraCoverage, camera_from
 from behaviours.robot import PlanningConstraints
 from localization.track import selectable
 from localization.tracks import GateTracker, TrackKind, TrackParams
@@ -218,6 +219,48 @@ class GatherObstacleCones(MissionBehaviour):
 
     def _merge(self, x: float, y: float, colour: str) -> None:
         merge_sighting(self._cones, x, y, colour, self.MERGE_RADIUS_M)
+
+
+class GatherCameraCoverage(MissionBehaviour):
+    """Owns ``camera_coverage``: counts, per cell of a coarse grid over the static map, the
+    ticks the cell was in the camera's view from the estimated pose (horizontal field of view
+    ``peek.half_fov_deg``, range ``peek.range_m``, line of sight through the map's walls:
+    :class:`behaviours.coverage.CameraCoverage`), while the pose is trusted (not ``lost``,
+    not ``kidnapped``, no relocalization pending). An ``observation_clear_request`` (a kidnap)
+    starts an empty one: a robot set down elsewhere has seen nothing there. Nothing without
+    a map (``context.grid``) or with ``peek.enabled`` false (the key stays None).
+
+    Blackboard:
+        reads: ``pose``, ``lost``, ``kidnapped``, ``relocalization_needed``, ``observation_clear_request``
+        writes: ``camera_coverage``
+    """
+
+    NAME = "gather camera coverage"
+    READS = ("pose", "lost", "kidnapped", "relocalization_needed", "observation_clear_request")
+    WRITES = ("camera_coverage",)
+
+    def __init__(self, context: MissionContext, name: Optional[str] = None):
+        super().__init__(context, name)
+        self._camera = camera_from(self.config.peek)
+        self._coverage: Optional[CameraCoverage] = None
+        self._cleared_at = float("-inf")
+
+    def update(self) -> Status:
+        cfg = self.config.peek
+        grid = self.context.grid
+        if not cfg.enabled or grid is None:
+            return Status.SUCCESS
+        request = self.bb.observation_clear_request
+        if self._coverage is None or request > self._cleared_at:
+            self._cleared_at = request
+            self._coverage = CameraCoverage(grid, cfg.coverage_resolution_m, cfg.coverage_ticks)
+            self.bb.camera_coverage = self._coverage
+        estimate = self.bb.pose
+        trusted = (estimate is not None and not self.bb.lost and not self.bb.kidnapped
+                   and not self.bb.relocalization_needed)
+        if trusted:
+            self._coverage.mark(estimate.pose, self._camera)
+        return Status.SUCCESS
 
 
 class LatchRelocalization(MissionBehaviour):

@@ -3,8 +3,9 @@
 Shape (memoryless unless noted; the README shows it rendered)::
 
     mission (Sequence)
-    ├── gather (Sequence): backend -> blackboard, always SUCCESS; its last step is
-    │                          track gates (fusion: tracks) or share known cones (fusion: seed)
+    ├── gather (Sequence): backend -> blackboard, always SUCCESS (the camera's coverage of
+    │                          the map among it); its last step is track gates (fusion:
+    │                          tracks) or share known cones (fusion: seed)
     ├── mission alive?                      relocalization has not given up
     └── priorities (Selector), highest first
         ├── kidnap guard (Sequence)         kidnap detected? -> handle kidnap (RUNNING)
@@ -12,7 +13,8 @@ Shape (memoryless unless noted; the README shows it rendered)::
         ├── recover (Sequence, memory)      needed? -> clear costmap -> wait -> back up (only
         │                                   where it passes no cone) -> spin -> round done;
         │                                   each step clock-bounded, skipped when it fails
-        ├── follow waypoint (Sequence)      waypoint ready? -> select -> navigate
+        ├── follow waypoint (Sequence)      waypoint ready? -> select -> peek for a single cone's
+        │                                   hidden partner (turn in place, clock-bounded) -> navigate
         ├── view around (Sequence)          due? -> view around (clock-bounded)
         └── final goal                      navigate to final goal: SUCCESS ends the mission
 
@@ -35,10 +37,12 @@ from behaviours.conditions import (IsKidnapped, IsLost, IsMissionAlive, IsRecove
                                    IsRelocalizationNeeded, IsViewAroundDue, IsWaypointReady)
 from behaviours.costmap import ClearLocalCostmap
 from behaviours.fusion import Fusion, SelectWaypoint, fuse_observations
-from behaviours.gather import (GatherKidnap, GatherLocalization, GatherObservations, GatherObstacleCones,
-                               GatherScan, LatchRelocalization, SetMissionPoses, ShareKnownCones, TrackGates)
+from behaviours.gather import (GatherCameraCoverage, GatherKidnap, GatherLocalization, GatherObservations,
+                               GatherObstacleCones, GatherScan, LatchRelocalization, SetMissionPoses,
+                               ShareKnownCones, TrackGates)
 from behaviours.kidnap import HandleKidnap
 from behaviours.navigate import NavigateToFinalGoal, NavigateToWaypoint, ReturnToLanding
+from behaviours.peek import PeekForPartner
 from behaviours.recovery import BackUpIfClear, EndRecoveryRound, SpinInPlace, WaitForWay
 from behaviours.relocalize import Relocalize
 from behaviours.timeout import ClockTimeout
@@ -76,7 +80,8 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_eve
     share = TrackGates(ctx) if fusion == FusionPolicy.TRACKS else ShareKnownCones(ctx)
     gather = Sequence("gather", memory=False, children=[
         SetMissionPoses(ctx), GatherLocalization(ctx), GatherKidnap(ctx), GatherScan(ctx),
-        GatherObservations(ctx), LatchRelocalization(ctx), GatherObstacleCones(ctx), share,
+        GatherObservations(ctx), LatchRelocalization(ctx), GatherObstacleCones(ctx), GatherCameraCoverage(ctx),
+        share,
     ])
 
     silent = Sequence("silent kidnap?", memory=False, children=[
@@ -111,7 +116,10 @@ def build_root(config: MissionConfig, robot: Robot, emit: EventSink = ignore_eve
     ]))
 
     follow = SuccessIsRunning("waypoint done", Sequence("follow waypoint", memory=False, children=[
-        IsWaypointReady(ctx), SelectWaypoint(ctx, fuse=fuse), NavigateToWaypoint(ctx),
+        IsWaypointReady(ctx), SelectWaypoint(ctx, fuse=fuse),
+        FailureIsSuccess("peek, go on", ClockTimeout("peek timeout", PeekForPartner(ctx),
+                                                     config.peek.time_limit_s, clock)),
+        NavigateToWaypoint(ctx),
     ]))
 
     view = SuccessIsRunning("view around done", Sequence("view around", memory=False, children=[

@@ -105,8 +105,9 @@ def disagreements(cls: type) -> list[str]:
 def test_every_behaviour_module_class_is_found():
     names = {c.__name__ for c in BEHAVIOURS}
     assert {"IsKidnapped", "GatherObservations", "TrackGates", "SelectWaypoint", "NavigateToWaypoint",
-            "Relocalize", "ViewAround", "ClearLocalCostmap", "HandleKidnap"} <= names
-    assert len(BEHAVIOURS) == 28
+            "Relocalize", "ViewAround", "ClearLocalCostmap", "HandleKidnap", "GatherCameraCoverage",
+            "PeekForPartner"} <= names
+    assert len(BEHAVIOURS) == 30
 
 
 @pytest.mark.parametrize("cls", BEHAVIOURS, ids=lambda c: c.__name__)

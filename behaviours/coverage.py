@@ -1,0 +1,217 @@
+"""Camera coverage: which cells of the static map the camera has had in view, and where a
+single cone's gate partner could still hide.
+
+A :class:`CameraCoverage` is a coarse grid (``coverage_resolution_m``) over the static map
+that counts, per cell, the ticks the cell was inside the camera's horizontal field of view,
+within its range and in line of sight through the map's walls (rays cast by
+:func:`planning.passages.wall_distances`). A cell counted ``coverage_ticks`` times is
+*covered*: a cone standing there would have been seen. Map frame, metres, radians; poses are
+the estimated base pose (the camera looks along the base's +x).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from planning.geometry import Point2D, Pose2D, wrap_angle
+from planning.passages import wall_distances
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The camera as coverage sees it: half horizontal field of view (rad), range (m), rays,
+    and the radius (m) a cone's image needs inside the field of view (its whole box must lie
+    in the image to be detected: a cell at distance d is in view within
+    ``half_fov - atan(cone_radius / d)`` of the axis)."""
+
+    half_fov: float
+    range_m: float
+    rays: int = 33
+    cone_radius: float = 0.1
+
+    def in_fov(self, rel: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """Whether points at bearings ``rel`` (rad, from the camera axis) and distances
+        ``dist`` (m) are in the field of view with a cone's whole image."""
+        return np.abs(rel) <= self.half_fov - np.arctan2(self.cone_radius, np.maximum(dist, 1e-6))
+
+
+def camera_from(cfg) -> Camera:
+    """The :class:`Camera` of a ``behaviours.config.PeekConfig`` (degrees there)."""
+    return Camera(math.radians(cfg.half_fov_deg), float(cfg.range_m), max(2, int(cfg.coverage_rays)))
+
+
+class CameraCoverage:
+    """Per-cell counts of ticks in the camera's view over the static ``grid`` (an
+    OccupancyGrid-like with ``free``, ``origin``, ``resolution``), at ``resolution`` m.
+
+    ``free``: a coverage cell whose map cells are all free (where a cone can stand). Only its
+    writer calls :meth:`mark`; readers use :meth:`covered` and :meth:`cells`."""
+
+    def __init__(self, grid, resolution: float = 0.1, ticks_needed: int = 3):
+        self.grid = grid
+        self.resolution = float(resolution)
+        self.ticks_needed = max(1, int(ticks_needed))
+        self.origin = (float(grid.origin[0]), float(grid.origin[1]))
+        free = np.asarray(grid.free, dtype=bool)
+        k = max(1, int(round(self.resolution / float(grid.resolution))))
+        h, w = free.shape[0] // k, free.shape[1] // k
+        self.resolution = k * float(grid.resolution)
+        self.free = free[:h * k, :w * k].reshape(h, k, w, k).all(axis=(1, 3))
+        self.free.setflags(write=False)
+        self._counts = np.zeros((h, w), dtype=np.uint8)
+        self._last: Optional[tuple] = None  # (pose, camera) of the last mark, and its cells
+        self._last_cells: tuple = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        self.marks = 0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._counts.shape
+
+    def centres(self, iy: np.ndarray, ix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Map-frame centres (m) of cells ``[iy, ix]``."""
+        return (self.origin[0] + (ix + 0.5) * self.resolution, self.origin[1] + (iy + 0.5) * self.resolution)
+
+    def cells(self, x: float, y: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """(iy, ix) of the cells whose centres lie within ``radius`` of (x, y)."""
+        r = self.resolution
+        h, w = self.shape
+        x0 = max(0, int(math.floor((x - radius - self.origin[0]) / r)))
+        x1 = min(w, int(math.ceil((x + radius - self.origin[0]) / r)) + 1)
+        y0 = max(0, int(math.floor((y - radius - self.origin[1]) / r)))
+        y1 = min(h, int(math.ceil((y + radius - self.origin[1]) / r)) + 1)
+        if x0 >= x1 or y0 >= y1:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        iy, ix = np.mgrid[y0:y1, x0:x1]
+        iy, ix = iy.ravel(), ix.ravel()
+        cx, cy = self.centres(iy, ix)
+        near = np.hypot(cx - x, cy - y) <= radius
+        return iy[near], ix[near]
+
+    def covered(self, iy: np.ndarray, ix: np.ndarray) -> np.ndarray:
+        """Whether cells ``[iy, ix]`` have been in view long enough."""
+        return self._counts[iy, ix] >= self.ticks_needed
+
+    def covered_fraction(self) -> float:
+        """Covered share of the free cells (for logs and tests)."""
+        free = int(np.count_nonzero(self.free))
+        return float(np.count_nonzero((self._counts >= self.ticks_needed) & self.free)) / max(free, 1)
+
+    def in_view(self, pose: Pose2D, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+        """(iy, ix) of the cells in the camera's view from ``pose``: inside the field of
+        view, within range and in line of sight (each cell judged on the ray nearest its
+        bearing)."""
+        iy, ix = self.cells(pose.x, pose.y, camera.range_m)
+        if iy.size == 0:
+            return iy, ix
+        cx, cy = self.centres(iy, ix)
+        rel = wrap_angle_array(np.arctan2(cy - pose.y, cx - pose.x) - pose.yaw)
+        dist = np.hypot(cx - pose.x, cy - pose.y)
+        inside = camera.in_fov(rel, dist)
+        iy, ix, rel, dist = iy[inside], ix[inside], rel[inside], dist[inside]
+        rays = np.linspace(-camera.half_fov, camera.half_fov, camera.rays)
+        reach = wall_distances(self.grid, pose.x, pose.y, rays + pose.yaw, camera.range_m)
+        k = np.clip(np.rint((rel + camera.half_fov) / (2.0 * camera.half_fov) * (camera.rays - 1)).astype(np.int64),
+                    0, camera.rays - 1)
+        seen = dist <= reach[k]
+        return iy[seen], ix[seen]
+
+    def mark(self, pose: Pose2D, camera: Camera) -> None:
+        """Count one tick in view for the cells the camera sees from ``pose`` (the same cells
+        again, without casting, when neither pose nor camera changed)."""
+        key = (pose.x, pose.y, pose.yaw, camera)
+        if key != self._last:
+            self._last_cells = self.in_view(pose, camera)
+            self._last = key
+        iy, ix = self._last_cells
+        counts = self._counts[iy, ix]
+        self._counts[iy, ix] = np.minimum(counts.astype(np.int64) + 1, 255).astype(np.uint8)
+        self.marks += 1
+
+
+def wrap_angle_array(a: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped into [-pi, pi)."""
+    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _segment_distance(px: np.ndarray, py: np.ndarray, a: Point2D, b: Point2D) -> np.ndarray:
+    dx, dy = b.x - a.x, b.y - a.y
+    length2 = dx * dx + dy * dy
+    if length2 <= 1e-12:
+        return np.hypot(px - a.x, py - a.y)
+    t = np.clip(((px - a.x) * dx + (py - a.y) * dy) / length2, 0.0, 1.0)
+    return np.hypot(px - (a.x + t * dx), py - (a.y + t * dy))
+
+
+@dataclass(frozen=True)
+class PartnerCells:
+    """Where a single cone's partner could hide and be seen by turning: map-frame centres
+    (m) of the candidate cells and their bearings (rad, map frame) from the robot."""
+
+    x: np.ndarray
+    y: np.ndarray
+    bearing: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.x.size)
+
+
+def partner_cells(coverage: CameraCoverage, robot: Pose2D, cone: Point2D, way: tuple[Point2D, ...],
+                  camera: Camera, near_m: float, far_m: float, sweep_m: float) -> PartnerCells:
+    """The cells where the partner of the single ``cone`` could stand unseen, and which the
+    camera would see from ``robot``'s position by turning in place: free, ``near_m``-``far_m``
+    from the cone, not covered, within ``sweep_m`` of the robot (where the robot's next
+    metres could sweep a cone: farther cells come nearer, or into view, later) and of the
+    polyline ``way`` (robot -> where it drives), not behind the robot along its first leg, in
+    the camera's range and line of sight from the robot, and outside the current field of view."""
+    iy, ix = coverage.cells(cone.x, cone.y, far_m)
+    empty = PartnerCells(np.zeros(0), np.zeros(0), np.zeros(0))
+    if iy.size == 0:
+        return empty
+    keep = coverage.free[iy, ix] & ~coverage.covered(iy, ix)
+    iy, ix = iy[keep], ix[keep]
+    x, y = coverage.centres(iy, ix)
+    keep = np.hypot(x - cone.x, y - cone.y) >= near_m
+    start = Point2D(robot.x, robot.y)
+    points = (start,) + tuple(way)
+    near_way = np.zeros(x.shape, dtype=bool)
+    for a, b in zip(points[:-1], points[1:]):
+        near_way |= _segment_distance(x, y, a, b) <= sweep_m
+    keep &= near_way
+    if len(points) > 1:
+        first = points[1]
+        keep &= (x - robot.x) * (first.x - robot.x) + (y - robot.y) * (first.y - robot.y) >= 0.0
+    dist = np.hypot(x - robot.x, y - robot.y)
+    keep &= dist <= min(camera.range_m, sweep_m)
+    x, y, dist = x[keep], y[keep], dist[keep]
+    if x.size == 0:
+        return empty
+    bearing = np.arctan2(y - robot.y, x - robot.x)
+    outside = ~camera.in_fov(wrap_angle_array(bearing - robot.yaw), dist)
+    x, y, dist, bearing = x[outside], y[outside], dist[outside], bearing[outside]
+    if x.size == 0:
+        return empty
+    # line of sight: one ray per degree of bearing the cells span
+    bins = np.rint(np.degrees(bearing)).astype(np.int64)
+    unique, inverse = np.unique(bins, return_inverse=True)
+    reach = wall_distances(coverage.grid, robot.x, robot.y, np.radians(unique.astype(float)), camera.range_m)
+    seen = dist <= reach[inverse]
+    return PartnerCells(x[seen], y[seen], bearing[seen])
+
+
+def peek_heading(cells: PartnerCells, yaw: float, half_view: float) -> float:
+    """The heading (rad, map frame) to turn to from ``yaw`` so that the farthest of ``cells``
+    on the side (left or right) holding more of them comes ``half_view`` inside the camera
+    axis: the turn sweeps the view over all of that side's cells on its way (of equal sides,
+    the left)."""
+    rel = wrap_angle_array(cells.bearing - yaw)
+    left = rel[rel >= 0.0]
+    right = rel[rel < 0.0]
+    if left.size >= right.size:
+        turn = max(float(left.max()) - half_view, 0.0)
+    else:
+        turn = min(float(right.min()) + half_view, 0.0)
+    return wrap_angle(yaw + turn)
