@@ -22,8 +22,8 @@ from planning.passages import wall_distances
 
 @dataclass(frozen=True)
 class Camera:
-    """The camera as coverage sees it: half horizontal field of view (rad), range (m), rays,
-    and the radius (m) a cone's image needs inside the field of view (its whole box must lie
+    """The camera as coverage sees it: half horizontal field of view (rad), range (m) from
+    ``min_range_m`` on, rays, and the radius (m) a cone's image needs inside the field of view (its whole box must lie
     in the image to be detected: a cell at distance d is in view within
     ``half_fov - atan(cone_radius / d)`` of the axis)."""
 
@@ -31,11 +31,13 @@ class Camera:
     range_m: float
     rays: int = 33
     cone_radius: float = 0.1
+    min_range_m: float = 0.3  # nearer than this the camera sees no cone (the sim camera's floor)
 
     def in_fov(self, rel: np.ndarray, dist: np.ndarray) -> np.ndarray:
         """Whether points at bearings ``rel`` (rad, from the camera axis) and distances
-        ``dist`` (m) are in the field of view with a cone's whole image."""
-        return np.abs(rel) <= self.half_fov - np.arctan2(self.cone_radius, np.maximum(dist, 1e-6))
+        ``dist`` (m) are in the field of view with a cone's whole image (and not too near)."""
+        return ((np.abs(rel) <= self.half_fov - np.arctan2(self.cone_radius, np.maximum(dist, 1e-6)))
+                & (dist >= self.min_range_m))
 
 
 def camera_from(cfg) -> Camera:
@@ -185,7 +187,7 @@ def partner_cells(coverage: CameraCoverage, robot: Pose2D, cone: Point2D, way: t
         first = points[1]
         keep &= (x - robot.x) * (first.x - robot.x) + (y - robot.y) * (first.y - robot.y) >= 0.0
     dist = np.hypot(x - robot.x, y - robot.y)
-    keep &= dist <= min(camera.range_m, sweep_m)
+    keep &= (dist <= min(camera.range_m, sweep_m)) & (dist >= camera.min_range_m)
     x, y, dist = x[keep], y[keep], dist[keep]
     if x.size == 0:
         return empty
