@@ -27,10 +27,11 @@ class PeekForPartner(MissionBehaviour):
     """peek for partner -- SUCCESS at once unless the pursued target is a single cone with at
     least ``peek.min_cells`` candidate partner cells (free, 0.6-2.5 m from the cone, within
     1.8 m of the robot and of the way robot -> target -> goal, not yet covered, visible from
-    here by turning, outside the current view); then stop, turn in place (the view-around rate profile) until the farthest
-    of them on the side holding most is ``view_margin_deg`` inside the view (the turn sweeps
-    the view over the others), pause ``pause_s`` and succeed. At most ``max_peeks`` per
-    target, each ``min_travel_m`` from where the last one stood; FAILURE when a turn has no pose estimate. The tree bounds one peek with a
+    here by turning, outside the current view); then stop, turn in place (the view-around
+    rate profile) until the farthest of them on the side holding most is ``view_margin_deg``
+    inside the view (the turn sweeps the view over the others), pause ``pause_s`` and
+    succeed. At most ``max_peeks`` per target, each ``min_travel_m`` from where the last one
+    stood; FAILURE when a turn has no pose estimate. The tree bounds one peek with a
     :class:`~behaviours.timeout.ClockTimeout` and goes on to navigate whatever it returns.
     Commands no translation: ``drive(0, w)`` and ``stop()`` only; stops when preempted.
     ``peek_start``/``peek_end`` events carry the target id and heading.
