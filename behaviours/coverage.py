@@ -67,6 +67,7 @@ class CameraCoverage:
         self._last: Optional[tuple] = None  # (pose, camera) of the last mark, and its cells
         self._last_cells: tuple = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self.marks = 0
+        self._disk_cache: Optional[tuple] = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -101,17 +102,40 @@ class CameraCoverage:
         free = int(np.count_nonzero(self.free))
         return float(np.count_nonzero((self._counts >= self.ticks_needed) & self.free)) / max(free, 1)
 
+    def _disk(self, radius: float) -> tuple[np.ndarray, ...]:
+        """Cell offsets (dy, dx) within ``radius`` (plus one cell) of a cell, with their
+        bearings (rad) and distances (m) centre to centre and the bearing slack (rad) of a
+        cell's width at that distance; computed once per radius."""
+        if self._disk_cache is None or self._disk_cache[0] != radius:
+            n = int(math.ceil(radius / self.resolution)) + 1
+            dy, dx = np.mgrid[-n:n + 1, -n:n + 1]
+            d = np.hypot(dx, dy) * self.resolution
+            keep = d <= radius + self.resolution
+            dy, dx, d = dy[keep], dx[keep], d[keep]
+            slack = np.arctan2(self.resolution, np.maximum(d, self.resolution)) + 1e-6
+            self._disk_cache = (radius, (dy, dx, np.arctan2(dy, dx), d, slack))
+        return self._disk_cache[1]
+
     def in_view(self, pose: Pose2D, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) of the cells in the camera's view from ``pose``: inside the field of
         view, within range and in line of sight (each cell judged on the ray nearest its
-        bearing)."""
-        iy, ix = self.cells(pose.x, pose.y, camera.range_m)
+        bearing). Cells are pre-selected on their bearing from the robot's cell (a cell's
+        width of slack), then judged exactly from the pose."""
+        r = self.resolution
+        h, w = self.shape
+        dy, dx, bearing, d, slack = self._disk(camera.range_m)
+        ry = int(math.floor((pose.y - self.origin[1]) / r))
+        rx = int(math.floor((pose.x - self.origin[0]) / r))
+        wedge = (np.abs(wrap_angle_array(bearing - pose.yaw)) <= camera.half_fov + slack) | (d <= 2.0 * r)
+        iy, ix = dy[wedge] + ry, dx[wedge] + rx
+        inside_map = (iy >= 0) & (iy < h) & (ix >= 0) & (ix < w)
+        iy, ix = iy[inside_map], ix[inside_map]
         if iy.size == 0:
             return iy, ix
         cx, cy = self.centres(iy, ix)
-        rel = wrap_angle_array(np.arctan2(cy - pose.y, cx - pose.x) - pose.yaw)
         dist = np.hypot(cx - pose.x, cy - pose.y)
-        inside = camera.in_fov(rel, dist)
+        rel = wrap_angle_array(np.arctan2(cy - pose.y, cx - pose.x) - pose.yaw)
+        inside = camera.in_fov(rel, dist) & (dist <= camera.range_m)
         iy, ix, rel, dist = iy[inside], ix[inside], rel[inside], dist[inside]
         rays = np.linspace(-camera.half_fov, camera.half_fov, camera.rays)
         reach = wall_distances(self.grid, pose.x, pose.y, rays + pose.yaw, camera.range_m)
