@@ -9,10 +9,13 @@ time. On a shared machine the wall figure moves with the load; the CPU figure is
 (run_scenario puts OpenCV on one thread for a rendered run, so CPU <= wall there).
 Also checks that a second run with the same seed writes the same trajectory.csv.
 
-    python benchmarks/bench_rendered_mission.py [--seed 7] [--no-geometric] [--detector SPEC]
+    python benchmarks/bench_rendered_mission.py [--seed 7] [--no-geometric] [--detector SPEC]...
+                                                [--readme README.md]
 
 ``--detector`` sets the rendered camera's detector (e.g. ``color`` or ``learned``; default:
-perception's default detector).
+perception's default detector); given more than once, one rendered run each (the
+determinism check repeats the first). ``--readme`` also writes the output into README's
+``rendered-mission`` section.
 """
 from __future__ import annotations
 
@@ -62,41 +65,62 @@ def one(camera: str, seed: int, out: Path, detector: str = "") -> dict:
     return s
 
 
+OUT: list = []
+
+
+def emit(line: str) -> None:
+    print(line)
+    OUT.append(line)
+
+
 def show(camera: str, s: dict) -> None:
     sim = s["sim_time_s"]
-    print(f"{camera:9s}: {'SUCCESS' if s['success'] else 'FAILED'} ({s['reason']}), collisions {s['collisions']}, "
+    emit(f"{camera:9s}: {'SUCCESS' if s['success'] else 'FAILED'} ({s['reason']}), collisions {s['collisions']}, "
           f"violations {s['cone_violations']}, gates {s['gates_passed']}, kidnaps {s['kidnaps']} "
           f"({s['kidnaps_recovered']} recovered)")
-    print(f"           sim {sim:.1f} s; loop wall {s['loop_wall_time_s']:.2f} s = x{sim / s['loop_wall_time_s']:.1f} real time; "
+    emit(f"           sim {sim:.1f} s; loop wall {s['loop_wall_time_s']:.2f} s = x{sim / s['loop_wall_time_s']:.1f} real time; "
           f"loop CPU {s['cpu_time_s']:.2f} s = x{sim / max(s['cpu_time_s'], 1e-9):.1f}; "
           f"whole call (judge, run folder) wall {s['_wall']:.2f} s, CPU {s['_cpu']:.2f} s")
     f = s.get("camera_frames", {})
     if f:
-        print("           camera " + ", ".join(f"{k} {v}" for k, v in f.items()))
+        emit("           camera " + ", ".join(f"{k} {v}" for k, v in f.items()))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--no-geometric", action="store_true", help="skip the geometric camera's run")
-    ap.add_argument("--detector", default="", metavar="SPEC", help="the rendered camera's detector")
+    ap.add_argument("--detector", action="append", default=None, metavar="SPEC",
+                    help="the rendered camera's detector (repeatable; default: perception's default)")
+    ap.add_argument("--readme", metavar="README.md", default=None,
+                    help="also write the output into README's rendered-mission section")
     args = ap.parse_args(argv)
     from perception.detectors import DEFAULT_DETECTOR
-    print(f"machine: {machine()}")
-    print(f"scenario: bundled default mission, seed {args.seed}; rendered camera's detector: "
-          f"{args.detector or DEFAULT_DETECTOR}")
+    specs = args.detector or [DEFAULT_DETECTOR]
+    emit(f"machine: {machine()}")
+    emit(f"scenario: bundled default mission, seed {args.seed}; rendered camera's detectors: {', '.join(specs)}")
+    checks = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         if not args.no_geometric:
             show("geometric", one("geometric", args.seed, tmp / "geometric"))
-        first = one("rendered", args.seed, tmp / "r1", args.detector)
-        show("rendered", first)
-        again = one("rendered", args.seed, tmp / "r2", args.detector)
-        show("rendered", again)
-        same = (tmp / "r1" / "trajectory.csv").read_bytes() == (tmp / "r2" / "trajectory.csv").read_bytes()
-        print(f"same seed, second rendered run: trajectory.csv {'identical' if same else 'DIFFERENT'}")
-        ok = first["success"] and same and first["sim_time_s"] / first["loop_wall_time_s"] >= 5.0
-        print(f"target (success, >= 5x real time, deterministic): {'met' if ok else 'NOT met'}")
+        for i, spec in enumerate(specs):
+            first = one("rendered", args.seed, tmp / f"r{i}", spec)
+            show(f"rendered, {spec}", first)
+            checks.append((f"{spec}: success", bool(first["success"])))
+            checks.append((f"{spec}: >= 5x real time", first["sim_time_s"] / first["loop_wall_time_s"] >= 5.0))
+            if i == 0:
+                again = one("rendered", args.seed, tmp / "again", spec)
+                same = (tmp / f"r{i}" / "trajectory.csv").read_bytes() == (tmp / "again" / "trajectory.csv").read_bytes()
+                emit(f"same seed, second rendered run ({spec}): trajectory.csv {'identical' if same else 'DIFFERENT'}")
+                checks.append(("deterministic", same))
+    met = "; ".join(f"{what}: {'met' if ok else 'NOT met'}" for what, ok in checks)
+    emit(f"targets: {met}")
+    if args.readme:
+        from benchmarks._readme import replace_section
+        text = Path(args.readme).read_text()
+        Path(args.readme).write_text(replace_section(text, "rendered-mission", "```\n" + "\n".join(OUT) + "\n```"))
+        print(f"wrote the rendered-mission section of {args.readme}")
     return 0
 
 

@@ -55,7 +55,7 @@ class RenderedCamera(GeometricCamera):
                  rng: Optional[np.random.Generator] = None, render_params: Optional[RenderParams] = None,
                  detector: Optional[Detector] = None, colour: str = "auto") -> None:
         """``grid``: the map (walls = occupied cells, planning.maps.OccupancyGrid);
-        ``detector``: the pipeline's detector (default ``make_detector("color")``);
+        ``detector``: the pipeline's detector (default ``make_detector()``: DEFAULT_DETECTOR);
         ``colour``: the manager's colour mode."""
         super().__init__(params, model, rng)
         self.grid = grid

@@ -1,9 +1,10 @@
 """Cone detectors behind one interface, and ``make_detector(spec)``.
 
-Specs: ``"color"`` (the default; HSV + shape tests, no model file), ``"onnx:PATH"``
-(a YOLOv8 ONNX model through OpenCV DNN), ``"learned"`` (the project's own trained model,
-shipped in perception/models/, through OpenCV DNN; ``"learned:PATH.onnx"`` for another
-file of that format). Further backends (a torch one) register a
+Specs: ``"learned"`` (the default: the project's own trained model, shipped in
+perception/models/, through OpenCV DNN; ``"learned:PATH.onnx"`` for another file of that
+format; it beats ``color`` on both real validation sources, README "The learned detector"),
+``"color"`` (HSV + shape tests, no model file), ``"onnx:PATH"`` (a YOLOv8 ONNX model through
+OpenCV DNN). Further backends (a torch one) register a
 constructor with ``register_backend(name, factory)``; ``factory(arg) -> Detector`` gets the
 text after the colon (or None).
 """
@@ -15,7 +16,7 @@ from perception.detectors.base import Detector
 from perception.detectors.color import ColorDetector, ColorDetectorParams
 from perception.errors import PerceptionInputError
 
-DEFAULT_DETECTOR = "color"
+DEFAULT_DETECTOR = "learned"
 
 _BACKENDS: Dict[str, Callable[[Optional[str]], Detector]] = {}
 

@@ -50,24 +50,16 @@ def test_shipped_model_is_small_and_registered():
     assert make_detector("learned").name == "learned"
 
 
-#: the shipped model calls the renderer's orange cone yellow (a side-flipping swap, in the
-#: model card's limitations and the README's numbers); its colour is checked apart, as a
-#: known failure that turns into an error once a model gets it right
-KNOWN_WRONG = {"orange"}
-
-
 def test_finds_every_cone_of_a_rendered_frame_with_its_colour(detector):
     bgr, truth = rendered_frame()
     dets = detector.detect(bgr)
     for box, colour in truth:
         best = max(dets, key=lambda d: iou(d.bbox, box))
         assert iou(best.bbox, box) >= 0.5, (colour, box, best)
-        if colour not in KNOWN_WRONG:
-            assert best.colour == colour
+        assert best.colour == colour
     assert len([d for d in dets if d.score >= 0.5]) == len(truth)
 
 
-@pytest.mark.xfail(strict=True, reason="known: the shipped model calls the renderer's orange yellow")
 def test_the_orange_cone_of_a_rendered_frame_is_orange(detector):
     bgr, truth = rendered_frame()
     dets = detector.detect(bgr)
@@ -87,7 +79,7 @@ def test_other_image_sizes_map_back_to_their_pixels(detector):
     for (x1, y1, x2, y2), colour in truth:
         box = (x1 * 1.5, y1 * 0.75, x2 * 1.5, y2 * 0.75)
         best = max(dets, key=lambda d: iou(d.bbox, box))
-        assert iou(best.bbox, box) >= 0.4 and (best.colour == colour or colour in KNOWN_WRONG)
+        assert iou(best.bbox, box) >= 0.4 and best.colour == colour
 
 
 def test_prepare_pads_to_a_multiple_of_32_and_scales_big_images():
@@ -141,7 +133,7 @@ def test_cli_detect_with_learned(tmp_path, capsys):
     obj = json.loads(capsys.readouterr().out)
     said = [d["color"] for d in obj["detections"] if d["score"] >= 0.5]
     assert len(said) == len(truth)
-    assert {c for _, c in truth} - KNOWN_WRONG <= set(said)
+    assert {c for _, c in truth} <= set(said)
 
 
 def test_cli_corrupt_model_exits_2_with_one_line(tmp_path, capsys):
