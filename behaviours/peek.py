@@ -29,8 +29,10 @@ class PeekForPartner(MissionBehaviour):
     1.8 m of the robot and of the way robot -> target -> goal, not yet covered, visible from
     here by turning, outside the current view); then stop, turn in place (the view-around
     rate profile) until the farthest of them on the side holding most is ``view_margin_deg``
-    inside the view (the turn sweeps the view over the others), pause ``pause_s`` and
-    succeed. At most ``max_peeks`` per target, each ``min_travel_m`` from where the last one
+    inside the view (the turn sweeps the view over the others), pause ``pause_s``, turn back
+    to the heading it started from (the navigator's; a robot left facing a wall near the cone
+    could not drive on: the controller arcs below its rotate-to-heading angle and the
+    collision monitor stops it) and succeed. At most ``max_peeks`` per target, each ``min_travel_m`` from where the last one
     stood; FAILURE when a turn has no pose estimate. The tree bounds one peek with a
     :class:`~behaviours.timeout.ClockTimeout` and goes on to navigate whatever it returns.
     Commands no translation: ``drive(0, w)`` and ``stop()`` only; stops when preempted.
@@ -56,6 +58,8 @@ class PeekForPartner(MissionBehaviour):
         self.heading = 0.0
         self._cells = 0
         self.turning = False
+        self.returning = False
+        self.start_heading = 0.0
         self.pause_started = 0.0
         self.w = 0.0
         self.last_t = 0.0
@@ -76,20 +80,33 @@ class PeekForPartner(MissionBehaviour):
             self.feedback_message = "no pose estimate"
             return Status.FAILURE
         if self.turning:
-            error = wrap_angle(self.heading - estimate.pose.yaw)
-            if abs(error) > math.radians(cfg.heading_tolerance_deg):
-                self.w = turn_rate(error, self.w, dt, cfg.turn_rate_rad_s, cfg.angular_accel_rad_s2)
-                self.robot.drive(0.0, self.w)
-                self.feedback_message = f"turn, {math.degrees(error):.0f} deg to go"
+            if self._turn_towards(self.heading, dt):
                 return Status.RUNNING
             self.turning = False
             self.pause_started = now
+        if not self.returning:
+            self.robot.stop()
+            self.w = 0.0
+            if now - self.pause_started < cfg.pause_s:
+                self.feedback_message = "look"
+                return Status.RUNNING
+            self.returning = True
+        if self._turn_towards(self.start_heading, dt):
+            return Status.RUNNING
         self.robot.stop()
         self.w = 0.0
-        if now - self.pause_started < cfg.pause_s:
-            self.feedback_message = "look"
-            return Status.RUNNING
         return Status.SUCCESS
+
+    def _turn_towards(self, heading: float, dt: float) -> bool:
+        """One step of the turn in place to ``heading`` (rad, map frame); False once there."""
+        cfg = self.config.peek
+        error = wrap_angle(heading - self.bb.pose.pose.yaw)
+        if abs(error) <= math.radians(cfg.heading_tolerance_deg):
+            return False
+        self.w = turn_rate(error, self.w, dt, cfg.turn_rate_rad_s, cfg.angular_accel_rad_s2)
+        self.robot.drive(0.0, self.w)
+        self.feedback_message = f"turn, {math.degrees(error):.0f} deg to go"
+        return True
 
     def candidates(self, target: Target) -> Optional[PartnerCells]:
         """The candidate partner cells of the single-cone ``target`` (None: nothing to judge on)."""
@@ -131,10 +148,12 @@ class PeekForPartner(MissionBehaviour):
         self.active = target.target_id
         self.peeks[target.target_id] = self.peeks.get(target.target_id, 0) + 1
         self.turning = True
+        self.returning = False
         self.w = 0.0
         self.robot.stop()
         pose = self.bb.pose.pose
         yaw = pose.yaw
+        self.start_heading = yaw
         self.peeked_at[target.target_id] = Point2D(pose.x, pose.y)
         self.context.event("peek_start", target_id=target.target_id, heading=round(self.heading, 3),
                            turn=round(wrap_angle(self.heading - yaw), 3), cells=self._cells,

@@ -104,6 +104,7 @@ class Scene:
         self.node = self.peek if timeout_s is None else ClockTimeout("peek timeout", self.peek, timeout_s,
                                                                      self.robot.now)
         set_bb(current_target=single_target(single), camera_coverage=self.coverage)
+        self.yaws: list[float] = []
         self.look(3)
 
     def look(self, ticks: int) -> None:
@@ -113,6 +114,7 @@ class Scene:
 
     def tick(self) -> Status:
         self.robot.advance(0.1)
+        self.yaws.append(self.robot.pose.yaw)
         self.look(1)
         self.node.tick_once()
         return self.node.status
@@ -152,7 +154,8 @@ def test_peek_turns_in_place_towards_the_unseen_cells_then_ends_and_does_not_rep
     scene = Scene()
     statuses = scene.run()
     assert statuses[0] == Status.RUNNING and statuses[-1] == Status.SUCCESS
-    assert scene.robot.pose.yaw > math.radians(30), "turned left, towards the opening"
+    assert max(scene.yaws) > math.radians(30), "turned left, towards the opening"
+    assert abs(scene.robot.pose.yaw) <= math.radians(3.0), "and back to the heading it started from"
     assert (scene.robot.pose.x, scene.robot.pose.y) == pytest.approx((2.0, 5.0)), "no translation"
     assert scene.robot.commands and all(v == 0.0 for _, v, _ in scene.robot.commands)
     assert all(abs(w) <= 0.6 + 1e-9 for _, _, w in scene.robot.commands)
