@@ -40,6 +40,7 @@ group of a multi-threaded executor while the I/O callbacks run in another.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from typing import Any, Callable, Dict, List, Optional, Protocol, Tuple
@@ -209,6 +210,8 @@ class RosRobot:
 
     def _setup_scan_and_map(self) -> None:
         self._scan: Optional[ScanView] = None
+        self._health_scan: Optional[ScanView] = None  # the last scan TF could place (health)
+        self.scans_without_tf = 0  # health evaluations that waited for TF at a scan's stamp
         self._scan_summary: Optional[ScanSummary] = None
         self.node.create_subscription(LaserScan, self._p["scan_topic"], self._on_scan, qos.SENSOR,
                                       callback_group=self.io_group)
@@ -417,12 +420,43 @@ class RosRobot:
             return None
         pose, stamp = found
         with self._health_lock:
+            scan = self._placed_scan(scan, tf is not None)
             health, localized = self.health_fn(pose, covariance_of(amcl), scan, grid)
         if tf is None and self.now() - stamp > float(self._p["pose_max_age_s"]):
             localized = False  # a stale amcl_pose without TF: not to be trusted
         odom_tf = self.lookup_transform(self._p["odom_frame"], self._p["base_frame"])
         odom = None if odom_tf is None else Pose2D(odom_tf.translation[0], odom_tf.translation[1], odom_tf.yaw)
         return PoseEstimate(pose, float(health), bool(localized), float(stamp), odom)
+
+    def _placed_scan(self, scan: Optional[ScanView], have_tf: bool) -> Optional[ScanView]:
+        """The scan the health judges: the latest one, placed at the robot's pose at its stamp.
+
+        A scan that came before TF reached its stamp (a busy node, a slow TF publisher) is looked
+        up again now. Until TF has it, the health keeps judging the last scan that had a pose (so
+        no new value: judging a new scan at an older pose reads a turn as a kidnap), as tf2's
+        message filter holds a scan until its transform is there. After ``pose_max_age_s`` with
+        no placeable scan, or without TF at all, the scan is judged at the latest pose."""
+        if scan is None or scan.pose is not None or not have_tf:
+            if scan is not None and scan.pose is not None:
+                self._health_scan = scan
+            return scan
+        at = self.lookup_transform(self._p["map_frame"], self._p["base_frame"], scan.stamp)
+        if at is not None:
+            placed = dataclasses.replace(scan, pose=Pose2D(at.translation[0], at.translation[1], at.yaw))
+            with self._lock:
+                if self._scan is scan:
+                    self._scan = placed
+            self._health_scan = placed
+            return placed
+        held = self._health_scan
+        if held is not None and scan.stamp - held.stamp <= float(self._p["pose_max_age_s"]):
+            if held is not scan:
+                self.scans_without_tf += 1
+                self.node.get_logger().info(
+                    f"health: TF has not reached the scan's stamp yet ({self.scans_without_tf} times so "
+                    "far); judging the last placed scan", throttle_duration_sec=10.0)
+            return held
+        return scan
 
     def has_map(self) -> bool:
         with self._lock:

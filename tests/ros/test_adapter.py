@@ -439,3 +439,46 @@ def test_manoeuvre_past_its_allowance_fails_and_is_canceled_on_the_server(make_s
     assert wait_until(lambda: call.done, 15.0)
     assert call.status is CallStatus.FAILED and call.error == "timeout"
     assert wait_until(lambda: "spin:canceled" in fake.behavior_outcomes, 10.0)
+
+
+def test_health_judges_a_scan_at_its_own_stamp_and_waits_for_tf(make_stack):
+    """A scan that arrives before TF reaches its stamp (a busy node) is not judged at an older
+    pose: the health keeps the last placed scan until TF catches up, then judges the new scan
+    at its stamp; after pose_max_age_s without TF it is judged at the latest pose."""
+    seen = []
+
+    def health_fn(pose, cov, scan, grid):
+        seen.append(None if scan is None else (scan.stamp, scan.pose))
+        return 1.0, True
+
+    s = make_stack()
+    r, fake = s.robot, s.fake
+    r.health_fn = health_fn
+    assert wait_until(lambda: fake.tf_pub.get_subscription_count() > 0
+                      and fake.scan_pub.get_subscription_count() > 0)
+    fake.publish_tf("base_link", "rplidar_link", 0.0, 0.0, 0.0, 0.0, static=True)
+    fake.publish_tf("map", "odom", 5.0, 0.0, 0.0, 0.0)
+    fake.publish_tf("odom", "base_link", 5.0, 1.0, 0.0, 0.0)
+    assert wait_until(lambda: r.pose_estimate() is not None)
+    fake.publish_scan([3.0] * 360, t=5.0)
+    assert wait_until(lambda: r.scan_summary() is not None and r.scan_summary().stamp == 5.0)
+    r.pose_estimate()
+    stamp, pose = seen[-1]
+    assert stamp == 5.0 and (pose.x, pose.yaw) == pytest.approx((1.0, 0.0))
+
+    fake.publish_scan([3.0] * 360, t=5.8)  # taken while turning; TF still at 5.0
+    assert wait_until(lambda: r.scan_summary().stamp == 5.8)
+    r.pose_estimate()
+    assert seen[-1][0] == 5.0  # held: the t = 5.8 scan is not judged at the t = 5.0 pose
+    assert r.scans_without_tf >= 1
+
+    fake.publish_tf("map", "odom", 5.8, 0.0, 0.0, 0.0)
+    fake.publish_tf("odom", "base_link", 5.8, 1.0, 0.0, 1.0)
+    assert wait_until(lambda: r.pose_estimate().stamp == pytest.approx(5.8))
+    stamp, pose = seen[-1]
+    assert stamp == 5.8 and pose.yaw == pytest.approx(1.0)  # placed at its own stamp
+
+    fake.publish_scan([3.0] * 360, t=7.5)  # TF stopped for longer than pose_max_age_s (1 s)
+    assert wait_until(lambda: r.scan_summary().stamp == 7.5)
+    r.pose_estimate()
+    assert seen[-1] == (7.5, None)  # judged at the latest pose, as before

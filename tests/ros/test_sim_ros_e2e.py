@@ -1,9 +1,12 @@
 """End to end over real DDS on loopback: `cone-mission robot --use-sim-time` against
 `cone-mission sim-ros` completes the default mission: success, no contact, no rule violation
 (judged by the simulator's run folder on the true trajectory). Two processes, paced on /clock at
-a real-time factor of 4 in lock-step with the mission's ticks (about a minute of wall time), with
+a real-time factor of 2 in lock-step with the mission's ticks (about two minutes of wall time), with
 the simulator's truth localization (its MCL would double the CPU load of the two processes on
-CI's two cores; the ROS plumbing under test is the same).
+CI's two cores; the ROS plumbing under test is the same). At a factor of 4 the rendered camera
+and the learned detector (40 frame pairs per wall second) overload the two cores: the mission
+node's /tf fell seconds behind its /scan, the turning robot's pose froze and its health read a
+kidnap that never happened (three false relocalizations a run, contact or a violation in most).
 
 The world behaves like a stock robot: both run under the namespace /robot1 (relative names, /tf
 remapped), Nav2 comes up only after 20 s of sim time (the mission waits for it, logging what is
@@ -33,7 +36,7 @@ except ImportError as err:  # pragma: no cover - until the simulator is on this 
     pytest.skip(f"simulator not available here ({err})", allow_module_level=True)
 
 TEST_TIME_LIMIT_S = 280.0
-RTF = float(os.environ.get("CONE_MISSION_SIM_ROS_RTF", 4.0))
+RTF = float(os.environ.get("CONE_MISSION_SIM_ROS_RTF", 2.0))
 ROOT = Path(__file__).resolve().parents[2]
 
 
