@@ -351,7 +351,29 @@ def report_person(name: str, rows: list[dict], wall: float) -> dict:
     for r in rows:
         ended[r.get("reason")] = ended.get(r.get("reason"), 0) + 1
     print(f"  runs ended by: {ended}")
-    return {"map": name, "trials": n, "false_lost": len(false)}
+    return {"map": name, "trials": n, "false_lost": len(false),
+            "contact": sum(1 for r in rows if r.get("collisions")),
+            "min_health_median": _median(r.get("min_health") for r in rows),
+            "max_err_max": _max(r.get("max_err_m") for r in rows)}
+
+
+def _values(values) -> list:
+    return [float(v) for v in values if v is not None]
+
+
+def _median(values) -> Optional[float]:
+    v = _values(values)
+    return float(np.median(v)) if v else None
+
+
+def _max(values) -> Optional[float]:
+    v = _values(values)
+    return max(v) if v else None
+
+
+def _p90(values) -> Optional[float]:
+    v = _values(values)
+    return float(np.percentile(v, 90)) if v else None
 
 
 def report(name: str, rows: list[dict], within: float, target: float, wall: float) -> dict:
@@ -416,8 +438,65 @@ def report(name: str, rows: list[dict], within: float, target: float, wall: floa
     collided = [r for r in rows if r.get("collisions")]
     if collided:
         print(f"  trials with a contact: {len(collided)}")
-    return {"map": name, "trials": n, "rate": ok, "within_s": within, "exceptions": len(exc) - len(und),
-            "undetected": len(und), "gave_up": len(gave_up), "lies": len(lies)}
+    times = [r["time_s"] for r in rows]
+    return {"map": name, "trials": n, "rate": ok, "within_s": within, "target": target,
+            "exceptions": len(exc) - len(und), "undetected": len(und), "gave_up": len(gave_up),
+            "lies": len(lies), "contact": len(collided), "sensed": sum(r["sensed"] for r in rows),
+            "time_median": _median(times), "time_p90": _p90(times), "time_max": _max(times),
+            "noticed_median": _median(r["detected_after_s"] for r in silent),
+            "noticed_max": _max(r["detected_after_s"] for r in silent)}
+
+
+def _num(v: Optional[float], fmt: str = "{:.1f}") -> str:
+    return "-" if v is None else fmt.format(v)
+
+
+def readme_table(kind: str, results: list[dict]) -> tuple[str, list[tuple[str, bool]]]:
+    """The README's table for one run of this script and its target checks."""
+    head = "| | " + " | ".join(r["map"] for r in results) + " |\n|---|" + "---|" * len(results) + "\n"
+
+    def row(label: str, cells) -> str:
+        return f"| {label} | " + " | ".join(cells) + " |\n"
+
+    if kind == "person":
+        body = (row("trials (a person crossing the way 1.5-3.5 m ahead, no kidnap)", [str(r["trials"]) for r in results])
+                + row(f"false 'lost' (within {CLOSE_M} m and {math.degrees(CLOSE_YAW):.0f} deg of the truth)",
+                      [str(r["false_lost"]) for r in results])
+                + row("min health, median over trials", [_num(r["min_health_median"], "{:.2f}") for r in results])
+                + row("max position error (m)", [_num(r["max_err_max"], "{:.2f}") for r in results])
+                + row("trials with contact", [str(r["contact"]) for r in results]))
+        checks = [(f"{r['map']}: 0 false lost", r["false_lost"] == 0) for r in results]
+        return head + body, checks
+    body = (row("trials (sensed / silent)", [f"{r['sensed']} / {r['trials'] - r['sensed']}" for r in results])
+            + row("relocalized in time", [f"{100 * r['rate']:.0f} % within {r['within_s']:.0f} s "
+                                          f"(target >= {100 * r['target']:.0f} %)" for r in results])
+            + row("time median / p90 / max (s)", [f"{_num(r['time_median'])} / {_num(r['time_p90'])} / "
+                                                  f"{_num(r['time_max'])}" for r in results])
+            + row("silent kidnap noticed after, median / max (s)",
+                  [f"{_num(r['noticed_median'])} / {_num(r['noticed_max'])}" for r in results])
+            + row(f"health 'localized' while error > {BAD_M} m (after detection)",
+                  [str(r["exceptions"]) for r in results])
+            + row("kidnaps never noticed", [str(r["undetected"]) for r in results])
+            + row("relocalize branch gave up", [str(r["gave_up"]) for r in results])
+            + row(f"lies ('relocalized', then error > {BAD_M} m for > {LIE_S:.0f} s)", [str(r["lies"]) for r in results])
+            + row("trials with contact", [str(r["contact"]) for r in results]))
+    checks = [(f"{r['map']}: relocalized >= {100 * r['target']:.0f} %", r["rate"] >= r["target"]) for r in results]
+    checks += [(f"{r['map']}: 0 lies", r["lies"] == 0) for r in results]
+    return head + body, checks
+
+
+def write_readme(path: str, kind: str, results: list[dict]) -> None:
+    """Write this run's table into ``path`` between the ``relocalization-tree`` (kidnaps) or
+    ``relocalization-person`` markers."""
+    from benchmarks._readme import replace_section, section_body
+
+    name = "relocalization-person" if kind == "person" else "relocalization-tree"
+    table, checks = readme_table(kind, results)
+    cmd = (f"benchmarks/bench_relocalization_tree.py --kind {kind} --trials {ARGS.trials} --maps {ARGS.maps} "
+           f"--jobs {ARGS.jobs} --seed {ARGS.seed}")
+    text = Path(path).read_text()
+    Path(path).write_text(replace_section(text, name, section_body(machine(), f"{cmd}\n{table}", checks)))
+    print(f"wrote the {name} section of {path}")
 
 
 ARGS = argparse.Namespace(hold=1.0)
@@ -438,6 +517,9 @@ def main(argv=None) -> int:
     ap.add_argument("--hold", type=float, default=1.0, help="s the error must stay under the tolerance")
     ap.add_argument("--keep", metavar="DIR", help="keep every trial's run folder under DIR")
     ap.add_argument("--json", metavar="FILE", help="write every trial's row to FILE")
+    ap.add_argument("--readme", metavar="README.md",
+                    help="write the table into README.md between <!-- relocalization-tree:begin/end --> "
+                         "(kidnaps) or <!-- relocalization-person:begin/end --> (--kind person)")
     ap.add_argument("--odom-segment-m", type=float, default=None, metavar="M",
                     help="the simulator's odometry noise segment (OdometryParams.segment_m; default its "
                          "1e-5): 0.25 gives AMCL's alpha model over update_min_d = 0.25 m segments")
@@ -492,6 +574,8 @@ def main(argv=None) -> int:
             results.append(report(name, rows, within, target, time.perf_counter() - t0))
     if ARGS.json:
         Path(ARGS.json).write_text(json.dumps(all_rows, indent=1, default=float) + "\n")
+    if ARGS.readme:
+        write_readme(ARGS.readme, ARGS.kind, results)
     if ARGS.kind == "person":
         print("\nsummary: " + "; ".join(f"{r['map']}: {r['trials']} person trials, false lost {r['false_lost']}"
                                        for r in results))

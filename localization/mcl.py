@@ -9,7 +9,9 @@ Models (as nav2_amcl, SPEC section 5; every value configurable in :class:`MclPar
 motion and sensor models, resampling and KLD sampling live in :mod:`localization.mcl_models`,
 the filter and its parameters here):
   * motion: the differential ``sample_motion_model_odometry`` (rot1, trans, rot2 with noise
-    alpha1..alpha4; backward motion handled as AMCL does);
+    alpha1..alpha4; backward motion handled as AMCL does); one deviation, ``rot_noise_cap``:
+    the rotations that scale the noise are capped at the heading change (or 0.2 rad), where
+    AMCL reads a short back-and-forth as two 90-degree turns;
   * sensor: the likelihood field (z_hit 0.5, z_rand 0.5, sigma_hit 0.2,
     laser_likelihood_max_dist 2.0, max_beams 60) with AMCL's combination
     ``p = 1 + sum(pz^3)``; the distance field is computed once (cv2.distanceTransform) and
@@ -108,6 +110,9 @@ class MclParams:
     max_beams: int = 60
     update_min_d: float = 0.25
     update_min_a: float = 0.2
+    # motion noise: rot1/rot2 capped at max(|heading change|, this) (rad; 0 = AMCL, uncapped):
+    # a short back-and-forth with a turn otherwise spreads the heading by tens of degrees
+    rot_noise_cap: float = 0.2
     resample_interval: int = 1
     recovery_alpha_slow: float = 0.0
     recovery_alpha_fast: float = 0.0
@@ -134,7 +139,7 @@ class MclParams:
             return LocalizationError(f"{why}, got {getattr(self, name)!r}", file="mcl", field=name)
 
         for name in ("alpha1", "alpha2", "alpha3", "alpha4", "z_hit", "z_rand", "update_min_d",
-                     "update_min_a", "recovery_alpha_slow", "recovery_alpha_fast",
+                     "update_min_a", "rot_noise_cap", "recovery_alpha_slow", "recovery_alpha_fast",
                      "seed_uniform_fraction", "init_std_xy", "init_std_yaw"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
@@ -360,7 +365,7 @@ class MonteCarloLocalization:
         if d_trans > 0.0 or d_rot > 0.0:
             self.x, self.y, self.yaw = sample_motion_model_odometry(
                 self.x, self.y, self.yaw, self._odom_ref, odom,
-                (p.alpha1, p.alpha2, p.alpha3, p.alpha4), self.rng)
+                (p.alpha1, p.alpha2, p.alpha3, p.alpha4), self.rng, rot_noise_cap=p.rot_noise_cap)
         self._sensor_update(scan)
         self.estimate = self._compute_estimate(getattr(scan, "stamp", 0.0))
         if self.in_global_phase and self.estimate.cluster_weight >= p.global_phase_exit_weight:

@@ -26,21 +26,38 @@ def angle_diff(a, b):
     return (np.asarray(a) - b + math.pi) % _TWO_PI - math.pi
 
 
+def _undirected(angle: float) -> float:
+    """|angle| with backward motion treated like forward motion (AMCL): in [0, pi/2] (rad)."""
+    return min(abs(float(angle_diff(angle, 0.0))), abs(float(angle_diff(angle, math.pi))))
+
+
 def sample_motion_model_odometry(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, old: Pose2D,
                                  new: Pose2D, alphas: tuple[float, float, float, float],
-                                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                                 rng: np.random.Generator,
+                                 rot_noise_cap: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """AMCL's differential odometry motion model applied to every particle.
 
     ``old``/``new`` are consecutive odom-frame poses of base_link. Returns new arrays.
+
+    ``rot_noise_cap`` (rad, > 0 to use): the rotations that scale the noise, rot1 and rot2, are
+    capped at max(|new.yaw - old.yaw|, rot_noise_cap) (both undirected). AMCL (0, the default)
+    takes them as they come: a robot that drives forward, then back a little while turning (an
+    evasion, a back-up) moves a few cm sideways in net, which decomposes into rot1 ~ +90 deg
+    and rot2 ~ -90 deg, and AMCL's model then spreads the cloud's heading by tens of degrees
+    for a turn of 0.2 rad. A differential base driving one way turns its bearing by no more
+    than its heading changes (within ``update_min_a``), so the cap changes only those moves.
+    The mean motion is AMCL's in either case.
     """
     a1, a2, a3, a4 = alphas
     dx, dy = new.x - old.x, new.y - old.y
     trans = math.hypot(dx, dy)
+    dyaw = float(angle_diff(new.yaw, old.yaw))
     rot1 = 0.0 if trans < 0.01 else float(angle_diff(math.atan2(dy, dx), old.yaw))
-    rot2 = float(angle_diff(float(angle_diff(new.yaw, old.yaw)), rot1))
-    # treat backward motion like forward motion for the noise (AMCL)
-    rot1_n = min(abs(float(angle_diff(rot1, 0.0))), abs(float(angle_diff(rot1, math.pi))))
-    rot2_n = min(abs(float(angle_diff(rot2, 0.0))), abs(float(angle_diff(rot2, math.pi))))
+    rot2 = float(angle_diff(dyaw, rot1))
+    rot1_n, rot2_n = _undirected(rot1), _undirected(rot2)
+    if rot_noise_cap > 0.0:
+        cap = max(abs(dyaw), rot_noise_cap)
+        rot1_n, rot2_n = min(rot1_n, cap), min(rot2_n, cap)
     n = x.size
     z = rng.standard_normal((3, n))
     rot1_hat = rot1 - z[0] * math.sqrt(a1 * rot1_n ** 2 + a2 * trans ** 2)

@@ -58,6 +58,31 @@ def test_motion_model_backward_motion_uses_small_rotation_noise():
     assert np.var(angle_diff(t, 0.0)) == pytest.approx(2 * 0.2 * 0.09, rel=0.05)
 
 
+def test_motion_model_back_and_forth_with_a_turn_keeps_the_heading_noise_of_the_turn():
+    # forward then back a little while turning 0.24 rad: net 2.4 cm sideways, which AMCL's
+    # decomposition reads as rot1 ~ +81 deg, rot2 ~ -96 deg (an evasion in the person bench)
+    n = 100_000
+    old, new = Pose2D(6.37, 12.86, -0.14), Pose2D(6.3736, 12.8837, -0.38)
+    alphas = (0.2, 0.2, 0.2, 0.2)
+    zeros = np.zeros(n)
+    _, _, t_amcl = sample_motion_model_odometry(zeros, zeros, zeros, old, new, alphas,
+                                                np.random.default_rng(4))
+    x, y, t = sample_motion_model_odometry(zeros, zeros, zeros, old, new, alphas,
+                                           np.random.default_rng(4), rot_noise_cap=0.2)
+    dyaw = -0.24
+    assert np.std(angle_diff(t_amcl, dyaw)) > math.radians(40)  # AMCL: the cloud's heading explodes
+    spread = np.std(angle_diff(t, dyaw))
+    assert spread < math.radians(10)  # capped at the 0.24 rad turn: sqrt(2 * 0.2) * 0.24 rad
+    assert spread == pytest.approx(math.sqrt(2 * 0.2 * 0.24 ** 2 + 2 * 0.2 * 0.024 ** 2), rel=0.05)
+    assert abs(np.mean(angle_diff(t, dyaw))) < 0.01  # the mean motion is AMCL's
+    # a plain forward move is untouched by the cap
+    fwd_old, fwd_new = Pose2D(0, 0, 0), Pose2D(0.25, 0.02, 0.1)
+    a = sample_motion_model_odometry(zeros, zeros, zeros, fwd_old, fwd_new, alphas, np.random.default_rng(5))
+    b = sample_motion_model_odometry(zeros, zeros, zeros, fwd_old, fwd_new, alphas, np.random.default_rng(5),
+                                     rot_noise_cap=0.2)
+    assert all(np.array_equal(u, v) for u, v in zip(a, b))
+
+
 def test_motion_model_no_motion_no_spread():
     rng = np.random.default_rng(3)
     x, y, t = sample_motion_model_odometry(np.ones(10), np.ones(10), np.zeros(10),
