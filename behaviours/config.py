@@ -142,8 +142,8 @@ class PeekConfig:
     # peek for the same target only this far (m) from where the last one stood
     min_travel_m: float = 0.25
     view_margin_deg: float = 6.0  # the turn brings the cells this far inside the field of view
-    pause_s: float = 0.8  # stand and look after the turn (10 fps: several processed frames)
-    turn_rate_rad_s: float = 0.6  # as view_around
+    pause_s: float = 0.6  # stand and look after the turn (10 fps: several processed frames)
+    turn_rate_rad_s: float = 1.0  # the base's limit: a peek is a short look, not a survey
     angular_accel_rad_s2: float = 3.2
     heading_tolerance_deg: float = 3.0
     time_limit_s: float = 8.0  # ClockTimeout of one peek

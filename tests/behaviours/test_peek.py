@@ -10,6 +10,7 @@ from py_trees.common import Status
 
 from behaviours import blackboard
 from behaviours.blackboard import Target
+from behaviours.config import PeekConfig
 from behaviours.coverage import Camera, CameraCoverage, partner_cells
 from behaviours.gather import GatherCameraCoverage
 from behaviours.peek import PeekForPartner
@@ -158,7 +159,7 @@ def test_peek_turns_in_place_towards_the_unseen_cells_then_ends_and_does_not_rep
     assert abs(scene.robot.pose.yaw) <= math.radians(3.0), "and back to the heading it started from"
     assert (scene.robot.pose.x, scene.robot.pose.y) == pytest.approx((2.0, 5.0)), "no translation"
     assert scene.robot.commands and all(v == 0.0 for _, v, _ in scene.robot.commands)
-    assert all(abs(w) <= 0.6 + 1e-9 for _, _, w in scene.robot.commands)
+    assert all(abs(w) <= PeekConfig().turn_rate_rad_s + 1e-9 for _, _, w in scene.robot.commands)
     start, end = scene.of("peek_start"), scene.of("peek_end")
     assert len(start) == 1 and start[0]["target_id"] == 4 and start[0]["heading"] > 0.5
     assert len(end) == 1 and end[0]["status"] == "SUCCESS" and end[0]["target_id"] == 4
