@@ -425,7 +425,7 @@ class RosRobot:
         if tf is None and self.now() - stamp > float(self._p["pose_max_age_s"]):
             localized = False  # a stale amcl_pose without TF: not to be trusted
         odom_tf = self.lookup_transform(self._p["odom_frame"], self._p["base_frame"])
-        odom = None if odom_tf is None else Pose2D(odom_tf.translation[0], odom_tf.translation[1], odom_tf.yaw)
+        odom = None if odom_tf is None else odom_tf.pose2d()
         return PoseEstimate(pose, float(health), bool(localized), float(stamp), odom)
 
     def _placed_scan(self, scan: Optional[ScanView], have_tf: bool) -> Optional[ScanView]:
@@ -442,7 +442,7 @@ class RosRobot:
             return scan
         at = self.lookup_transform(self._p["map_frame"], self._p["base_frame"], scan.stamp)
         if at is not None:
-            placed = dataclasses.replace(scan, pose=Pose2D(at.translation[0], at.translation[1], at.yaw))
+            placed = dataclasses.replace(scan, pose=at.pose2d())
             with self._lock:
                 if self._scan is scan:
                     self._scan = placed
@@ -450,11 +450,10 @@ class RosRobot:
             return placed
         held = self._health_scan
         if held is not None and scan.stamp - held.stamp <= float(self._p["pose_max_age_s"]):
-            if held is not scan:
-                self.scans_without_tf += 1
-                self.node.get_logger().info(
-                    f"health: TF has not reached the scan's stamp yet ({self.scans_without_tf} times so "
-                    "far); judging the last placed scan", throttle_duration_sec=10.0)
+            self.scans_without_tf += 1
+            self.node.get_logger().info(
+                f"health: TF has not reached the scan's stamp yet ({self.scans_without_tf} times so "
+                "far); judging the last placed scan", throttle_duration_sec=10.0)
             return held
         return scan
 

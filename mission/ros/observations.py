@@ -88,7 +88,7 @@ def pose_of(tf: Optional[Transform],
             amcl: Optional[PoseWithCovarianceStamped]) -> Optional[Tuple[Pose2D, float]]:
     """(pose in the map, stamp s): TF map -> base_link first, else the amcl_pose; None: neither."""
     if tf is not None:
-        return Pose2D(tf.translation[0], tf.translation[1], tf.yaw), tf.stamp
+        return tf.pose2d(), tf.stamp
     if amcl is not None:
         return pose2d_of(amcl.pose.pose), seconds(amcl.header.stamp)
     return None
@@ -109,7 +109,7 @@ def scan_view_of(msg: LaserScan, lookup: Lookup, base_frame: str,
     valid = valid_beams(r, msg.range_min, msg.range_max)
     stamp = seconds(msg.header.stamp)
     off = lookup(base_frame, msg.header.frame_id, None) if msg.header.frame_id else None
-    sensor = Pose2D(off.translation[0], off.translation[1], off.yaw) if off is not None \
+    sensor = off.pose2d() if off is not None \
         else Pose2D(0.0, 0.0, 0.0)
     clearance = float("inf")
     hits = np.empty((0, 2))
@@ -123,7 +123,7 @@ def scan_view_of(msg: LaserScan, lookup: Lookup, base_frame: str,
     at = lookup(map_frame, base_frame, stamp)
     view = ScanView(r, float(msg.angle_min), float(msg.angle_increment), float(msg.range_min),
                     float(msg.range_max), sensor, stamp,
-                    None if at is None else Pose2D(at.translation[0], at.translation[1], at.yaw))
+                    None if at is None else at.pose2d())
     return view, ScanSummary(clearance, stamp, hits=lambda: hits, range_max=float(msg.range_max),
                              strip_half_width_m=ROBOT_RADIUS_M + STRIP_MARGIN_M)
 

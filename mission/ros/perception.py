@@ -36,7 +36,6 @@ from mission.ros.messages import seconds
 from perception.camera import CameraModel
 from perception.detectors import DEFAULT_DETECTOR
 from perception.observation import ConeObservation, GateObservation
-from planning.geometry import Pose2D
 
 try:
     import message_filters  # type: ignore
@@ -274,7 +273,7 @@ class RosPerception:
         rgb_msg, depth_msg = pair
         stamp = stamp_seconds(rgb_msg.header)
         cam_tf = self.robot.lookup_transform(self.robot.params["map_frame"], self.p["perception.camera_frame"], stamp)
-        base_pose = None if cam_tf is None else Pose2D(cam_tf.translation[0], cam_tf.translation[1], cam_tf.yaw)
+        base_pose = None if cam_tf is None else cam_tf.pose2d()
         if base_pose is None:
             self.no_tf += 1
         try:

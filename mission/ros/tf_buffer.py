@@ -19,6 +19,8 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from planning.geometry import Pose2D
+
 
 @dataclass(frozen=True)
 class Transform:
@@ -32,6 +34,10 @@ class Transform:
     def yaw(self) -> float:
         """Heading about z (rad) of the rotation."""
         return yaw_of_quaternion(self.rotation)
+
+    def pose2d(self) -> Pose2D:
+        """The planar part: x, y (m) and yaw (rad) of the child frame in its parent."""
+        return Pose2D(self.translation[0], self.translation[1], self.yaw)
 
 
 def yaw_of_quaternion(q: Sequence[float]) -> float:
