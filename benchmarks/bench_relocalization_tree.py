@@ -331,10 +331,10 @@ def run_trial(args: tuple) -> dict:
 
 # ------------------------------------------------------------------------------ report
 def dist(values) -> str:
-    v = np.asarray([x for x in values if x is not None], dtype=float)
-    if not v.size:
+    v = _values(values)
+    if not v:
         return "-"
-    return f"median {np.median(v):5.1f} s  p90 {np.percentile(v, 90):5.1f} s  max {v.max():5.1f} s  (n={v.size})"
+    return f"median {_median(v):5.1f} s  p90 {_p90(v):5.1f} s  max {_max(v):5.1f} s  (n={len(v)})"
 
 
 def report_person(name: str, rows: list[dict], wall: float) -> dict:
