@@ -105,16 +105,41 @@ class CameraCoverage:
     def _disk(self, radius: float) -> tuple[np.ndarray, ...]:
         """Cell offsets (dy, dx) within ``radius`` (plus one cell) of a cell, with their
         bearings (rad) and distances (m) centre to centre and the bearing slack (rad) of a
-        cell's width at that distance; computed once per radius."""
+        cell's width at that distance; computed once per radius, with the bearing index of
+        :meth:`_wedge_candidates`."""
         if self._disk_cache is None or self._disk_cache[0] != radius:
             n = int(math.ceil(radius / self.resolution)) + 1
             dy, dx = np.mgrid[-n:n + 1, -n:n + 1]
             d = np.hypot(dx, dy) * self.resolution
             keep = d <= radius + self.resolution
             dy, dx, d = dy[keep], dx[keep], d[keep]
+            bearing = np.arctan2(dy, dx)
             slack = np.arctan2(self.resolution, np.maximum(d, self.resolution)) + 1e-6
-            self._disk_cache = (radius, (dy, dx, np.arctan2(dy, dx), d, slack))
+            self._disk_cache = (radius, (dy, dx, bearing, d, slack), _bearing_index(bearing, d, slack, self.resolution))
         return self._disk_cache[1]
+
+    def _wedge_candidates(self, radius: float, yaw: float, half_fov: float) -> np.ndarray:
+        """Indices (ascending) into :meth:`_disk` of every cell that can be in the wedge of
+        :meth:`in_view` looking along ``yaw``: the cells within two cells of the centre, and
+        per ring of distance the cells whose bearing lies within ``half_fov`` plus the ring's
+        largest slack of ``yaw`` (a superset of the wedge, found by binary search)."""
+        self._disk(radius)
+        near, rings = self._disk_cache[2]
+        parts = [near]
+        for order, sorted_bearing, max_slack in rings:
+            w = half_fov + max_slack + 1e-9
+            if w >= math.pi:
+                parts.append(order)
+                continue
+            lo = (yaw - w + math.pi) % (2.0 * math.pi) - math.pi
+            hi = lo + 2.0 * w
+            a = int(np.searchsorted(sorted_bearing, lo, side="left"))
+            if hi <= math.pi:
+                parts.append(order[a:int(np.searchsorted(sorted_bearing, hi, side="right"))])
+            else:
+                parts.append(order[a:])
+                parts.append(order[:int(np.searchsorted(sorted_bearing, hi - 2.0 * math.pi, side="right"))])
+        return np.sort(np.concatenate(parts))
 
     def in_view(self, pose: Pose2D, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) of the cells in the camera's view from ``pose``: inside the field of
@@ -126,8 +151,10 @@ class CameraCoverage:
         dy, dx, bearing, d, slack = self._disk(camera.range_m)
         ry = int(math.floor((pose.y - self.origin[1]) / r))
         rx = int(math.floor((pose.x - self.origin[0]) / r))
-        wedge = (np.abs(wrap_angle_array(bearing - pose.yaw)) <= camera.half_fov + slack) | (d <= 2.0 * r)
-        iy, ix = dy[wedge] + ry, dx[wedge] + rx
+        c = self._wedge_candidates(camera.range_m, pose.yaw, camera.half_fov)
+        wedge = (np.abs(wrap_angle_array(bearing[c] - pose.yaw)) <= camera.half_fov + slack[c]) | (d[c] <= 2.0 * r)
+        c = c[wedge]
+        iy, ix = dy[c] + ry, dx[c] + rx
         inside_map = (iy >= 0) & (iy < h) & (ix >= 0) & (ix < w)
         iy, ix = iy[inside_map], ix[inside_map]
         if iy.size == 0:
@@ -155,6 +182,26 @@ class CameraCoverage:
         counts = self._counts[iy, ix]
         self._counts[iy, ix] = np.minimum(counts.astype(np.int64) + 1, 255).astype(np.uint8)
         self.marks += 1
+
+
+#: distances (m) at which the disk's rings of :func:`_bearing_index` begin (past two cells)
+_RING_EDGES_M = (0.6, 1.5)
+
+
+def _bearing_index(bearing: np.ndarray, d: np.ndarray, slack: np.ndarray, resolution: float):
+    """The disk's bearing index: the indices of the cells within two cells of the centre
+    (always in the wedge), and per ring of distance (two cells to 0.6 m, to 1.5 m, beyond)
+    its cell indices sorted by bearing, the sorted bearings and the ring's largest slack."""
+    near = np.flatnonzero(d <= 2.0 * resolution)
+    edges = (2.0 * resolution,) + tuple(e for e in _RING_EDGES_M if e > 2.0 * resolution) + (math.inf,)
+    rings = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        idx = np.flatnonzero((d > lo) & (d <= hi))
+        if idx.size == 0:
+            continue
+        idx = idx[np.argsort(bearing[idx], kind="stable")]
+        rings.append((idx, bearing[idx], float(slack[idx].max())))
+    return near, rings
 
 
 def wrap_angle_array(a: np.ndarray) -> np.ndarray:

@@ -86,14 +86,36 @@ def gate_passage(gate: Gate) -> Passage:
 
 def _occupied(grid, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Occupied cells (outside the grid counts as a wall) of anything with ``occupied``
-    ([iy, ix] bool), ``origin`` (x, y) and ``resolution``."""
-    occ = np.asarray(grid.occupied)
-    h, w = occ.shape
+    ([iy, ix] bool), ``origin`` (x, y) and ``resolution``: one gather on the padded table of
+    :func:`_occupied_table`."""
+    table, h, w = _occupied_table(grid)
     ix = np.floor((x - grid.origin[0]) / grid.resolution).astype(np.int64)
     iy = np.floor((y - grid.origin[1]) / grid.resolution).astype(np.int64)
-    inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
-    out = np.ones(np.shape(x), dtype=bool)
-    out[inside] = occ[iy[inside], ix[inside]]
+    # np.minimum/np.maximum, not np.clip: the same values at a fraction of the overhead
+    ix = np.minimum(np.maximum(ix, -1), w)
+    iy = np.minimum(np.maximum(iy, -1), h)
+    iy *= w + 2
+    iy += ix
+    iy += w + 3
+    return table[iy]
+
+
+def _occupied_table(grid) -> tuple[np.ndarray, int, int]:
+    """(flat table, height, width): ``grid.occupied`` with a ring of occupied cells around it,
+    flattened, so that an index clipped to [-1, width] x [-1, height] is a lookup. Kept in the
+    grid's ``_cache`` when it has one (an OccupancyGrid's arrays are read-only)."""
+    cache = getattr(grid, "_cache", None)
+    if cache is not None:
+        hit = cache.get("passages.occupied_table")
+        if hit is not None and hit[0] is grid.occupied:
+            return hit[1]
+    occ = np.asarray(grid.occupied, dtype=bool)
+    h, w = occ.shape
+    table = np.ones((h + 2, w + 2), dtype=bool)
+    table[1:-1, 1:-1] = occ
+    out = (table.ravel(), h, w)
+    if cache is not None:
+        cache["passages.occupied_table"] = (grid.occupied, out)
     return out
 
 

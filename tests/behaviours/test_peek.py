@@ -56,6 +56,48 @@ def test_coverage_marks_the_field_of_view_in_line_of_sight_after_a_few_ticks():
     assert not covered_at(cov, 5.5, 7.8), "35 deg left: outside the field of view"
 
 
+@pytest.mark.parametrize("camera", [CAMERA, Camera(math.radians(60.0), 3.0, 9), Camera(math.radians(175.0), 2.0, 9)])
+def test_view_cells_are_those_of_the_whole_disk_judged_cell_by_cell(camera):
+    """The bearing index only skips work: the cells in view are the cells of the whole disk
+    that pass the wedge and the exact tests, for headings all round (across +-pi too)."""
+    from behaviours.coverage import wrap_angle_array
+    from planning.passages import wall_distances
+    grid = grid_with((3.0, 4.5, 3.2, 5.5), (6.0, 2.0, 7.0, 2.4))
+    cov = CameraCoverage(grid, 0.1, 3)
+    rng = np.random.default_rng(4)
+    for yaw in list(np.linspace(-math.pi, math.pi, 25)) + list(rng.uniform(-4.0, 4.0, 15)):
+        pose = Pose2D(float(rng.uniform(0.3, 9.7)), float(rng.uniform(0.3, 9.7)), float(yaw))
+        dy, dx, bearing, d, slack = cov._disk(camera.range_m)
+        r = cov.resolution
+        ry, rx = int(math.floor(pose.y / r)), int(math.floor(pose.x / r))
+        wedge = (np.abs(wrap_angle_array(bearing - pose.yaw)) <= camera.half_fov + slack) | (d <= 2.0 * r)
+        iy, ix = dy[wedge] + ry, dx[wedge] + rx
+        ok = (iy >= 0) & (iy < cov.shape[0]) & (ix >= 0) & (ix < cov.shape[1])
+        iy, ix = iy[ok], ix[ok]
+        cx, cy = cov.centres(iy, ix)
+        dist = np.hypot(cx - pose.x, cy - pose.y)
+        rel = wrap_angle_array(np.arctan2(cy - pose.y, cx - pose.x) - pose.yaw)
+        inside = camera.in_fov(rel, dist) & (dist <= camera.range_m)
+        iy, ix, rel, dist = iy[inside], ix[inside], rel[inside], dist[inside]
+        reach = wall_distances(grid, pose.x, pose.y, np.linspace(-camera.half_fov, camera.half_fov, camera.rays)
+                               + pose.yaw, camera.range_m)
+        k = np.clip(np.rint((rel + camera.half_fov) / (2.0 * camera.half_fov) * (camera.rays - 1)).astype(np.int64),
+                    0, camera.rays - 1)
+        seen = dist <= reach[k]
+        got = cov.in_view(pose, camera)
+        assert np.array_equal(got[0], iy[seen]) and np.array_equal(got[1], ix[seen]), f"yaw {yaw:.3f}"
+
+
+def test_wall_distances_treat_outside_the_map_as_a_wall():
+    from planning.passages import wall_distances
+    grid = grid_with((3.0, 4.5, 3.2, 5.5))
+    d = wall_distances(grid, 1.0, 5.0, np.array([0.0, math.pi, math.pi / 2]), 20.0)
+    assert d[0] == pytest.approx(2.0, abs=0.05)          # the short wall ahead
+    assert d[1] == pytest.approx(0.95, abs=0.05)         # the map's edge wall behind
+    far = wall_distances(grid, -2.0, 5.0, np.array([0.0]), 20.0)
+    assert far[0] == 0.0, "a ray starting outside the map is in a wall at once"
+
+
 def test_gather_coverage_marks_only_a_trusted_pose_and_starts_afresh_after_a_kidnap():
     grid = grid_with()
     robot = ScriptedRobot(pose=Pose2D(1.0, 5.0, 0.0))
