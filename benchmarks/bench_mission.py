@@ -1,7 +1,8 @@
 """Whole-mission speed: the default mission's real-time factor, with and without the run folder.
 
-1. The whole command, as a user runs it: ``cone-mission sim --out DIR --quiet`` in a fresh
-   process (imports, run, run folder, mission.png), ``--runs`` times for each camera
+1. The whole command, as a user runs it: ``cone-mission sim --out DIR --quiet --no-mcap`` in a
+   fresh process (imports, run, the run folder of SPEC section 3 without run.mcap, whose cost
+   benchmarks/bench_mcap.py reports, and mission.png), ``--runs`` times for each camera
    (geometric, rendered); wall time (time.perf_counter around the process) and CPU time of
    the child (resource.getrusage(RUSAGE_CHILDREN), user + sys). Real-time factor = sim
    time / median wall (target: geometric >= 80x on 2 cores) and sim / median CPU.
@@ -11,7 +12,7 @@ Every run's trajectory.csv must be byte-identical (same scenario, same seed).
 
 On a shared machine the wall figures move with the load: compare the CPU figures there.
 
-    python benchmarks/bench_mission.py [--runs 5] [--no-rendered] [--seed 7]
+    python benchmarks/bench_mission.py [--runs 5] [--no-rendered] [--seed 7] [--readme README.md]
 """
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def whole_command(camera: str, runs: int, seed: int, tmp: Path) -> dict:
     walls, cpus, digests, sim = [], [], set(), None
     for i in range(runs):
         out = tmp / f"{camera}-{i}"
-        cmd = [sys.executable, "-m", "mission.cli", "sim", "--out", str(out), "--quiet", "--json",
+        cmd = [sys.executable, "-m", "mission.cli", "sim", "--out", str(out), "--quiet", "--json", "--no-mcap",
                "--seed", str(seed), "--camera", camera]
         c0, w0 = _children_cpu(), time.perf_counter()
         proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -67,7 +68,7 @@ def in_process(camera: str, seed: int, tmp: Path) -> list[tuple[str, dict]]:
     run_scenario(default_scenario(), RunOptions(seed=seed, camera=camera))  # warm-up: imports, caches
     for label, out_dir in (("no run folder", None), ("run folder", tmp / f"inproc-{camera}")):
         w0, c0 = time.perf_counter(), time.process_time()
-        s = run_scenario(default_scenario(), RunOptions(seed=seed, camera=camera, out_dir=out_dir))
+        s = run_scenario(default_scenario(), RunOptions(seed=seed, camera=camera, out_dir=out_dir, mcap=False))
         out.append((label, dict(s, wall=time.perf_counter() - w0, cpu=time.process_time() - c0)))
     return out
 
@@ -91,6 +92,9 @@ def main(argv=None) -> int:
             print(f"  wall {w:6.2f} s  -> {r['sim'] / w:6.1f}x real time   (runs: "
                   f"{', '.join(f'{x:.2f}' for x in r['walls'])})")
             print(f"  cpu  {c:6.2f} s  -> {r['sim'] / c:6.1f}x real time on CPU time")
+            if camera == "geometric":
+                print(f"  target (issue 14): >= 80x real time on the median wall time: "
+                      f"{'met' if r['sim'] / w >= 80.0 else 'NOT met'}")
             print(f"  run folder: {', '.join(r['files'])}")
             print(f"  trajectory.csv identical over the runs: {'yes' if len(r['digests']) == 1 else 'NO'}")
             for label, summary in in_process(camera, args.seed, tmp):
@@ -102,4 +106,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks._readme import run_with_readme
+    sys.exit(run_with_readme(main, "speed-mission"))

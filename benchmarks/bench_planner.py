@@ -5,7 +5,7 @@ load). The requirement checked here: ``plan_path`` on the DIEM seed route (-19.5
 (11.8, -9.81) with inflation takes at most 1.5x the time of ``pyastar2d.astar_path`` on the
 same weights. Skips a section with a message when ../shared or pyastar2d is absent.
 
-    python benchmarks/bench_planner.py [--repeats 21]
+    python benchmarks/bench_planner.py [--repeats 21] [--readme README.md]
 """
 from __future__ import annotations
 
@@ -103,8 +103,13 @@ def diem(repeats: int) -> None:
               f"cost {plan.cost:.2f}")
         print(f"  plan_path auto, smooth=False               {ms(t_raw)}")
         print(f"  plan_path auto, fresh costmap (weights)    {ms(t_cold)}")
-        print(f"  RATIO plan_path / pyastar2d = {r:.2f} (requirement <= 1.5: {'OK' if r <= 1.5 else 'FAIL'}); "
-              f"cold {statistics.median(t_cold) / statistics.median(t_ref):.2f}; median of {repeats} interleaved runs")
+        cold = statistics.median(t_cold) / statistics.median(t_ref)
+        post = (statistics.median(t_plan) - statistics.median(t_raw)) / statistics.median(t_raw)
+        print(f"  RATIO plan_path / pyastar2d = {r:.2f}, cold {cold:.2f}; median of {repeats} interleaved runs")
+        print(f"  smoothing (plan_path - plan_path smooth=False) = {100 * post:.0f} % of the search")
+        print(f"  targets (issue 14): ratio <= 1.0: {'met' if r <= 1.0 else 'NOT met'}; cold <= 1.3: "
+              f"{'met' if cold <= 1.3 else 'NOT met'}; else post-processing <= 10 % of the search: "
+              f"{'met' if post <= 0.10 else 'NOT met'}")
     n = max(3, repeats // 7)
     t_ex = []
     for _ in range(n):
@@ -157,4 +162,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from benchmarks._readme import run_with_readme
+    raise SystemExit(run_with_readme(main, "speed-planner"))

@@ -8,7 +8,7 @@ all its threads, steadier than wall on a shared machine), with OpenCV's default 
 on one thread (a rendered mission runs OpenCV on one thread). Targets: the whole frame at
 most 5 ms (issue 14; the median wall time), RGB (geometry + RGB sensor) well under 15 ms.
 
-    python benchmarks/bench_render.py [--frames 200] [--repeats 3]
+    python benchmarks/bench_render.py [--frames 200] [--repeats 3] [--readme README.md]
 """
 from __future__ import annotations
 
@@ -171,4 +171,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks._readme import run_with_readme
+    sys.exit(run_with_readme(main, "speed-render"))

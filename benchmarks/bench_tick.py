@@ -17,7 +17,7 @@ Prints, with the machine: ticks, node count, the mean cost per tick of both (CPU
 process, ``time.process_time``, and wall time), and the ratio mission / bare (target <= 1.5).
 On a shared machine the CPU figures are the ones to compare.
 
-    python benchmarks/bench_tick.py [--repeat 3] [--seed 7]
+    python benchmarks/bench_tick.py [--repeat 3] [--seed 7] [--readme README.md]
 """
 from __future__ import annotations
 
@@ -167,4 +167,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks._readme import run_with_readme
+    sys.exit(run_with_readme(main, "speed-tick"))
