@@ -19,14 +19,16 @@ def section_body(machine: str, table: str, checks: list[tuple[str, bool]]) -> st
     return f"```\nmachine: {machine}\n{table}\ntargets: {met}\n```"
 
 
-def commit_line(root) -> str:
+def commit_line(root, ignore: tuple = ()) -> str:
     """``commit: <short hash>`` of the checkout at ``root`` (``, working tree modified`` when
-    tracked files differ from it), or ``commit: unknown`` without git."""
+    tracked files other than ``ignore`` (paths relative to ``root``: the README being
+    written) differ from it), or ``commit: unknown`` without git."""
     import subprocess
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
                               timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."]
+                               + [f":(exclude){p}" for p in ignore], cwd=root,
                                capture_output=True, text=True, timeout=10, check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "commit: unknown"
@@ -45,6 +47,9 @@ class _Tee:
 
     def flush(self) -> None:
         self.stream.flush()
+
+    def __getattr__(self, name):  # encoding, isatty, fileno ...: the stream's
+        return getattr(self.stream, name)
 
 
 def run_with_readme(main, section: str, argv=None) -> int:
@@ -73,7 +78,7 @@ def run_with_readme(main, section: str, argv=None) -> int:
     with contextlib.redirect_stdout(tee):
         rc = main(args)
     if readme is not None and not rc:
-        body = commit_line(readme.resolve().parent) + "\n" + "".join(tee.parts).strip("\n")
+        body = commit_line(readme.resolve().parent, (readme.name,)) + "\n" + "".join(tee.parts).strip("\n")
         readme.write_text(replace_section(readme.read_text(), section, f"```\n{body}\n```"))
         print(f"wrote the {section} section of {readme}")
     return rc

@@ -16,6 +16,7 @@ def _bench(lines, rc=0):
 
     def main(argv):
         seen["argv"] = list(argv)
+        assert sys.stdout.encoding, "the tee has the stream's attributes (py_trees reads encoding)"
         for line in lines:
             print(line)
         return rc
@@ -62,3 +63,20 @@ def test_without_readme_nothing_is_written(tmp_path):
 
 def test_commit_line_outside_a_checkout(tmp_path):
     assert commit_line(tmp_path) == "commit: unknown"
+
+
+def test_commit_line_says_modified_for_code_but_not_for_the_readme_being_written(tmp_path):
+    import subprocess
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false"]
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    (tmp_path / "README.md").write_text("r\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    subprocess.run(git + ["add", "."], cwd=tmp_path, check=True)
+    subprocess.run(git + ["commit", "-qm", "c"], cwd=tmp_path, check=True)
+    clean = commit_line(tmp_path, ("README.md",))
+    assert clean.startswith("commit: ") and "modified" not in clean
+    (tmp_path / "README.md").write_text("numbers\n")
+    assert commit_line(tmp_path, ("README.md",)) == clean
+    assert commit_line(tmp_path).endswith(", working tree modified")
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert commit_line(tmp_path, ("README.md",)).endswith(", working tree modified")
