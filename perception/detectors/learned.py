@@ -63,14 +63,18 @@ def prepare(bgr: np.ndarray, max_side: int = 1024) -> Tuple[np.ndarray, Padding]
     return blob, Padding(scale, w, h, pw, ph)
 
 
-def _drop_contained(order: List[int], x1, y1, x2, y2, share: float) -> List[int]:
-    """Greedy, best first: drop a box whose area lies at least ``share`` inside a kept box
-    (a cone's top or bottom found as a cone of its own; NMS's IoU misses those)."""
+def _drop_contained(order: List[int], x1, y1, x2, y2, cls, share: float) -> List[int]:
+    """Greedy, best first: drop a box whose area lies at least ``share`` inside a kept box of
+    the same colour class ``cls`` (a cone's top or bottom found as a cone of its own; NMS's IoU
+    misses those). A box of another colour inside is kept: a cone partly hidden behind a
+    nearer one, whose visible part lies within the nearer cone's box."""
     kept: List[int] = []
     for i in order:
         a = max((x2[i] - x1[i]) * (y2[i] - y1[i]), 1e-9)
         inside = False
         for j in kept:
+            if cls[i] != cls[j]:
+                continue
             iw = min(x2[i], x2[j]) - max(x1[i], x1[j])
             ih = min(y2[i], y2[j]) - max(y1[i], y1[j])
             if iw > 0 and ih > 0 and iw * ih >= share * a:
@@ -86,7 +90,7 @@ def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
     """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels.
 
     Peaks >= ``conf``; NMS at ``iou``; then a box lying ``contained`` (share of its area)
-    inside a better one is dropped."""
+    inside a better one of the same colour is dropped."""
     o = np.asarray(out, dtype=np.float32)
     if o.ndim == 4:
         o = o[0]
@@ -114,7 +118,7 @@ def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
     keep = np.asarray(cv2.dnn.NMSBoxes(rects, scores.astype(float).tolist(), float(conf), float(iou)),
                       dtype=int).reshape(-1)
     keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))
-    keep = _drop_contained(keep, x1, y1, x2, y2, contained)[:max_detections]
+    keep = _drop_contained(keep, x1, y1, x2, y2, cls, contained)[:max_detections]
     return [Detection((float(x1[i]), float(y1[i]), float(x2[i]), float(y2[i])), COLOURS[int(cls[i])],
                       float(scores[i])) for i in keep if x2[i] > x1[i] and y2[i] > y1[i]]
 

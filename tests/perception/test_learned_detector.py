@@ -105,6 +105,24 @@ def test_decode_reads_a_peak_as_a_box():
         decode(np.zeros((1, 6, 4, 4), np.float32), Padding(1.0, 16, 16, 16, 16))
 
 
+@pytest.mark.parametrize("inner_colour, kept", [("blue", False), ("red", True)])
+def test_a_box_inside_a_better_one_is_dropped_only_when_it_has_the_same_colour(inner_colour, kept):
+    """A blue cone's top found as a cone of its own is a duplicate; a red cone partly hidden
+    behind the blue one (its visible part inside the blue cone's box) is a cone."""
+    out = np.zeros((1, 10, 32, 32), np.float32)
+    colours = ("red", "orange", "yellow", "blue", "green")
+    out[0, 0, 16, 16] = 0.9                    # the near blue cone: 40 x 80 px round (66, 66)
+    out[0, 1 + 3, 16, 16] = 1.0
+    out[0, 6:8, 16, 16] = 0.5
+    out[0, 8, 16, 16], out[0, 9, 16, 16] = math.log(10.0), math.log(20.0)
+    out[0, 0, 10, 16] = 0.6                    # a 16 x 20 px box round (66, 42): inside it
+    out[0, 1 + colours.index(inner_colour), 10, 16] = 1.0
+    out[0, 6:8, 10, 16] = 0.5
+    out[0, 8, 10, 16], out[0, 9, 10, 16] = math.log(4.0), math.log(5.0)
+    dets = decode(out, Padding(1.0, 128, 128, 128, 128))
+    assert [d.colour for d in dets] == (["blue", inner_colour] if kept else ["blue"])
+
+
 def test_missing_corrupt_and_foreign_models_raise_one_clear_error(tmp_path):
     with pytest.raises(PerceptionInputError, match="not found"):
         LearnedDetector(tmp_path / "none.onnx")
