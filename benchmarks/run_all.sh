@@ -9,6 +9,7 @@ cd "$(dirname "$0")/.."
 run() { echo; echo "### $*"; "$PY" "$@" 2>&1; }
 run benchmarks/bench_planner.py
 run benchmarks/bench_tick.py
+run benchmarks/bench_breakdown.py
 run benchmarks/bench_mission.py
 run benchmarks/bench_throughput.py
 run benchmarks/bench_large_map.py
