@@ -80,3 +80,13 @@ def test_commit_line_says_modified_for_code_but_not_for_the_readme_being_written
     assert commit_line(tmp_path).endswith(", working tree modified")
     (tmp_path / "code.py").write_text("x = 2\n")
     assert commit_line(tmp_path, ("README.md",)).endswith(", working tree modified")
+
+
+def test_every_timed_part_of_the_breakdown_still_exists():
+    """benchmarks/bench_breakdown.py wraps methods by name: a rename must fail here, not in a benchmark run."""
+    from benchmarks.bench_breakdown import PARTS, _find
+    labels = {"loop"} | {p[0] for p in PARTS}
+    for label, parent, module, cls, method in PARTS:
+        owner, name = _find(module, cls, method)
+        assert callable(getattr(owner, name)), label
+        assert parent in labels, f"{label}: unknown parent {parent}"
