@@ -13,7 +13,7 @@ Input: RGB in [0, 1], NCHW, any size that is a multiple of 32 (the image is padd
 right and bottom with grey; images whose longer side exceeds ``max_side`` are scaled down
 first; the robot's 400 x 400 preview runs at 416 x 416, native resolution). Decoding: local
 maxima of the heatmap (3 x 3) at least ``conf``, boxes from offset and size, then
-``cv2.dnn.NMSBoxes`` and the removal of boxes lying mostly inside a better one. No torch needed; :func:`decode` is shared with the torch path.
+``cv2.dnn.NMSBoxes`` and the removal of boxes lying mostly inside a better one of the same colour. No torch needed; :func:`decode` is shared with the torch path.
 """
 from __future__ import annotations
 
