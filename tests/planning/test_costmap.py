@@ -178,3 +178,17 @@ def test_costmap_is_read_only_and_checks_shape():
         Costmap(g, np.zeros((3, 3), np.uint8))
     assert cm.width == g.width and cm.height == g.height and cm.resolution == RES
     assert cm.world_to_cell(0.01, 0.0) == g.world_to_cell(0.01, 0.0)
+
+
+def test_weights_are_the_weight_table_of_each_cost_for_whole_maps_windows_and_empty_ones():
+    from planning.costmap import ESCAPE_WEIGHT, INSCRIBED, WEIGHT_LUT, weights_from_cost
+    rng = np.random.default_rng(3)
+    cost = rng.integers(0, 256, (61, 97)).astype(np.uint8)
+    for c in (cost, cost[5:40, 3:90], cost[:1, :1]):
+        w = weights_from_cost(c)
+        assert w.dtype == np.float32 and w.shape == c.shape
+        assert np.array_equal(w, WEIGHT_LUT[c.astype(np.int64)])
+    assert weights_from_cost(np.array([[0, INSCRIBED - 1, INSCRIBED, 255]], np.uint8)).tolist() == [
+        [1.0, float(WEIGHT_LUT[INSCRIBED - 1]), np.inf, np.inf]]
+    assert float(WEIGHT_LUT[INSCRIBED - 1]) < ESCAPE_WEIGHT
+    assert weights_from_cost(np.zeros((0, 4), np.uint8)).shape == (0, 4)
