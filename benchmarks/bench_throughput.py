@@ -7,7 +7,7 @@ resident memory of one worker (``ru_maxrss`` of the reaped workers) and of this 
 a digest of the rows (outcome, sim time, violations, collisions per scenario) so that a change
 that alters the missions shows. On a shared machine compare the CPU figures.
 
-    python benchmarks/bench_throughput.py [--scenarios 50] [--seed 1] [--jobs 2]
+    python benchmarks/bench_throughput.py [--scenarios 50] [--seed 1] [--jobs 2] [--readme README.md]
 """
 from __future__ import annotations
 
@@ -64,4 +64,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks._readme import run_with_readme
+    sys.exit(run_with_readme(main, "speed-throughput"))
