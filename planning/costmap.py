@@ -189,7 +189,6 @@ WEIGHT_LUT[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FA
 WEIGHT_LUT64 = WEIGHT_LUT.astype(np.float64)
 WEIGHT_LUT64[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
 ESCAPE_WEIGHT = float(1.0 + INSCRIBED * (COST_FACTOR / NEUTRAL_COST))
-_WEIGHT_LUT_ROW = WEIGHT_LUT.reshape(1, 256)   # the table as cv2.LUT takes it
 
 
 def weights_from_cost(cost: np.ndarray) -> np.ndarray:
@@ -198,10 +197,7 @@ def weights_from_cost(cost: np.ndarray) -> np.ndarray:
     float32 is what pyastar2d takes; exact costs use the float64 table.
     """
     c = np.asarray(cost, dtype=np.uint8)
-    if c.ndim != 2 or c.size == 0:
-        return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)
-    # OpenCV's table lookup: the same float32 values, ~5x faster than numpy's take on a big map
-    return cv2.LUT(c, _WEIGHT_LUT_ROW)
+    return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)  # take: ~3x faster than c-indexing
 
 
 def cached_weights(costmap: Costmap) -> np.ndarray:
