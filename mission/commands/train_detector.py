@@ -40,6 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="no epochs: run the final stage (precise BN, validation, export) on these last-epoch weights")
     p.add_argument("--ema-decay", type=float, default=d.ema_decay,
                    help=f"decay of the weights' moving average that is validated and shipped (default {d.ema_decay}; 0: none)")
+    p.add_argument("--box-iou-weight", type=float, default=d.box_iou_weight, metavar="W",
+                   help=f"weight of a GIoU box loss beside the L1 one (default {d.box_iou_weight}: none)")
     p.add_argument("--bn-batches", type=int, default=d.bn_batches, help="precise-BN batches after training")
     p.add_argument("--ship", action="store_true",
                    help="copy the ONNX and summary into perception/models/ (the packaged model)")
@@ -61,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
                                    field="--seed")
     if not 0.0 <= args.ema_decay < 1.0:
         raise PerceptionInputError(f"expected 0 <= decay < 1, got {args.ema_decay}", field="--ema-decay")
+    if not 0.0 <= args.box_iou_weight <= 100.0:
+        raise PerceptionInputError(f"expected 0..100, got {args.box_iou_weight}", field="--box-iou-weight")
     for name in ("epochs", "samples_per_epoch", "batch"):
         if getattr(args, name) < 1:
             raise PerceptionInputError(f"expected >= 1, got {getattr(args, name)}", field="--" + name.replace("_", "-"))
@@ -69,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
                       crop=args.crop, synth_frames=args.synth_frames, heldout_frames=args.heldout_frames,
                       threads=args.threads, real_limit=args.real_limit, val_limit=args.val_limit,
                       progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every),
-                      bn_batches=max(0, args.bn_batches), ema_decay=args.ema_decay)
+                      bn_batches=max(0, args.bn_batches), ema_decay=args.ema_decay,
+                      box_iou_weight=args.box_iou_weight)
     if not (Path(cfg.train_data) / "images").is_dir():
         raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
     if args.export_from:

@@ -65,6 +65,7 @@ class TrainConfig:
     cache: str = ""              # folder for the rendered synthetic frames (reused across runs)
     bn_batches: int = 64         # precise-BN batches after the last epoch (0: none)
     ema_decay: float = 0.999     # exponential moving average of the weights, validated and shipped (0: none)
+    box_iou_weight: float = 0.0  # weight of a GIoU box loss at the centre cells (TTFNet; 0: L1 only)
 
 
 class Progress:
@@ -157,7 +158,24 @@ def evaluate(detect: Callable[[np.ndarray], list], sets: Dict[str, list], operat
     return res
 
 
-def _loss(out, heat, weight, colour, reg, reg_mask):
+def _giou(pred_off, pred_log_size, true_off, true_log_size):
+    """Generalised IoU (Rezatofighi et al. 2019) of boxes given as centre offset and log size in
+    cells, relative to the same cell; all (N, 2, S, S), result (N, 1, S, S)."""
+    import torch
+    ps = torch.exp(pred_log_size.clamp(-4.0, 6.0))
+    ts = torch.exp(true_log_size)
+    p1, p2 = pred_off - ps / 2, pred_off + ps / 2
+    t1, t2 = true_off - ts / 2, true_off + ts / 2
+    inter = (torch.minimum(p2, t2) - torch.maximum(p1, t1)).clamp(min=0).prod(dim=1, keepdim=True)
+    union = ps.prod(dim=1, keepdim=True) + ts.prod(dim=1, keepdim=True) - inter
+    hull = (torch.maximum(p2, t2) - torch.minimum(p1, t1)).prod(dim=1, keepdim=True)
+    return inter / union - (hull - union) / hull
+
+
+def _loss(out, heat, weight, colour, reg, reg_mask, iou_weight: float = 0.0):
+    """Training loss and its parts (heat, colour, offset, size, giou): focal heatmap loss
+    (CenterNet), colour cross-entropy, L1 offset and log size, and with ``iou_weight`` a GIoU
+    box loss at the centre cells."""
     import torch
     import torch.nn.functional as F
     p = torch.sigmoid(out[:, 0:1]).clamp(1e-4, 1 - 1e-4)
@@ -167,9 +185,16 @@ def _loss(out, heat, weight, colour, reg, reg_mask):
     l_heat = (focal * weight).sum() / n_pos
     l_col = F.cross_entropy(out[:, 1:6], colour, ignore_index=-1) if (colour >= 0).any() else out.sum() * 0
     m = reg_mask[:, None]
-    l_off = (torch.abs(torch.sigmoid(out[:, 6:8]) - reg[:, 0:2]) * m).sum() / n_pos
+    off = torch.sigmoid(out[:, 6:8])
+    l_off = (torch.abs(off - reg[:, 0:2]) * m).sum() / n_pos
     l_size = (torch.abs(out[:, 8:10] - reg[:, 2:4]) * m).sum() / n_pos
-    return l_heat + l_col + l_off + 0.5 * l_size, tuple(float(v.detach()) for v in (l_heat, l_col, l_off, l_size))
+    total = l_heat + l_col + l_off + 0.5 * l_size
+    l_giou = out.sum() * 0
+    if iou_weight > 0.0:
+        giou = _giou(off, out[:, 8:10], reg[:, 0:2], reg[:, 2:4])
+        l_giou = ((1.0 - giou) * m).sum() / n_pos
+        total = total + iou_weight * l_giou
+    return total, tuple(float(v.detach()) for v in (l_heat, l_col, l_off, l_size, l_giou))
 
 
 def _batch(cfg: TrainConfig, real, synth, picks, key):
@@ -372,7 +397,7 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
                 x, tgt = pending.result()
                 if step + 1 < steps_per_epoch:
                     pending = prefetch.submit(batch_of, step + 1)
-                loss, part = _loss(model(x), *tgt)
+                loss, part = _loss(model(x), *tgt, iou_weight=cfg.box_iou_weight)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -383,7 +408,7 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
                 parts.append(part)
                 bar.update(step + 1, f"loss {np.mean(losses[-20:]):.3f}")
             rec = {"epoch": epoch + 1, "loss": float(np.mean(losses)),
-                   "loss_parts": dict(zip(("heat", "colour", "offset", "size"), np.mean(parts, axis=0).round(4).tolist())),
+                   "loss_parts": dict(zip(("heat", "colour", "offset", "size", "giou"), np.mean(parts, axis=0).round(4).tolist())),
                    "lr": float(sched.get_last_lr()[0]), "wall_s": round(time.perf_counter() - t_start, 1)}
             if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == cfg.epochs:
                 shipped.eval()

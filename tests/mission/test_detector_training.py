@@ -5,6 +5,7 @@ shared data is needed), determinism for a seed, the torch path agreeing with Ope
 the shipped model, and safe loading of weights.
 """
 import json
+import math
 from pathlib import Path
 
 import cv2
@@ -71,6 +72,12 @@ def test_missing_training_data_exits_2(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "nope" in err
 
 
+def test_a_negative_box_loss_weight_exits_2_naming_the_flag(tmp_path, capsys):
+    assert main(["train-detector", "--out", str(tmp_path / "o"), "--box-iou-weight", "-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--box-iou-weight" in err
+
+
 def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model():
     """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal."""
     torch_det, cv_det = TorchDetector(SHIPPED_PT), LearnedDetector()
@@ -97,3 +104,32 @@ def test_bad_weights_raise_one_clear_error(tmp_path):
         TorchDetector(other)
     with pytest.raises(PerceptionInputError, match="not found"):
         TorchDetector(tmp_path / "none.pt")
+
+
+def test_giou_box_loss_is_zero_for_the_true_box_and_grows_as_the_box_drifts():
+    from mission.detector_training.train import _giou, _loss
+    off = torch.full((1, 2, 1, 1), 0.5)
+    size = torch.log(torch.full((1, 2, 1, 1), 4.0))                 # 4 x 4 cells
+    assert float(_giou(off, size, off, size)) == pytest.approx(1.0)
+    half = _giou(off + torch.tensor([2.0, 0.0]).view(1, 2, 1, 1), size, off, size)
+    assert float(half) == pytest.approx(1 / 3)                        # IoU 8 / 24, hull = union
+    apart = _giou(off + torch.tensor([8.0, 0.0]).view(1, 2, 1, 1), size, off, size)
+    assert float(apart) == pytest.approx(-1 / 3)                      # IoU 0, hull 48, union 32
+    # in the loss: only with a weight, and only at the centre cells
+    out = torch.zeros(1, 10, 2, 2, requires_grad=True)
+    heat = torch.zeros(1, 1, 2, 2)
+    heat[0, 0, 0, 0] = 1.0
+    reg = torch.zeros(1, 4, 2, 2)
+    reg[0, :, 0, 0] = torch.tensor([0.5, 0.5, 1.0, 1.0])
+    mask = torch.zeros(1, 2, 2)
+    mask[0, 0, 0] = 1.0
+    colour = torch.full((1, 2, 2), -1, dtype=torch.long)
+    args = (out, heat, torch.ones(1, 1, 2, 2), colour, reg, mask)
+    plain, parts = _loss(*args)
+    with_iou, parts_iou = _loss(*args, iou_weight=2.0)
+    assert parts[4] == 0.0 and parts_iou[:4] == parts[:4]
+    # the predicted box (1 x 1 cell at the centre) lies inside the true e x e one
+    assert parts_iou[4] == pytest.approx(1.0 - 1.0 / math.e ** 2, rel=1e-4)
+    assert float(with_iou - plain) == pytest.approx(2.0 * parts_iou[4], rel=1e-4)
+    with_iou.backward()
+    assert float(out.grad[0, 8, 0, 0]) < 0.0 and float(out.grad[0, 8, 1, 1]) == 0.0   # grow the box
