@@ -19,6 +19,39 @@ from mission.sim.render_params import (DEFAULT_RENDER_PARAMS, WALL, Alloc, Rende
                                        fresh, thread_scratch)
 
 # ------------------------------------------------------------------------------------------
+# random numbers: drawn as raw bytes and mapped through tables (a quarter of the time of
+# numpy's float samplers, which dominated the sensor model)
+
+def _random_bytes(rng: np.random.Generator, shape: Tuple[int, ...], dtype=np.uint8) -> np.ndarray:
+    """Uniform random integers of an unsigned little-endian ``dtype`` (all its values equally
+    likely) in ``shape``, read-only, from ``rng``'s raw bytes."""
+    dt = np.dtype(dtype).newbyteorder("<")
+    return np.frombuffer(rng.bytes(int(np.prod(shape)) * dt.itemsize), dt).reshape(shape)
+
+
+@functools.lru_cache(maxsize=8)
+def _uniform_noise_lut(sigma: float) -> np.ndarray:
+    """(1, 256) float32: byte value -> a luminance offset, uniform on [-a/2, a/2) (the byte's
+    centre) with standard deviation ``sigma`` grey levels at grey level 160."""
+    width = sigma / 160.0 * math.sqrt(12.0)
+    return (((np.arange(256, dtype=np.float64) + 0.5) / 256.0 - 0.5) * width).astype(np.float32).reshape(1, 256)
+
+
+@functools.lru_cache(maxsize=1)
+def _normal_quantiles() -> np.ndarray:
+    """(65536,) float32: the standard normal's quantiles at (i + 0.5) / 65536 (|z| <= 4.32),
+    so that a uniform 16-bit index draws a standard normal number (inverse-CDF sampling)."""
+    from statistics import NormalDist
+    inv = NormalDist().inv_cdf
+    return np.array([inv((i + 0.5) / 65536.0) for i in range(65536)], dtype=np.float32)
+
+
+def _standard_normal(rng: np.random.Generator, shape: Tuple[int, int], out: np.ndarray) -> np.ndarray:
+    """Standard normal float32 numbers into ``out`` (``shape``), from ``rng``'s raw bytes."""
+    return np.take(_normal_quantiles(), _random_bytes(rng, shape, np.uint16), out=out)
+
+
+# ------------------------------------------------------------------------------------------
 # random blob fields
 
 def _blob_cells(rng: np.random.Generator, shape: Tuple[int, int], blob_px: int) -> np.ndarray:
@@ -60,7 +93,7 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
     """BGR uint8 image from the layers: material colour x shade x exposure, wash, noise.
 
     ``rgb_noise`` is the sigma (grey levels at a mid-grey surface) of a uniform luminance
-    noise, the same on the three channels. Per channel: ``round(colour x luminance)``
+    noise (256 levels, one random byte per pixel), the same on the three channels. Per channel: ``round(colour x luminance)``
     saturated to 0..255 (OpenCV's multiply), then ``+ round(255 wash)``.
     """
     p = params
@@ -72,9 +105,8 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
         lum = np.multiply(lum, gain, out=new("rgb.lum", shape, np.float32))
     if p.rgb_noise > 0:
         # uniform noise of the given sigma at a surface of grey level 160
-        noise = rng.random(dtype=np.float32, out=new("rgb.noise", shape, np.float32))
-        noise -= np.float32(0.5)
-        noise *= np.float32(p.rgb_noise / 160.0 * math.sqrt(12.0))
+        noise = cv2.LUT(_random_bytes(rng, shape), _uniform_noise_lut(float(p.rgb_noise)),
+                        dst=new("rgb.noise", shape, np.float32))
         lum = np.add(lum, noise, out=noise)
     m = layers.material
     channels = []
@@ -116,6 +148,26 @@ def _bleed(layers: RenderLayers, rng: np.random.Generator, p: RenderParams) -> n
     return d
 
 
+def _punch_holes(valid: np.ndarray, rng: np.random.Generator, fraction: float, blob_px: int) -> None:
+    """Clear square blobs of ``blob_px`` pixels in ``valid`` (in place), each cell of the blob
+    grid (as :func:`_blob_cells`) a hole with probability ``fraction`` (16-bit resolution)."""
+    H, W = valid.shape
+    b = max(int(blob_px), 1)
+    cells = _random_bytes(rng, (H // b + 2, W // b + 2), np.uint16)
+    r, c = np.nonzero(cells < int(round(fraction * 65536.0)))
+    inside = (r * b < H) & (c * b < W)
+    r, c = r[inside], c[inside]
+    if not r.size:
+        return
+    full = (r + 1) * b <= H
+    full &= (c + 1) * b <= W
+    if full.all() and H % b == 0 and W % b == 0:        # one fancy assignment on the blocks
+        valid.reshape(H // b, b, W // b, b)[r, :, c, :] = False
+        return
+    for y, x in zip((r * b).tolist(), (c * b).tolist()):
+        valid[y:y + b, x:x + b] = False
+
+
 def _glare(layers: RenderLayers, d: np.ndarray, out: np.ndarray, valid: np.ndarray,
            rng: np.random.Generator, p: RenderParams, new: Alloc) -> np.ndarray:
     """Glare on the bright uniform walls: blobs of no depth (``valid`` cleared in place) or a
@@ -153,7 +205,7 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
                  params: RenderParams = DEFAULT_RENDER_PARAMS) -> np.ndarray:
     """Aligned depth (depth_height, depth_width) uint16 mm, 0 = no data, from the layers.
 
-    Gaussian noise of sigma ``k d^2`` (drawn on 2 x 2 RGB-pixel cells: stereo noise is
+    Gaussian noise of sigma ``k d^2`` (tabulated quantiles, drawn on 2 x 2 RGB-pixel cells: stereo noise is
     spatially correlated), wall glare, far-cone bleed, hole blobs, holes at discontinuities,
     no data outside [min_depth_m, max_depth_m]; then resized (nearest pixel centre) to the
     depth image size.
@@ -168,7 +220,7 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
     out = d
     if p.depth_noise_k > 0:
         gh, gw = (H + 1) // 2, (W + 1) // 2
-        small = rng.standard_normal(dtype=np.float32, out=new("depth.noise_cells", (gh, gw), np.float32))
+        small = _standard_normal(rng, (gh, gw), new("depth.noise_cells", (gh, gw), np.float32))
         noise = _upsample(small, (H, W), 2, False, new, "depth.noise")
         with np.errstate(invalid="ignore"):
             out = np.multiply(d, np.float32(p.depth_noise_k), out=new("depth.out", (H, W), np.float32))
@@ -182,8 +234,7 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
     if p.glare > 0 and layers.glare_prob.max() > 0:
         out = _glare(layers, d, out, valid, rng, p, new)
     if p.hole_fraction > 0:
-        keep = (_blob_cells(rng, (H, W), p.hole_blob_px) >= np.float32(p.hole_fraction)).view(np.uint8)
-        valid &= _upsample(keep, (H, W), p.hole_blob_px, False, new, "depth.keep").view(bool)
+        _punch_holes(valid, rng, p.hole_fraction, p.hole_blob_px)
     if p.edge_hole_px > 0 and p.edge_jump > 0:
         # a depth jump (max / min of a neighbourhood above 1 + edge_jump) leaves a hole
         k = np.ones((2 * int(p.edge_hole_px) + 1,) * 2, np.uint8)

@@ -514,3 +514,27 @@ def test_presets_differ_only_where_they_say():
     clean, bright = RenderParams.clean(), RenderParams.bright()
     assert clean.depth_noise_k == 0 and clean.glare == 0 and clean.wall_bgr == RenderParams().wall_bgr
     assert bright.wash > 0 and bright.exposure > 1 and bright.depth_noise_k == RenderParams().depth_noise_k
+
+
+# --- the sensor model's random numbers ------------------------------------------------------
+
+def test_table_normal_numbers_are_standard_normal_and_follow_the_generator():
+    from mission.sim.render_sensor import _standard_normal
+    a = _standard_normal(np.random.default_rng(3), (300, 300), np.empty((300, 300), np.float32))
+    b = _standard_normal(np.random.default_rng(3), (300, 300), np.empty((300, 300), np.float32))
+    assert np.array_equal(a, b)
+    assert abs(a.mean()) < 0.01 and a.std() == pytest.approx(1.0, abs=0.01)
+    assert np.mean(np.abs(a) > 1.96) == pytest.approx(0.05, abs=0.003)     # the normal's tails
+    assert np.abs(a).max() < 4.4
+
+
+@pytest.mark.parametrize("shape,blob", [((400, 400), 4), ((203, 301), 4), ((50, 64), 1)])
+def test_hole_blobs_are_whole_cells_of_the_blob_grid(shape, blob):
+    from mission.sim.render_sensor import _punch_holes, _random_bytes
+    valid = np.ones(shape, bool)
+    _punch_holes(valid, np.random.default_rng(5), 0.05, blob)
+    # the reference: the same cells, upsampled block by block and cropped
+    cells = _random_bytes(np.random.default_rng(5), (shape[0] // blob + 2, shape[1] // blob + 2), np.uint16)
+    hole = np.kron(cells < round(0.05 * 65536), np.ones((blob, blob), bool))[:shape[0], :shape[1]]
+    assert np.array_equal(valid, ~hole)
+    assert np.mean(~valid) == pytest.approx(0.05, abs=0.015)
