@@ -563,7 +563,8 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
             if hi - lo <= _PROBES + 1:
                 probe = np.arange(lo + 1, hi)
             else:
-                probe = np.unique(np.linspace(lo, hi, _PROBES + 2).astype(np.int64)[1:-1])
+                step = (hi - lo) / (_PROBES + 1)           # as np.linspace, without its overhead
+                probe = np.array(sorted({int(k * step + lo) for k in range(1, _PROBES + 1)}), dtype=np.int64)
             okp = _clear_batch(cost, cpts[i], cpts[probe], lim[probe - i], skip)
             badp = np.flatnonzero(~okp)
             if badp.size == 0:
