@@ -118,13 +118,17 @@ class CameraCoverage:
             self._disk_cache = (radius, (dy, dx, bearing, d, slack), _bearing_index(bearing, d, slack, self.resolution))
         return self._disk_cache[1]
 
+    def _disk_index(self, radius: float) -> tuple:
+        """The bearing index of :meth:`_disk` (see :func:`_bearing_index`)."""
+        self._disk(radius)
+        return self._disk_cache[2]
+
     def _wedge_candidates(self, radius: float, yaw: float, half_fov: float) -> np.ndarray:
         """Indices (ascending) into :meth:`_disk` of every cell that can be in the wedge of
         :meth:`in_view` looking along ``yaw``: the cells within two cells of the centre, and
         per ring of distance the cells whose bearing lies within ``half_fov`` plus the ring's
         largest slack of ``yaw`` (a superset of the wedge, found by binary search)."""
-        self._disk(radius)
-        near, rings = self._disk_cache[2]
+        near, rings = self._disk_index(radius)
         parts = [near]
         for order, sorted_bearing, max_slack in rings:
             w = half_fov + max_slack + 1e-9

@@ -17,6 +17,7 @@ import numpy as np
 
 from localization.errors import LocalizationError
 from planning.distance import distance_transform
+from planning.tables import padded
 
 
 class DistanceField:
@@ -116,6 +117,4 @@ class DistanceField:
 
     def padded_table(self, values: np.ndarray, pad: int, fill: float) -> np.ndarray:
         """``values`` (height, width) with ``pad`` cells of ``fill`` on every side, C-contiguous."""
-        out = np.full((self.height + 2 * pad, self.width + 2 * pad), fill, dtype=values.dtype)
-        out[pad:pad + self.height, pad:pad + self.width] = values
-        return out
+        return padded(values.reshape(self.height, self.width), pad, fill)

@@ -41,6 +41,7 @@ from typing import Iterable, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from planning.geometry import Point2D, wrap_angle
+from planning.tables import padded
 from planning.rules import DEFAULT_SIDES, Cone, Gate, Side, side_of
 
 PASS_RADIUS_M = 1.5          # SPEC section 1: a cone is passed only within 1.5 m
@@ -111,9 +112,7 @@ def _occupied_table(grid) -> tuple[np.ndarray, int, int]:
             return hit[1]
     occ = np.asarray(grid.occupied, dtype=bool)
     h, w = occ.shape
-    table = np.ones((h + 2, w + 2), dtype=bool)
-    table[1:-1, 1:-1] = occ
-    out = (table.ravel(), h, w)
+    out = (padded(occ, 1, True).ravel(), h, w)
     if cache is not None:
         cache["passages.occupied_table"] = (grid.occupied, out)
     return out
