@@ -10,6 +10,7 @@ the estimated base pose (the camera looks along the base's +x).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Optional
@@ -32,6 +33,13 @@ class Camera:
     rays: int = 33
     cone_radius: float = 0.1
     min_range_m: float = 0.3  # nearer than this the camera sees no cone (the sim camera's floor)
+
+    @functools.cached_property
+    def ray_offsets(self) -> np.ndarray:
+        """The rays' bearings (rad) from the camera axis, ``-half_fov .. half_fov`` (read-only)."""
+        rays = np.linspace(-self.half_fov, self.half_fov, self.rays)
+        rays.setflags(write=False)
+        return rays
 
     def in_fov(self, rel: np.ndarray, dist: np.ndarray) -> np.ndarray:
         """Whether points at bearings ``rel`` (rad, from the camera axis) and distances
@@ -168,8 +176,7 @@ class CameraCoverage:
         rel = wrap_angle_array(np.arctan2(cy - pose.y, cx - pose.x) - pose.yaw)
         inside = camera.in_fov(rel, dist) & (dist <= camera.range_m)
         iy, ix, rel, dist = iy[inside], ix[inside], rel[inside], dist[inside]
-        rays = np.linspace(-camera.half_fov, camera.half_fov, camera.rays)
-        reach = wall_distances(self.grid, pose.x, pose.y, rays + pose.yaw, camera.range_m)
+        reach = wall_distances(self.grid, pose.x, pose.y, camera.ray_offsets + pose.yaw, camera.range_m)
         k = np.clip(np.rint((rel + camera.half_fov) / (2.0 * camera.half_fov) * (camera.rays - 1)).astype(np.int64),
                     0, camera.rays - 1)
         seen = dist <= reach[k]
