@@ -23,10 +23,11 @@ from mission.sim.render_params import (DEFAULT_RENDER_PARAMS, WALL, Alloc, Rende
 # numpy's float samplers, which dominated the sensor model)
 
 def _random_bytes(rng: np.random.Generator, shape: Tuple[int, ...], dtype=np.uint8) -> np.ndarray:
-    """Uniform random integers of an unsigned little-endian ``dtype`` (all its values equally
-    likely) in ``shape``, read-only, from ``rng``'s raw bytes."""
-    dt = np.dtype(dtype).newbyteorder("<")
-    return np.frombuffer(rng.bytes(int(np.prod(shape)) * dt.itemsize), dt).reshape(shape)
+    """Uniform random integers of the unsigned ``dtype`` (all its values equally likely) in
+    ``shape``, from the raw 64-bit output of ``rng``'s bit generator."""
+    n = math.prod(shape) * np.dtype(dtype).itemsize
+    raw = rng.bit_generator.random_raw((n + 7) // 8)
+    return raw.view(np.uint8)[:n].view(dtype).reshape(shape)
 
 
 @functools.lru_cache(maxsize=8)
@@ -37,18 +38,23 @@ def _uniform_noise_lut(sigma: float) -> np.ndarray:
     return (((np.arange(256, dtype=np.float64) + 0.5) / 256.0 - 0.5) * width).astype(np.float32).reshape(1, 256)
 
 
+_NORMAL_BITS = 12     # 4096 quantiles: a 16 kB table stays in the L1 cache beside the frame
+
+
 @functools.lru_cache(maxsize=1)
 def _normal_quantiles() -> np.ndarray:
-    """(65536,) float32: the standard normal's quantiles at (i + 0.5) / 65536 (|z| <= 4.32),
-    so that a uniform 16-bit index draws a standard normal number (inverse-CDF sampling)."""
+    """(4096,) float32: the standard normal's quantiles at (i + 0.5) / 4096 (|z| <= 3.67), so
+    that a uniform 12-bit index draws a standard normal number (inverse-CDF sampling)."""
     from statistics import NormalDist
-    inv = NormalDist().inv_cdf
-    return np.array([inv((i + 0.5) / 65536.0) for i in range(65536)], dtype=np.float32)
+    inv, n = NormalDist().inv_cdf, 1 << _NORMAL_BITS
+    return np.array([inv((i + 0.5) / n) for i in range(n)], dtype=np.float32)
 
 
 def _standard_normal(rng: np.random.Generator, shape: Tuple[int, int], out: np.ndarray) -> np.ndarray:
-    """Standard normal float32 numbers into ``out`` (``shape``), from ``rng``'s raw bytes."""
-    return np.take(_normal_quantiles(), _random_bytes(rng, shape, np.uint16), out=out)
+    """Standard normal float32 numbers into ``out`` (``shape``), from ``rng``'s raw bits."""
+    idx = _random_bytes(rng, shape, np.uint16)
+    idx &= (1 << _NORMAL_BITS) - 1
+    return np.take(_normal_quantiles(), idx, out=out)
 
 
 # ------------------------------------------------------------------------------------------

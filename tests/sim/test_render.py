@@ -525,7 +525,7 @@ def test_table_normal_numbers_are_standard_normal_and_follow_the_generator():
     assert np.array_equal(a, b)
     assert abs(a.mean()) < 0.01 and a.std() == pytest.approx(1.0, abs=0.01)
     assert np.mean(np.abs(a) > 1.96) == pytest.approx(0.05, abs=0.003)     # the normal's tails
-    assert np.abs(a).max() < 4.4
+    assert np.abs(a).max() < 3.7                                    # 4096 quantiles: |z| <= 3.67
 
 
 @pytest.mark.parametrize("shape,blob", [((400, 400), 4), ((203, 301), 4), ((50, 64), 1)])
