@@ -41,8 +41,8 @@ from typing import Iterable, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from planning.geometry import Point2D, wrap_angle
-from planning.tables import padded
 from planning.rules import DEFAULT_SIDES, Cone, Gate, Side, side_of
+from planning.tables import padded
 
 PASS_RADIUS_M = 1.5          # SPEC section 1: a cone is passed only within 1.5 m
 CUT_REACH_M = PASS_RADIUS_M + 1.0   # a single cone's cut ends at a wall or this far (module doc)

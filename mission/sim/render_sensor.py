@@ -19,8 +19,8 @@ from mission.sim.render_params import (DEFAULT_RENDER_PARAMS, WALL, Alloc, Rende
                                        fresh, thread_scratch)
 
 # ------------------------------------------------------------------------------------------
-# random numbers: drawn as raw bytes and mapped through tables (a quarter of the time of
-# numpy's float samplers, which dominated the sensor model)
+# random numbers: raw bits of the bit generator mapped through tables (a fraction of the time
+# of numpy's float samplers, which were the sensor model's largest cost)
 
 def _random_bytes(rng: np.random.Generator, shape: Tuple[int, ...], dtype=np.uint8) -> np.ndarray:
     """Uniform random integers of the unsigned ``dtype`` (all its values equally likely) in
@@ -99,8 +99,9 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
     """BGR uint8 image from the layers: material colour x shade x exposure, wash, noise.
 
     ``rgb_noise`` is the sigma (grey levels at a mid-grey surface) of a uniform luminance
-    noise (256 levels, one random byte per pixel), the same on the three channels. Per channel: ``round(colour x luminance)``
-    saturated to 0..255 (OpenCV's multiply), then ``+ round(255 wash)``.
+    noise (256 levels, one random byte per pixel), the same on the three channels. Per
+    channel: ``round(colour x luminance)`` saturated to 0..255 (OpenCV's multiply), then
+    ``+ round(255 wash)``.
     """
     p = params
     new = thread_scratch()
@@ -211,8 +212,8 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
                  params: RenderParams = DEFAULT_RENDER_PARAMS) -> np.ndarray:
     """Aligned depth (depth_height, depth_width) uint16 mm, 0 = no data, from the layers.
 
-    Gaussian noise of sigma ``k d^2`` (tabulated quantiles, drawn on 2 x 2 RGB-pixel cells: stereo noise is
-    spatially correlated), wall glare, far-cone bleed, hole blobs, holes at discontinuities,
+    Gaussian noise of sigma ``k d^2`` (tabulated quantiles, drawn on 2 x 2 RGB-pixel cells:
+    stereo noise is spatially correlated), wall glare, far-cone bleed, hole blobs, holes at discontinuities,
     no data outside [min_depth_m, max_depth_m]; then resized (nearest pixel centre) to the
     depth image size.
     """
