@@ -42,7 +42,9 @@ def sim_and_robot():
     backend = SimBackend(scenario, grid, params, scenario.seed)
     sim_ctx = SpunContext(threads=6)
     node = sim_ctx.add(rclpy.create_node("sim_ros", context=sim_ctx.context))
-    sim = SimRosServer(backend, scenario, grid, node, rtf=4.0, camera="none", wait_for_clock_s=20.0,
+    # rtf 2: a call's answer margin (behaviors.ANSWER_MARGIN_S) is ROS time, so at rtf 4 a slow
+    # machine's DDS round trip (wall time) could outlast it
+    sim = SimRosServer(backend, scenario, grid, node, rtf=2.0, camera="none", wait_for_clock_s=20.0,
                        stop_on_goal=False, wall_limit_s=80.0, nav2_delay_s=2.0,
                        amcl_needs_initial_pose=False)
     sim_ctx.start()
@@ -63,8 +65,7 @@ def sim_and_robot():
 def test_spin_backup_wait_on_the_simulated_base(sim_and_robot):
     sim, robot, backend = sim_and_robot
     assert not sim.nav2.up
-    assert wait_until(lambda: robot.behaviors.server_is_ready("spin")
-                      and robot.behaviors.server_is_ready("backup"), 30.0)
+    assert wait_until(lambda: all(robot.behaviors.server_is_ready(k) for k in ("spin", "backup", "wait")), 30.0)
     assert backend.time >= 2.0  # not before its delay
     start = backend.true_pose
     spin = robot.spin(math.pi / 2, 20.0)
