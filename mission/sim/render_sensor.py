@@ -60,12 +60,16 @@ def _standard_normal(rng: np.random.Generator, shape: Tuple[int, int], out: np.n
 # ------------------------------------------------------------------------------------------
 # random blob fields
 
-def _blob_cells(rng: np.random.Generator, shape: Tuple[int, int], blob_px: int) -> np.ndarray:
-    """Uniform [0, 1) float32 values on a coarse grid of ``blob_px`` cells covering ``shape``
-    (two cells to spare per axis)."""
-    H, W = shape
+def _blob_grid(shape: Tuple[int, int], blob_px: int) -> Tuple[int, int]:
+    """Shape of the coarse grid of ``blob_px`` cells covering ``shape`` (two cells to spare
+    per axis)."""
     b = max(int(blob_px), 1)
-    return rng.random((H // b + 2, W // b + 2), dtype=np.float32)
+    return shape[0] // b + 2, shape[1] // b + 2
+
+
+def _blob_cells(rng: np.random.Generator, shape: Tuple[int, int], blob_px: int) -> np.ndarray:
+    """Uniform [0, 1) float32 values on the coarse grid of :func:`_blob_grid`."""
+    return rng.random(_blob_grid(shape, blob_px), dtype=np.float32)
 
 
 def _upsample(small: np.ndarray, shape: Tuple[int, int], blob_px: int, smooth: bool,
@@ -157,10 +161,10 @@ def _bleed(layers: RenderLayers, rng: np.random.Generator, p: RenderParams) -> n
 
 def _punch_holes(valid: np.ndarray, rng: np.random.Generator, fraction: float, blob_px: int) -> None:
     """Clear square blobs of ``blob_px`` pixels in ``valid`` (in place), each cell of the blob
-    grid (as :func:`_blob_cells`) a hole with probability ``fraction`` (16-bit resolution)."""
+    grid (:func:`_blob_grid`) a hole with probability ``fraction`` (16-bit resolution)."""
     H, W = valid.shape
     b = max(int(blob_px), 1)
-    cells = _random_bytes(rng, (H // b + 2, W // b + 2), np.uint16)
+    cells = _random_bytes(rng, _blob_grid((H, W), b), np.uint16)
     r, c = np.nonzero(cells < int(round(fraction * 65536.0)))
     inside = (r * b < H) & (c * b < W)
     r, c = r[inside], c[inside]
