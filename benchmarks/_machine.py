@@ -5,15 +5,28 @@ import platform
 from pathlib import Path
 
 
-def cpu_name() -> str:
-    """The CPU's model name from /proc/cpuinfo, else what platform knows."""
+def cpu_name(cpuinfo: str | None = None) -> str:
+    """The CPU's model name from /proc/cpuinfo (or the text ``cpuinfo``), with its x86 family,
+    model and stepping when listed: a virtual machine's bare name ("AMD EPYC") covers CPU
+    generations of very different speed, so numbers from two machines of the same name are
+    comparable only when these match. Else what platform knows."""
+    fields: dict[str, str] = {}
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        text = Path("/proc/cpuinfo").read_text() if cpuinfo is None else cpuinfo
     except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown CPU"
+        text = ""
+    for line in text.splitlines():
+        if not line.strip():
+            break  # the first processor's block is enough
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip().lower(), value.strip())
+    name = fields.get("model name")
+    if not name:
+        return platform.processor() or platform.machine() or "unknown CPU"
+    ids = [(label, fields.get(key)) for label, key in
+           (("family", "cpu family"), ("model", "model"), ("stepping", "stepping"))]
+    ids = [f"{label} {value}" for label, value in ids if value]
+    return f"{name} ({', '.join(ids)})" if ids else name
 
 
 def machine_line() -> str:
