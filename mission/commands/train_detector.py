@@ -42,6 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"decay of the weights' moving average that is validated and shipped (default {d.ema_decay}; 0: none)")
     p.add_argument("--box-iou-weight", type=float, default=d.box_iou_weight, metavar="W",
                    help=f"weight of a GIoU box loss beside the L1 one (default {d.box_iou_weight}: none)")
+    p.add_argument("--box-head", type=int, default=d.box_head, metavar="C",
+                   help="channels of a 3 x 3 head conv of the offsets and sizes' own "
+                        f"(default {d.box_head}: they share the heatmap's head, as the shipped model does)")
     p.add_argument("--bn-batches", type=int, default=d.bn_batches, help="precise-BN batches after training")
     p.add_argument("--ship", action="store_true",
                    help="copy the ONNX and summary into perception/models/ (the packaged model)")
@@ -65,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         raise PerceptionInputError(f"expected 0 <= decay < 1, got {args.ema_decay}", field="--ema-decay")
     if not 0.0 <= args.box_iou_weight <= 100.0:
         raise PerceptionInputError(f"expected 0..100, got {args.box_iou_weight}", field="--box-iou-weight")
+    if not 0 <= args.box_head <= 256:
+        raise PerceptionInputError(f"expected 0..256 channels, got {args.box_head}", field="--box-head")
     for name in ("epochs", "samples_per_epoch", "batch"):
         if getattr(args, name) < 1:
             raise PerceptionInputError(f"expected >= 1, got {getattr(args, name)}", field="--" + name.replace("_", "-"))
@@ -74,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
                       threads=args.threads, real_limit=args.real_limit, val_limit=args.val_limit,
                       progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every),
                       bn_batches=max(0, args.bn_batches), ema_decay=args.ema_decay,
-                      box_iou_weight=args.box_iou_weight)
+                      box_iou_weight=args.box_iou_weight, box_head=args.box_head)
     if not (Path(cfg.train_data) / "images").is_dir():
         raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
     if args.export_from:

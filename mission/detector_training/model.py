@@ -4,8 +4,10 @@ Wang and Kraehenbuehl 2019), sized for a CPU.
 Backbone: plain 3 x 3 conv + BatchNorm + ReLU stages at strides 2, 4, 8, 16, 32 (16 to 96
 channels); a feature-pyramid-style top-down path (1 x 1 lateral convs, nearest 2x upsampling,
 sums; Lin et al. 2017) back to stride 4; a 3 x 3 head conv and a 1 x 1 output of 10 channels
-(heatmap logit, 5 colour logits, 2 offsets, 2 log sizes). ``ExportModel`` adds the sigmoid /
-softmax so the ONNX output is what perception.detectors.learned.decode reads.
+(heatmap logit, 5 colour logits, 2 offsets, 2 log sizes). With ``box_head`` > 0 the offsets
+and sizes get a 3 x 3 conv of their own (``box_head`` channels), as CenterNet gives each
+output its own head; the shipped model shares one (``box_head`` 0). ``ExportModel`` adds the
+sigmoid / softmax so the ONNX output is what perception.detectors.learned.decode reads.
 """
 from __future__ import annotations
 
@@ -24,8 +26,9 @@ def conv_bn(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 class ConeNet(nn.Module):
     """Raw outputs (N, 10, H/4, W/4) for inputs (N, 3, H, W), H and W multiples of 32."""
 
-    def __init__(self, width: int = 16):
+    def __init__(self, width: int = 16, box_head: int = 0):
         super().__init__()
+        self.width, self.box_head = int(width), int(box_head)
         c1, c2, c3, c4, c5 = width, int(1.5 * width), int(2.5 * width), 4 * width, 6 * width
         self.stage1 = nn.Sequential(conv_bn(3, c1, 2), conv_bn(c1, c2, 2), conv_bn(c2, c2))     # /4
         self.stage2 = nn.Sequential(conv_bn(c2, c3, 2), conv_bn(c3, c3))                        # /8
@@ -35,7 +38,10 @@ class ConeNet(nn.Module):
         self.lat4, self.lat3 = nn.Conv2d(c5, f, 1), nn.Conv2d(c4, f, 1)
         self.lat2, self.lat1 = nn.Conv2d(c3, f, 1), nn.Conv2d(c2, f, 1)
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
-        self.head = nn.Sequential(conv_bn(f, f), nn.Conv2d(f, OUT_CHANNELS, 1))
+        shared = OUT_CHANNELS - 4 if box_head else OUT_CHANNELS
+        self.head = nn.Sequential(conv_bn(f, f), nn.Conv2d(f, shared, 1))
+        if box_head:
+            self.box = nn.Sequential(conv_bn(f, box_head), nn.Conv2d(box_head, 4, 1))
         with torch.no_grad():
             self.head[-1].bias.zero_()
             self.head[-1].bias[0] = -math.log((1 - 0.05) / 0.05)    # heatmap prior 0.05
@@ -48,7 +54,19 @@ class ConeNet(nn.Module):
         p = self.up(self.lat4(d)) + self.lat3(c)
         p = self.up(p) + self.lat2(b)
         p = self.up(p) + self.lat1(a)
+        if self.box_head:
+            return torch.cat([self.head(p), self.box(p)], dim=1)
         return self.head(p)
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> "ConeNet":
+        """The network a ``state_dict`` was saved from (its width and box head read from the
+        weights' shapes), with those weights loaded (strict: a mismatched file raises)."""
+        width = int(state["stage1.0.0.weight"].shape[0])
+        box = state.get("box.0.0.weight")
+        net = cls(width, 0 if box is None else int(box.shape[0]))
+        net.load_state_dict(state)
+        return net
 
 
 class ExportModel(nn.Module):

@@ -18,12 +18,13 @@ from perception.errors import PerceptionInputError
 
 
 class TorchDetector:
-    """``detect(bgr) -> list[Detection]`` through torch; ``weights``: a ConeNet state_dict file."""
+    """``detect(bgr) -> list[Detection]`` through torch; ``weights``: a ConeNet state_dict file
+    (the network's width and box head are read from it)."""
 
     name = "torch"
 
     def __init__(self, weights: str | Path, conf: float = 0.3, iou: float = 0.5, max_side: int = 1024,
-                 width: int = 16, threads: Optional[int] = None):
+                 threads: Optional[int] = None):
         try:
             import torch
         except ImportError:
@@ -35,8 +36,7 @@ class TorchDetector:
             raise PerceptionInputError("weights file not found", file=str(path), field="detector")
         try:
             state = torch.load(str(path), map_location="cpu", weights_only=True)
-            net = ConeNet(width)
-            net.load_state_dict(state)
+            net = ConeNet.from_state_dict(state)
         except Exception as err:  # noqa: BLE001 - any unreadable or mismatched file: one line
             msg = (str(err).strip().splitlines() or ["unreadable"])[0]
             raise PerceptionInputError(f"cannot load cone model weights ({msg[:160]})", file=str(path),

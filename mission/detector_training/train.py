@@ -66,6 +66,7 @@ class TrainConfig:
     bn_batches: int = 64         # precise-BN batches after the last epoch (0: none)
     ema_decay: float = 0.999     # exponential moving average of the weights, validated and shipped (0: none)
     box_iou_weight: float = 0.0  # weight of a GIoU box loss at the centre cells (TTFNet; 0: L1 only)
+    box_head: int = 0            # channels of a separate 3 x 3 head conv for offsets and sizes (0: shared head)
 
 
 class Progress:
@@ -372,7 +373,7 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
         f"{len(synth)} synthetic frames ({sum(len(i.boxes) for i in synth)} boxes); validation: "
         + ", ".join(f"{k} {len(v)}" for k, v in sets.items()))
 
-    model = ConeNet(cfg.width)
+    model = ConeNet(cfg.width, cfg.box_head)
     n_params = sum(p.numel() for p in model.parameters())
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=1e-4)
     steps_per_epoch = max(1, cfg.samples_per_epoch // cfg.batch)
@@ -420,7 +421,7 @@ def train(cfg: TrainConfig, log: Callable[[str], None] = print) -> dict:
             (out / "metrics.json").write_text(json.dumps(history, indent=1))
             _curve_png(history, out / "training_curve.png")
 
-    return finish(cfg, shipped, real, synth, sets, history, t_start, log)
+    return finish(cfg, model, real, synth, sets, history, t_start, log)
 
 
 def finish(cfg: TrainConfig, model, real, synth, sets, history: List[dict], t_start: float,
@@ -471,15 +472,14 @@ def finish_from(cfg: TrainConfig, weights: str, log: Callable[[str], None] = pri
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(max(1, int(cfg.threads)))
     cv2.setNumThreads(1)
-    model = ConeNet(cfg.width)
-    model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
+    model = ConeNet.from_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
     real = D.load_yolo_folder(Path(cfg.train_data), hue_shift=tuple(cfg.real_hue_shift), scale=(0.12, 1.1),
                               limit=cfg.real_limit, recolour=cfg.real_recolour)
     synth = _synth_items(cfg) if cfg.synth_frames > 0 else []
     sets = validation_sets(cfg)
     path = Path(cfg.out) / "metrics.json"
     history = [h for h in json.loads(path.read_text()) if h.get("stage") != "precise-bn"] if path.is_file() else []
-    return finish(cfg, shipped, real, synth, sets, history, t_start, log)
+    return finish(cfg, model, real, synth, sets, history, t_start, log)
 
 
 __all__ = ["TrainConfig", "train", "finish", "finish_from", "precise_bn", "export_onnx", "onnx_agreement", "evaluate", "validation_sets",

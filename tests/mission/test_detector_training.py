@@ -78,6 +78,45 @@ def test_a_negative_box_loss_weight_exits_2_naming_the_flag(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "--box-iou-weight" in err
 
 
+def test_a_box_head_of_its_own_trains_exports_and_loads_by_its_weights(tmp_path, capsys):
+    from mission.detector_training.model import ConeNet
+    data = yolo_folder(tmp_path / "data", n=2)
+    out = tmp_path / "run"
+    assert main(tiny_args(data, out) + ["--box-head", "8"]) == 0
+    state = torch.load(out / "cone_detector.pt", weights_only=True)
+    assert state["box.0.0.weight"].shape[0] == 8 and state["head.1.weight"].shape[0] == 6
+    net = ConeNet.from_state_dict(state)                     # width and box head read from the weights
+    assert (net.width, net.box_head) == (16, 8)
+    assert tuple(net(torch.zeros(1, 3, 64, 96)).shape) == (1, 10, 16, 24)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["onnx_agreement"]["max_abs_output"] < 1e-3
+    bgr = make_frame(7, kind="oakd").bgr
+    a, b = TorchDetector(out / "cone_detector.pt").detect(bgr), LearnedDetector(out / "cone_detector.onnx").detect(bgr)
+    assert [d.colour for d in a] == [d.colour for d in b]
+    # the shipped weights load as the shared-head network
+    shipped = ConeNet.from_state_dict(torch.load(SHIPPED_PT, weights_only=True))
+    assert (shipped.width, shipped.box_head) == (16, 0)
+
+
+def test_finish_from_a_runs_last_epoch_weights_exports_again(tmp_path, capsys):
+    data = yolo_folder(tmp_path / "data", n=2)
+    out = tmp_path / "run"
+    assert main(tiny_args(data, out)) == 0
+    weights = tmp_path / "last.pt"
+    weights.write_bytes((out / "cone_detector.pt").read_bytes())
+    (out / "cone_detector.onnx").unlink()
+    assert main(tiny_args(data, out) + ["--finish-from", str(weights)]) == 0
+    assert LearnedDetector(out / "cone_detector.onnx").detect(make_frame(7, kind="oakd").bgr) is not None
+    history = json.loads((out / "metrics.json").read_text())
+    assert [h.get("stage") for h in history].count("precise-bn") == 1   # the old final stage replaced
+
+
+def test_a_bad_box_head_exits_2_naming_the_flag(tmp_path, capsys):
+    assert main(["train-detector", "--out", str(tmp_path / "o"), "--box-head", "-2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--box-head" in err
+
+
 def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model():
     """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal."""
     torch_det, cv_det = TorchDetector(SHIPPED_PT), LearnedDetector()
