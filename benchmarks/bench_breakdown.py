@@ -107,12 +107,15 @@ def _wrap_behaviours(timers: Timers) -> None:
                         timers.wrap(c, meth, f"node:{c.__name__}")
 
 
-def import_time() -> float:
-    """Seconds to import what ``cone-mission sim`` imports (filterpy's Kalman filter included), in a fresh process."""
+def import_time() -> tuple[float, float]:
+    """Seconds to import what ``cone-mission sim`` imports in a fresh process, and of that the
+    share of filterpy's Kalman filter (which imports ``scipy.stats``), imported last."""
     code = ("import time; t = time.perf_counter(); import mission.cli, mission.commands.sim, mission.sim.run, "
-            "mission.runfolder, mission.drawing, cv2, filterpy.kalman; print(time.perf_counter() - t)")
+            "mission.runfolder, mission.drawing, cv2; k = time.perf_counter(); import filterpy.kalman; "
+            "e = time.perf_counter(); print(e - t, e - k)")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    return float(out.stdout.strip())
+    total, kalman = (float(v) for v in out.stdout.split())
+    return total, kalman
 
 
 def main(argv=None) -> int:
@@ -121,7 +124,7 @@ def main(argv=None) -> int:
     ap.add_argument("--top", type=int, default=10, help="behaviours listed")
     args = ap.parse_args(argv)
     print(f"machine: {machine_line()}")
-    imports = import_time()
+    imports, kalman = import_time()
     import filterpy.kalman  # noqa: F401  (the first gate track's one-time import, kept out of the loop)
 
     from mission.scenario import default_scenario
@@ -141,7 +144,8 @@ def main(argv=None) -> int:
     sim = summary["sim_time_s"]
     print(f"default mission, seed {args.seed}: {summary['reason']} after {sim:.1f} s sim, {summary['ticks']} ticks; "
           f"run_scenario {whole:.2f} s CPU ({sim / whole:.1f}x real time), of which the loop {loop:.2f} s")
-    print(f"imports of `cone-mission sim` in a fresh process: {imports:.2f} s wall (not in the figures below)")
+    print(f"imports of `cone-mission sim` in a fresh process: {imports:.2f} s wall (not in the figures below), "
+          f"of which filterpy.kalman (it imports scipy.stats; the first gate track needs it) {kalman:.2f} s")
     children = collections.defaultdict(list)
     for label, parent, *_ in PARTS:
         children[parent].append(label)
