@@ -117,6 +117,21 @@ def test_a_bad_box_head_exits_2_naming_the_flag(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "--box-head" in err
 
 
+@pytest.mark.parametrize("value", ["-0.1", "1.5"])
+def test_a_real_fraction_outside_0_1_exits_2_naming_the_flag(tmp_path, capsys, value):
+    assert main(["train-detector", "--out", str(tmp_path / "o"), "--real-fraction", value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--real-fraction" in err
+
+
+def test_the_real_fraction_flag_reaches_the_training_config(tmp_path, capsys):
+    data = yolo_folder(tmp_path / "data", n=2)
+    out = tmp_path / "run"
+    assert main(tiny_args(data, out) + ["--real-fraction", "0.75"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["real_fraction"] == 0.75
+
+
 def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model():
     """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal."""
     torch_det, cv_det = TorchDetector(SHIPPED_PT), LearnedDetector()
