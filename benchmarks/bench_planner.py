@@ -2,8 +2,8 @@
 
 Prints the machine, then medians of interleaved runs (so both sides see the same machine
 load). The requirement checked here: ``plan_path`` on the DIEM seed route (-19.5, 0.0) ->
-(11.8, -9.81) with inflation takes at most 1.5x the time of ``pyastar2d.astar_path`` on the
-same weights. Skips a section with a message when ../shared or pyastar2d is absent.
+(11.8, -9.81) with inflation takes at most 1.0x the time of ``pyastar2d.astar_path`` on the
+same weights (issue 14), and says whether its string pulling ran compiled (planning/_prune.c). Skips a section with a message when ../shared or pyastar2d is absent.
 
     python benchmarks/bench_planner.py [--repeats 21] [--readme README.md]
 """
@@ -105,6 +105,15 @@ def diem(repeats: int) -> None:
         print(f"  plan_path auto, fresh costmap (weights)    {ms(t_cold)}")
         cold = statistics.median(t_cold) / statistics.median(t_ref)
         post = (statistics.median(t_plan) - statistics.median(t_raw)) / statistics.median(t_raw)
+        cell_path = plan_path(cm, SEED_START, SEED_GOAL, smooth=False).points
+        t_np = [timed(lambda: planner.prune_path(cm, cell_path, compiled=False))[0] for _ in range(repeats)]
+        if planner.prune_compiled_available():
+            t_c = [timed(lambda: planner.prune_path(cm, cell_path, compiled=True))[0] for _ in range(repeats)]
+            print(f"  string pulling (prune_path, {len(cell_path)} points): compiled {ms(t_c)}, "
+                  f"numpy {ms(t_np)}; plan_path used the compiled one")
+        else:
+            print(f"  string pulling (prune_path, {len(cell_path)} points): numpy {ms(t_np)}; planning._prune "
+                  "was not built (an editable install builds it in the source tree: pip install -e .)")
         print(f"  RATIO plan_path / pyastar2d = {r:.2f}, cold {cold:.2f}; median of {repeats} interleaved runs")
         print(f"  smoothing (plan_path - plan_path smooth=False) = {100 * post:.0f} % of the search")
         print(f"  targets (issue 14): ratio <= 1.0: {'met' if r <= 1.0 else 'NOT met'}; cold <= 1.3: "
