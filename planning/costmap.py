@@ -186,7 +186,6 @@ COST_FACTOR = 0.8
 
 WEIGHT_LUT = np.full(256, np.inf, dtype=np.float32)
 WEIGHT_LUT[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
-_WEIGHT_LUT_ROW = WEIGHT_LUT.reshape(1, 256)  # the table as cv2.LUT takes it
 WEIGHT_LUT64 = WEIGHT_LUT.astype(np.float64)
 WEIGHT_LUT64[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
 ESCAPE_WEIGHT = float(1.0 + INSCRIBED * (COST_FACTOR / NEUTRAL_COST))
@@ -198,9 +197,7 @@ def weights_from_cost(cost: np.ndarray) -> np.ndarray:
     float32 is what pyastar2d takes; exact costs use the float64 table.
     """
     c = np.asarray(cost, dtype=np.uint8)
-    if c.ndim == 2 and c.size:
-        return cv2.LUT(c, _WEIGHT_LUT_ROW)  # the same values, ~2.5x faster than numpy's take
-    return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)
+    return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)  # take: ~3x faster than c-indexing
 
 
 def cached_weights(costmap: Costmap) -> np.ndarray:
