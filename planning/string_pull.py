@@ -2,7 +2,7 @@
 
 Greedy: from each kept point, the farthest later point whose straight segment is as safe as the
 stretch of path it replaces (an exact test of the cells the segment passes through). The same
-search runs compiled (``planning/_prune.c``, built at install where a C compiler is; about 40x
+search runs compiled (``planning/_prune.c``, built at install where a C compiler is; many times
 faster) or in numpy (the reference, always there); both keep the same points (tested). Frames:
 map frame, metres; cell coordinates inside.
 """
@@ -94,7 +94,7 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
     it -- would license a shortcut as costly anywhere along it, e.g. grazing a corner).
     Endpoints are kept. Returns an (M, 2) array, map frame.
 
-    ``compiled``: the same search in C (``planning._prune``; the same points, some 40x faster);
+    ``compiled``: the same search in C (``planning._prune``; the same points, much faster);
     None (default) uses it where it was built, True requires it (RuntimeError without), False
     runs the numpy version below. Points that are not finite, or more than 1e12 cells off the
     grid, are a ValueError.
