@@ -67,6 +67,7 @@ except Exception:  # pragma: no cover - depends on the environment
 
 _PYASTAR_RAW: Optional[bool] = None
 
+
 def pyastar2d_available() -> bool:
     """Whether the optional ``pyastar2d`` package can be used."""
     return _pyastar2d is not None
