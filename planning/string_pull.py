@@ -111,9 +111,13 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
     own = costmap.costs_at_world(pts[:, 0], pts[:, 1]).astype(np.int64)
     if compiled and _prune_c is None:
         raise RuntimeError("planning._prune was not built (a C compiler and Python's headers at install)")
-    if _prune_c is not None if compiled is None else compiled:
-        return pts[_compiled_keep(cost, cpts, own, max_cost)]
-    last = len(pts) - 1
+    use_c = _prune_c is not None if compiled is None else compiled
+    return pts[(_compiled_keep if use_c else _numpy_keep)(cost, cpts, own, max_cost)]
+
+
+def _numpy_keep(cost: np.ndarray, cpts: np.ndarray, own: np.ndarray, max_cost: Optional[int]) -> list:
+    """Indices prune_path keeps, by the numpy version (the reference; cell coordinates ``cpts``)."""
+    last = len(cpts) - 1
     skip = max_cost is None
     keep = [0]
     i = 0
@@ -155,7 +159,7 @@ def prune_path(costmap: Costmap, points: np.ndarray, max_cost: Optional[int] = N
                     lo = int(probe[badp[0] - 1])
         keep.append(lo)
         i = lo
-    return pts[keep]
+    return keep
 
 
 def _compiled_keep(cost: np.ndarray, cpts: np.ndarray, own: np.ndarray, max_cost: Optional[int]) -> list:
