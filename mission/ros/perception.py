@@ -2,9 +2,9 @@
 
 Owns: the subscriptions to ``oakd/rgb/preview/image_raw`` and ``oakd/stereo/image_raw``
 (sensor_msgs/Image) and ``oakd/rgb/preview/camera_info`` (relative: the robot's namespace);
-what arrived on them (:meth:`RosPerception.camera_problem`, for the start-up check); their pairing (message_filters'
-ApproximateTimeSynchronizer where installed, else :class:`ApproxTimePairer` with the same
-slop/queue semantics; the seed's slop 0.5 s, queue 10); the perception library's pipeline
+what arrived on them (:meth:`RosPerception.camera_problem`, for the start-up check); their
+pairing (:class:`ApproxTimePairer`: each image with its nearest partner in time, within the
+seed's slop 0.5 s, queue 10); the perception library's pipeline
 (:class:`perception.manager.PerceptionManager`: detector, colour, gates, drop-when-busy);
 the camera -> map transform by TF at the image's stamp (the RGB camera's x-forward frame,
 ``camera_frame``, not an optical frame); the gate observations handed to the adapter
@@ -18,6 +18,7 @@ callback group (its timer), so the mission tick never waits for the detector.
 """
 from __future__ import annotations
 
+import bisect
 import collections
 import dataclasses
 import logging
@@ -36,11 +37,6 @@ from mission.ros.messages import seconds
 from perception.camera import CameraModel
 from perception.detectors import DEFAULT_DETECTOR
 from perception.observation import ConeObservation, GateObservation
-
-try:
-    import message_filters  # type: ignore
-except ImportError:
-    message_filters = None
 
 log = logging.getLogger("cone_mission.perception")
 
@@ -66,41 +62,69 @@ def stamp_seconds(header) -> float:
 
 
 class ApproxTimePairer:
-    """Pairs two streams by time stamp where message_filters is absent.
+    """Pairs the RGB and depth streams by time stamp, each message with its nearest partner.
 
-    Same semantics as message_filters' ApproximateTimeSynchronizer for two topics: each stream
-    keeps its last ``queue_size`` messages; a new message is paired with the other stream's
-    message nearest in time if within ``slop`` seconds, then both and everything older in both
-    queues are dropped, and ``callback(first, second)`` is called.
+    Each stream keeps its last ``queue_size`` messages, in stamp order. A pair is handed to
+    ``callback(first, second)`` only once it is final: the two messages are each other's nearest
+    in time, and no message still to come can be nearer (a stream's stamps only grow, so a
+    stream has to show a message at or after its partner's stamp, or an equal stamp, before
+    the pair is taken). Two messages further apart than ``slop`` seconds are not paired: a
+    message with no partner within the slop is dropped. Paired messages and everything older
+    in both queues are dropped.
+
+    Why not message_filters' ApproximateTimeSynchronizer (Python): it pairs as soon as the
+    other stream holds any message within the slop, so an RGB image that arrives before its
+    depth image (the 1280 x 720 depth is the larger message) is paired with the previous
+    depth image, up to the slop (the seed's 0.5 s) older. The robot turned in between, the
+    depth at the cone's pixels is the wall behind it, and a phantom cone appears about a
+    metre beyond the real one (seen over ROS at 10 fps: RGB-depth gaps of 70 ms mean, 500 ms
+    max, and phantom single-cone waypoints; with this pairer the gap is the cameras' own).
+    The price is latency: a pair may wait for the next message of a stream (one frame).
     """
 
     def __init__(self, slop: float, queue_size: int, callback: Callable[[Any, Any], None]):
-        self.slop, self.queue_size, self.callback = float(slop), int(queue_size), callback
-        self._queues: Tuple[Deque, Deque] = (collections.deque(), collections.deque())
+        self.slop, self.queue_size, self.callback = float(slop), max(1, int(queue_size)), callback
+        self._queues: Tuple[List, List] = ([], [])
         self._lock = threading.Lock()
         self.pairs = 0
 
     def add(self, index: int, msg: Any, stamp: float) -> None:
-        """Offer a message of stream ``index`` (0 or 1) with its stamp (s)."""
+        """Offer a message of stream ``index`` (0 or 1) with its stamp (s); the pairs it makes
+        final are handed to the callback, oldest first."""
         with self._lock:
-            mine, other = self._queues[index], self._queues[1 - index]
-            mine.append((stamp, msg))
-            while len(mine) > self.queue_size:
-                mine.popleft()
-            best = None
-            for j, (t, m) in enumerate(other):
-                if abs(t - stamp) <= self.slop and (best is None or abs(t - stamp) < abs(other[best][0] - stamp)):
-                    best = j
-            if best is None:
-                return
-            t_other, m_other = other[best]
-            for _ in range(best + 1):
-                other.popleft()
-            while mine and mine[0][0] <= stamp:
-                mine.popleft()
-            self.pairs += 1
-        pair = (msg, m_other) if index == 0 else (m_other, msg)
-        self.callback(*pair)
+            mine = self._queues[index]
+            stamps = [t for t, _ in mine]
+            mine.insert(bisect.bisect_right(stamps, stamp), (float(stamp), msg))
+            del mine[:max(0, len(mine) - self.queue_size)]
+            ready = self._take_final_pairs()
+        for first, second in ready:
+            self.callback(first, second)
+
+    def _take_final_pairs(self) -> List[Tuple[Any, Any]]:
+        """Pop every pair that is final now (under the lock); (stream 0, stream 1) messages."""
+        out = []
+        q = self._queues
+        while q[0] and q[1]:
+            x = 0 if q[0][0][0] <= q[1][0][0] else 1      # the stream with the older head
+            xs, ys = q[x], q[1 - x]
+            tx, ty = xs[0][0], ys[0][0]                     # tx <= ty
+            if tx == ty or (len(xs) > 1 and xs[1][0] > ty):
+                nearer_next = len(xs) > 1 and xs[1][0] - ty < ty - tx
+                if nearer_next:
+                    xs.pop(0)                               # the next one is the head's partner
+                    continue
+                mx, my = xs.pop(0), ys.pop(0)
+                if ty - tx > self.slop:
+                    continue                                # too far apart: both dropped
+                self.pairs += 1
+                out.append((mx[1], my[1]) if x == 0 else (my[1], mx[1]))
+            elif len(xs) > 1:
+                xs.pop(0)                                   # xs[1] is nearer to ys' head: drop the older
+            elif ty - tx > self.slop:
+                xs.pop(0)                                   # nothing within the slop can come for it
+            else:
+                break                                       # the next message of xs may be nearer
+        return out
 
 
 def image_to_array(msg: Image) -> np.ndarray:
@@ -189,22 +213,13 @@ class RosPerception:
         self.rgb_depth_delay: List[float] = []
         self.sizes: Dict[str, Optional[Tuple[int, int]]] = {"rgb": None, "depth": None, "info": None}
         self.pairs = 0
-        if message_filters is not None:
-            rgb = message_filters.Subscriber(node, Image, p["perception.rgb_topic"], qos_profile=qos.SENSOR)
-            depth = message_filters.Subscriber(node, Image, p["perception.depth_topic"], qos_profile=qos.SENSOR)
-            rgb.registerCallback(lambda m: self._saw("rgb", m))
-            depth.registerCallback(lambda m: self._saw("depth", m))
-            self._sync = message_filters.ApproximateTimeSynchronizer(
-                [rgb, depth], int(p["perception.sync_queue"]), float(p["perception.sync_slop_s"]))
-            self._sync.registerCallback(self._on_pair)
-        else:
-            self._sync = ApproxTimePairer(p["perception.sync_slop_s"], p["perception.sync_queue"], self._on_pair)
-            node.create_subscription(Image, p["perception.rgb_topic"],
-                                     lambda m: self._sync.add(0, self._saw("rgb", m), stamp_seconds(m.header)),
-                                     qos.SENSOR, callback_group=robot.io_group)
-            node.create_subscription(Image, p["perception.depth_topic"],
-                                     lambda m: self._sync.add(1, self._saw("depth", m), stamp_seconds(m.header)),
-                                     qos.SENSOR, callback_group=robot.io_group)
+        self._sync = ApproxTimePairer(p["perception.sync_slop_s"], p["perception.sync_queue"], self._on_pair)
+        node.create_subscription(Image, p["perception.rgb_topic"],
+                                 lambda m: self._sync.add(0, self._saw("rgb", m), stamp_seconds(m.header)),
+                                 qos.SENSOR, callback_group=robot.io_group)
+        node.create_subscription(Image, p["perception.depth_topic"],
+                                 lambda m: self._sync.add(1, self._saw("depth", m), stamp_seconds(m.header)),
+                                 qos.SENSOR, callback_group=robot.io_group)
         node.create_subscription(CameraInfo, p["perception.camera_info_topic"], self._on_info,
                                  qos.SENSOR, callback_group=robot.io_group)
         self._markers = node.create_publisher(MarkerArray, "cone_mission/gates", qos.STATE) \

@@ -25,19 +25,78 @@ from tests.ros.fakes import FakeNav2  # noqa: E402
 from tests.ros.support import SpunContext, wait_until  # noqa: E402
 
 
-def test_pairer_pairs_nearest_within_slop_and_drops_older():
+def _pairer(slop=0.5, queue=10):
     pairs = []
-    p = ApproxTimePairer(0.5, 10, lambda a, b: pairs.append((a, b)))
+    return ApproxTimePairer(slop, queue, lambda a, b: pairs.append((a, b))), pairs
+
+
+def test_rgb_before_its_depth_waits_for_it_not_the_previous_depth():
+    # the greedy synchronizer paired rgb1 with depth0 (0.1 s older) the moment rgb1 came
+    p, pairs = _pairer()
+    p.add(1, "depth0", 0.9)          # its RGB image was lost
     p.add(0, "rgb1", 1.0)
-    p.add(0, "rgb2", 2.0)
-    p.add(1, "depth_far", 3.0)      # 1.0 s from rgb2: beyond the slop, no pair
-    assert pairs == []
-    p.add(1, "depth2", 2.2)         # nearest rgb within 0.5 s: rgb2; rgb1 (older) dropped
+    assert pairs == []               # depth1 may still come
+    p.add(1, "depth1", 1.0)
+    assert pairs == [("rgb1", "depth1")]
+    p.add(0, "rgb2", 1.1)
+    p.add(1, "depth2", 1.1)
+    assert pairs[-1] == ("rgb2", "depth2") and p.pairs == 2
+
+
+def test_jittered_stamps_pair_each_with_its_nearest():
+    p, pairs = _pairer()
+    p.add(0, "rgb1", 1.000)
+    p.add(0, "rgb2", 1.100)
+    p.add(1, "depth1", 1.004)        # late: after rgb2, yet rgb1 is its partner
+    assert pairs == [("rgb1", "depth1")]
+    p.add(1, "depth2", 1.103)
+    assert len(pairs) == 1           # an RGB image nearer 1.103 than rgb2 may still come
+    p.add(0, "rgb3", 1.200)
+    assert pairs == [("rgb1", "depth1"), ("rgb2", "depth2")]
+
+
+def test_a_pair_waits_one_frame_when_a_nearer_partner_may_come():
+    p, pairs = _pairer()
+    p.add(0, "rgb1", 1.0)
+    p.add(1, "depth1", 1.08)
+    assert pairs == []               # an RGB image nearer 1.08 may follow
+    p.add(0, "rgb2", 1.1)            # it did: rgb1 is left without a partner
+    assert pairs == []               # and a depth image nearer 1.1 than 1.08 may follow
+    p.add(1, "depth2", 1.18)         # it did not
+    assert pairs == [("rgb2", "depth1")]
+
+
+def test_a_lost_image_leaves_its_partner_unpaired():
+    p, pairs = _pairer()
+    p.add(0, "rgb1", 1.0)
+    p.add(0, "rgb2", 1.1)
+    p.add(1, "depth2", 1.1)          # depth1 was lost
     assert pairs == [("rgb2", "depth2")]
-    p.add(0, "rgb3", 3.1)           # pairs with the waiting depth_far (0.1 s)
-    assert pairs[-1] == ("rgb3", "depth_far")
-    p.add(1, "depth_late", 1.05)    # rgb1 was dropped: nothing to pair with
-    assert len(pairs) == 2
+    assert p._queues == ([], [])
+
+
+def test_nothing_pairs_beyond_the_slop():
+    p, pairs = _pairer(slop=0.5)
+    p.add(0, "rgb1", 1.0)
+    p.add(1, "depth_far", 2.0)       # 1.0 s away: rgb1 can never be paired
+    assert pairs == [] and [t for t, _ in p._queues[0]] == []
+    p.add(0, "rgb2", 2.0)
+    assert pairs == [("rgb2", "depth_far")]
+    p, pairs = _pairer(slop=0.05)
+    p.add(0, "rgb1", 1.0)
+    p.add(0, "rgb2", 1.2)
+    p.add(1, "depth1", 1.1)          # nearest rgb1 / rgb2 are 0.1 s away: no pair, both dropped
+    p.add(1, "depth2", 1.3)
+    assert pairs == []
+
+
+def test_stamps_out_of_order_within_a_stream_are_sorted():
+    p, pairs = _pairer()
+    p.add(0, "rgb2", 2.0)
+    p.add(0, "rgb1", 1.0)
+    p.add(1, "depth1", 1.0)
+    p.add(1, "depth2", 2.0)
+    assert pairs == [("rgb1", "depth1"), ("rgb2", "depth2")]
 
 
 def test_pairer_queue_is_bounded():
@@ -45,6 +104,7 @@ def test_pairer_queue_is_bounded():
     for i in range(10):
         p.add(0, i, float(i))
     assert len(p._queues[0]) == 3
+    assert [t for t, _ in p._queues[0]] == [7.0, 8.0, 9.0]
 
 
 def test_image_round_trip_and_bad_encoding():

@@ -75,7 +75,8 @@ def test_default_mission_over_ros(tmp_path):
                 proc.wait(timeout=10)
         sim_log.close()
         robot_log.close()
-    assert summary["reason"] == "goal_reached", (summary, (tmp_path / "sim.err").read_text()[-2000:])
+    assert summary["reason"] == "goal_reached", (summary, (tmp_path / "sim.err").read_text()[-2000:],
+                                                 decisions(tmp_path / "robot" / "events.jsonl"))
     assert robot.returncode == 0, (tmp_path / "robot.err").read_text()[-3000:]
     outcome = json.loads(robot_out.strip().splitlines()[-1])
     assert outcome["success"] and outcome["reason"] == "goal_reached"
@@ -93,6 +94,20 @@ def test_default_mission_over_ros(tmp_path):
     before = log.split("the world is there")[0]
     assert "AMCL's pose (amcl_pose)" in before  # no pose before the mission's initial pose
     assert "initial pose sent 0x" not in log
+
+
+def decisions(events: Path, last: int = 40) -> str:
+    """The mission's last decisions (targets, goals, failures), one line each: what a failed
+    run's message needs to say why it took so long."""
+    keep = ("target_selected", "goal_requested", "waypoint_reached", "waypoint_attempt_failed",
+            "waypoint_failed", "final_goal_attempt_failed", "final_goal_failed", "relocalized",
+            "kidnap_detected", "mission_end")
+    try:
+        rows = [json.loads(line) for line in events.read_text().splitlines() if line.strip()]
+    except (OSError, ValueError) as err:
+        return f"no events ({err})"
+    lines = [" ".join(f"{k}={v}" for k, v in e.items() if k != "pose") for e in rows if e.get("type") in keep]
+    return "\n".join(lines[-last:])
 
 
 def scenario_kidnaps(scenario) -> int:
