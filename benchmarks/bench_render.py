@@ -5,7 +5,9 @@ whole frame's median / 90th percentile / max over poses along the default missio
 (cones and obstacles of the default mission when it is available, else the same cones
 written here), wall time (time.perf_counter) and CPU time of this process (time.process_time:
 all its threads, steadier than wall on a shared machine), with OpenCV's default threads and
-on one thread (a rendered mission runs OpenCV on one thread). Targets: the whole frame at
+on one thread (a rendered mission runs OpenCV on one thread). The whole frame runs the RGB
+sensor on its own thread beside the depth sensor (render_rgbd); the stages are timed one
+after the other in this thread. Targets: the whole frame at
 most 5 ms (issue 14; the median wall time), RGB (geometry + RGB sensor) well under 15 ms.
 
     python benchmarks/bench_render.py [--frames 200] [--repeats 3] [--readme README.md]

@@ -41,6 +41,9 @@ wall's depth).
 from __future__ import annotations
 
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple, Optional, Sequence, Tuple
 
 import cv2
@@ -51,7 +54,7 @@ from mission.sim.render_geometry import (cast_obstacles, parse_obstacles, cast_w
 from mission.sim.render_params import (BAND, BOX, CEILING, CONE_COLOURS, CONE_MATERIAL0, CYLINDER,
                                        DEFAULT_RENDER_PARAMS, FLOOR, WALL, Alloc, RenderLayers, RenderParams,
                                        fresh, thread_scratch)
-from mission.sim.render_sensor import sensor_depth, sensor_rgb
+from mission.sim.render_sensor import rgb_noise_bytes, sensor_depth, sensor_rgb, sensor_rgb_from_noise
 from planning.geometry import Pose2D
 
 _TEX_RNG_SEED = 20261213    # the floor's fixed texture (part of the scene, not sensor noise)
@@ -339,9 +342,39 @@ def render_rgbd(grid, cones: Sequence, obstacles: Sequence, camera_pose: Pose2D,
     """
     p = params or DEFAULT_RENDER_PARAMS
     layers = _render(grid, cones, obstacles, camera_pose, camera, p, _LAYERS)   # reused from frame to frame
-    bgr = sensor_rgb(layers, rng, p)
+    noise = rgb_noise_bytes(layers.shade.shape, rng, p)     # drawn first, as sensor_rgb would
+    worker = _rgb_worker()
+    if worker is None:
+        return sensor_rgb_from_noise(layers, noise, p), sensor_depth(layers, camera, rng, p)
+    rgb_job = worker.submit(sensor_rgb_from_noise, layers, noise, p)   # beside the depth sensor
     depth = sensor_depth(layers, camera, rng, p)
-    return bgr, depth
+    return rgb_job.result(), depth
+
+
+# The RGB sensor runs on a thread of its own beside the depth sensor (numpy and OpenCV release
+# the GIL in their loops): the same images (it draws its random bytes before the depth sensor
+# draws, in the same order as one thread would), less wall time per frame on two or more cores.
+# One worker per process (made anew in a forked child); none on a single core.
+_WORKER: dict = {}
+_WORKER_LOCK = threading.Lock()
+
+
+def _rgb_worker() -> Optional[ThreadPoolExecutor]:
+    with _WORKER_LOCK:
+        if "pool" not in _WORKER:
+            _WORKER["pool"] = (ThreadPoolExecutor(1, thread_name_prefix="render-rgb")
+                               if (os.cpu_count() or 1) > 1 else None)
+        return _WORKER["pool"]
+
+
+def _forget_worker() -> None:
+    _WORKER.clear()       # the child of a fork has no worker thread: make one when needed
+    global _WORKER_LOCK
+    _WORKER_LOCK = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_worker)
 
 
 __all__ = ["RenderParams", "RenderLayers", "render_rgbd", "render_layers", "sensor_rgb", "sensor_depth",

@@ -98,6 +98,15 @@ def _material_luts(params: RenderParams) -> Tuple[np.ndarray, np.ndarray, np.nda
     return luts[0], luts[1], luts[2]
 
 
+def rgb_noise_bytes(shape: Tuple[int, int], rng: np.random.Generator,
+                    params: RenderParams = DEFAULT_RENDER_PARAMS):
+    """The RGB sensor's random numbers for an image of ``shape``: one uniform byte per pixel
+    (None without noise). :func:`sensor_rgb` draws them first and draws nothing else, so
+    drawing them here and passing them to :func:`sensor_rgb_from_noise` leaves ``rng`` in
+    the same state and gives the same image."""
+    return _random_bytes(rng, shape) if params.rgb_noise > 0 else None
+
+
 def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
                params: RenderParams = DEFAULT_RENDER_PARAMS) -> np.ndarray:
     """BGR uint8 image from the layers: material colour x shade x exposure, wash, noise.
@@ -107,6 +116,13 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
     channel: ``round(colour x luminance)`` saturated to 0..255 (OpenCV's multiply), then
     ``+ round(255 wash)``.
     """
+    return sensor_rgb_from_noise(layers, rgb_noise_bytes(layers.shade.shape, rng, params), params)
+
+
+def sensor_rgb_from_noise(layers: RenderLayers, noise_bytes,
+                          params: RenderParams = DEFAULT_RENDER_PARAMS) -> np.ndarray:
+    """:func:`sensor_rgb` with its random bytes given (:func:`rgb_noise_bytes`); uses no
+    generator, so it may run beside the depth sensor in another thread."""
     p = params
     new = thread_scratch()
     shape = layers.shade.shape
@@ -114,9 +130,9 @@ def sensor_rgb(layers: RenderLayers, rng: np.random.Generator,
     lum = layers.shade
     if gain != 1.0:                                             # (x 1 is exact: skipped)
         lum = np.multiply(lum, gain, out=new("rgb.lum", shape, np.float32))
-    if p.rgb_noise > 0:
+    if noise_bytes is not None:
         # uniform noise of the given sigma at a surface of grey level 160
-        noise = cv2.LUT(_random_bytes(rng, shape), _uniform_noise_lut(float(p.rgb_noise)),
+        noise = cv2.LUT(noise_bytes, _uniform_noise_lut(float(p.rgb_noise)),
                         dst=new("rgb.noise", shape, np.float32))
         lum = np.add(lum, noise, out=noise)
     m = layers.material
@@ -263,16 +279,6 @@ def sensor_depth(layers: RenderLayers, camera, rng: np.random.Generator,
         mm16 = new("depth.mm16", (H, W), np.uint16)
         np.copyto(mm16, mm, casting="unsafe")
     mm16 *= valid
-    # to the depth image's size, nearest pixel centre: columns with OpenCV, then whole rows
-    dw, dh = int(camera.depth_width), int(camera.depth_height)
-    wide = cv2.resize(mm16, (dw, H), dst=new("depth.wide", (H, dw), np.uint16),
+    # to the depth image's size, nearest pixel centre (a new array)
+    return cv2.resize(mm16, (int(camera.depth_width), int(camera.depth_height)),
                       interpolation=cv2.INTER_NEAREST_EXACT)
-    return np.take(wide, _nearest_rows(H, dh), axis=0)
-
-
-@functools.lru_cache(maxsize=16)
-def _nearest_rows(h: int, dh: int) -> np.ndarray:
-    """The source row of each of ``dh`` rows in OpenCV's exact-nearest resize from ``h`` rows."""
-    rows = cv2.resize(np.arange(h, dtype=np.int32).reshape(h, 1), (1, dh),
-                      interpolation=cv2.INTER_NEAREST_EXACT)
-    return rows.reshape(dh).astype(np.intp)

@@ -93,6 +93,54 @@ def test_same_seed_same_images_other_seed_other_noise():
     assert np.array_equal(d[0], e[0]) and np.array_equal(d[1], e[1])
 
 
+def _frames(rng, n=6):
+    grid = load_map(default_map_path())
+    cones = [Cone(11.0, 13.5, "red"), Cone(11.0, 12.5, "yellow")]
+    return [render_rgbd(grid, cones, [("circle", (13.0, 13.0, 0.2))], Pose2D(7.0 + 0.5 * i, 13.0, 0.1 * i),
+                        CAM, rng) for i in range(n)]
+
+
+def test_rgb_beside_depth_on_a_thread_gives_the_images_of_one_thread(monkeypatch):
+    import mission.sim.render as render
+    from mission.sim.render_sensor import sensor_depth, sensor_rgb
+
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    threaded = _frames(rng_a)
+    assert render._rgb_worker() is not None            # the worker ran (two or more cores here)
+    monkeypatch.setattr(render, "_rgb_worker", lambda: None)
+    serial = _frames(rng_b)
+    for (ba, da), (bb, db) in zip(threaded, serial):
+        assert np.array_equal(ba, bb) and np.array_equal(da, db)
+    assert rng_a.bit_generator.random_raw() == rng_b.bit_generator.random_raw()   # same draws
+    # and both equal the sensors called one after the other (RGB first)
+    grid = load_map(default_map_path())
+    cones = [Cone(11.0, 13.5, "red"), Cone(11.0, 12.5, "yellow")]
+    layers = render_layers(grid, cones, [], Pose2D(8.0, 13.0, 0.0), CAM)
+    rng_c, rng_d = np.random.default_rng(9), np.random.default_rng(9)
+    bgr = sensor_rgb(layers, rng_c)
+    depth = sensor_depth(layers, CAM, rng_c)
+    b2, d2 = render_rgbd(grid, cones, [], Pose2D(8.0, 13.0, 0.0), CAM, rng_d)
+    assert np.array_equal(bgr, b2) and np.array_equal(depth, d2)
+
+
+def test_a_forked_child_renders_with_a_worker_of_its_own():
+    import multiprocessing as mp
+
+    import mission.sim.render as render
+    if "fork" not in mp.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    render._rgb_worker()                                 # the parent's worker exists before the fork
+    parent = _frames(np.random.default_rng(3), n=2)
+    with mp.get_context("fork").Pool(1) as pool:
+        child = pool.apply_async(_child_frames).get(timeout=60)   # a stale worker would hang here
+    for (ba, da), (bb, db) in zip(parent, child):
+        assert np.array_equal(ba, bb) and np.array_equal(da, db)
+
+
+def _child_frames():
+    return _frames(np.random.default_rng(3), n=2)
+
+
 # --- geometry against the pinhole model --------------------------------------------------------
 
 @pytest.mark.parametrize("X,Y,yaw", [(2.0, 0.0, 0.0), (1.2, 0.25, 0.0), (3.5, -0.4, 0.7), (5.0, 0.3, -2.5)])
