@@ -77,9 +77,10 @@ class ApproxTimePairer:
     depth image (the 1280 x 720 depth is the larger message) is paired with the previous
     depth image, up to the slop (the seed's 0.5 s) older. The robot turned in between, the
     depth at the cone's pixels is the wall behind it, and a phantom cone appears about a
-    metre beyond the real one (seen over ROS at 10 fps: RGB-depth gaps of 70 ms mean, 500 ms
-    max, and phantom single-cone waypoints; with this pairer the gap is the cameras' own).
-    The price is latency: a pair may wait for the next message of a stream (one frame).
+    metre beyond the real one. Seen over ROS (`cone-mission sim-ros`, 10 fps, equal stamps
+    on both images): RGB-depth gaps of 70 ms mean and phantom single-cone waypoints; with this
+    pairer 15 ms mean (what is left comes from lost images) and none in three runs. The price
+    is latency: a pair may wait for the next message of a stream (one frame).
     """
 
     def __init__(self, slop: float, queue_size: int, callback: Callable[[Any, Any], None]):
@@ -111,7 +112,7 @@ class ApproxTimePairer:
             if tx == ty or (len(xs) > 1 and xs[1][0] > ty):
                 nearer_next = len(xs) > 1 and xs[1][0] - ty < ty - tx
                 if nearer_next:
-                    xs.pop(0)                               # the next one is the head's partner
+                    xs.pop(0)                               # ys' head is nearer xs[1]: none for xs' head
                     continue
                 mx, my = xs.pop(0), ys.pop(0)
                 if ty - tx > self.slop:
