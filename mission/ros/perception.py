@@ -3,8 +3,8 @@
 Owns: the subscriptions to ``oakd/rgb/preview/image_raw`` and ``oakd/stereo/image_raw``
 (sensor_msgs/Image) and ``oakd/rgb/preview/camera_info`` (relative: the robot's namespace);
 what arrived on them (:meth:`RosPerception.camera_problem`, for the start-up check); their
-pairing (:class:`ApproxTimePairer`: each image with its nearest partner in time, within the
-seed's slop 0.5 s, queue 10); the perception library's pipeline
+pairing (:class:`ApproxTimePairer`: each image with its nearest partner in time, within a
+slop of 0.05 s, not the seed's 0.5 s; the seed's queue 10); the perception library's pipeline
 (:class:`perception.manager.PerceptionManager`: detector, colour, gates, drop-when-busy);
 the camera -> map transform by TF at the image's stamp (the RGB camera's x-forward frame,
 ``camera_frame``, not an optical frame); the gate observations handed to the adapter
@@ -46,7 +46,7 @@ DEFAULT_PERCEPTION_PARAMETERS: Dict[str, Any] = {
     "perception.depth_topic": "oakd/stereo/image_raw",
     "perception.camera_info_topic": "oakd/rgb/preview/camera_info",
     "perception.camera_frame": "oakd_rgb_camera_frame",   # x forward, y left, z up (not optical)
-    "perception.sync_slop_s": 0.5,                         # seed
+    "perception.sync_slop_s": 0.05,                        # s; the seed's 0.5 (see ApproxTimePairer)
     "perception.sync_queue": 10,                           # seed
     "perception.detector": DEFAULT_DETECTOR,               # color | learned | onnx:MODEL.onnx
     "perception.colour_mode": "auto",
@@ -77,10 +77,21 @@ class ApproxTimePairer:
     depth image (the 1280 x 720 depth is the larger message) is paired with the previous
     depth image, up to the slop (the seed's 0.5 s) older. The robot turned in between, the
     depth at the cone's pixels is the wall behind it, and a phantom cone appears about a
-    metre beyond the real one. Seen over ROS (`cone-mission sim-ros`, 10 fps, equal stamps
-    on both images): RGB-depth gaps of 70 ms mean and phantom single-cone waypoints; with this
-    pairer 15 ms mean (what is left comes from lost images) and none in three runs. The price
-    is latency: a pair may wait for the next message of a stream (one frame).
+    metre beyond the real one. Seen over ROS (``cone-mission sim-ros`` at twice real time, 10
+    fps, equal stamps on both images): RGB-depth gaps of 70 ms mean, 500 ms max, and phantom
+    single-cone waypoints that cost a run a minute of failed navigation. With this pairer and
+    the 0.5 s slop: 15-23 ms mean, still up to 500 ms where images were lost (best effort; the
+    mission node received about 40 % of the RGB and 30 % of the 1.8 MB depth images on two
+    busy cores), and such a phantom in one run of six. With the 0.05 s slop: no pair apart,
+    no failed waypoint in three runs.
+
+    Hence the slop: 0.05 s by default, not the seed's 0.5 s. The seed chose 0.5 s because the
+    robot moves slowly; but it turns at up to 0.5 rad/s, and the depth of a cone 3 m away is
+    the median of a ROI a few pixels wide (perception.waypoint.roi_depth), so an image of
+    another moment puts the wall behind on the cone. With the OAK-D's streams synchronised
+    (ros/params/oakd.yaml: ``i_enable_sync``) an RGB image and its depth image carry the same
+    stamp, and two images a frame apart (0.1 s at 10 fps) are not a pair. The price of the
+    pairer is latency: a pair may wait for the next message of a stream (one frame).
     """
 
     def __init__(self, slop: float, queue_size: int, callback: Callable[[Any, Any], None]):
@@ -213,6 +224,7 @@ class RosPerception:
         self.bad_frames = 0
         self.rgb_depth_delay: List[float] = []
         self.sizes: Dict[str, Optional[Tuple[int, int]]] = {"rgb": None, "depth": None, "info": None}
+        self.received: Dict[str, int] = {"rgb": 0, "depth": 0, "info": 0}
         self.pairs = 0
         self._sync = ApproxTimePairer(p["perception.sync_slop_s"], p["perception.sync_queue"], self._on_pair)
         node.create_subscription(Image, p["perception.rgb_topic"],
@@ -236,6 +248,7 @@ class RosPerception:
     # -- input -------------------------------------------------------------------------------
     def _saw(self, stream: str, msg):
         self.sizes[stream] = (int(msg.width), int(msg.height))
+        self.received[stream] += 1
         return msg
 
     def topics(self) -> Tuple[str, str, str]:
@@ -367,4 +380,7 @@ class RosPerception:
         d = self.rgb_depth_delay
         pair = (f"RGB vs depth delay mean {1e3 * float(np.mean(d)):.2f} ms (min {1e3 * min(d):.2f}, "
                 f"max {1e3 * max(d):.2f})" if d else "no RGB/depth pairs yet")
-        self.node.get_logger().info(f"perception: {pair}; no TF {self.no_tf}; {self.manager.summary()}")
+        got = self.received
+        self.node.get_logger().info(f"perception: images in: RGB {got['rgb']}, depth {got['depth']}, "
+                                    f"paired {self._sync.pairs}; {pair}; no TF {self.no_tf}; "
+                                    f"{self.manager.summary()}")

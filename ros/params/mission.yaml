@@ -49,7 +49,7 @@
       depth_topic: "oakd/stereo/image_raw"
       camera_info_topic: "oakd/rgb/preview/camera_info"
       camera_frame: "oakd_rgb_camera_frame"  # x forward, y left, z up (not optical)
-      sync_slop_s: 0.5  # seed
+      sync_slop_s: 0.05  # s; the seed's 0.5 pairs images of different moments (README, Perception)
       sync_queue: 10  # seed
       detector: "learned"  # learned (the shipped model, OpenCV DNN) | color | onnx:MODEL.onnx
       colour_mode: "auto"

@@ -3,6 +3,7 @@ decoding, and rendered OAK-D frames -> gate observations in the map frame throug
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -88,6 +89,24 @@ def test_nothing_pairs_beyond_the_slop():
     p.add(1, "depth1", 1.1)          # nearest rgb1 / rgb2 are 0.1 s away: no pair, both dropped
     p.add(1, "depth2", 1.3)
     assert pairs == []
+
+
+def test_the_default_slop_pairs_equal_stamps_not_images_a_frame_apart():
+    import yaml
+
+    from mission.ros.perception import DEFAULT_PERCEPTION_PARAMETERS
+    slop = DEFAULT_PERCEPTION_PARAMETERS["perception.sync_slop_s"]
+    root = Path(__file__).resolve().parents[2]
+    shipped = yaml.safe_load((root / "ros/params/mission.yaml").read_text())
+    assert shipped["/**/cone_mission"]["ros__parameters"]["perception"]["sync_slop_s"] == slop
+    p, pairs = _pairer(slop=slop)
+    p.add(0, "rgb1", 1.0)
+    p.add(1, "depth1", 1.0)
+    p.add(0, "rgb2", 1.1)            # depth2 was lost
+    p.add(1, "depth3", 1.2)          # rgb3 was lost: rgb2 and depth3 are a frame (0.1 s) apart
+    p.add(0, "rgb4", 1.3)
+    p.add(1, "depth4", 1.3)
+    assert pairs == [("rgb1", "depth1"), ("rgb4", "depth4")]
 
 
 def test_stamps_out_of_order_within_a_stream_are_sorted():
