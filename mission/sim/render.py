@@ -200,9 +200,42 @@ def _texture_floor(shade: np.ndarray, floor: Tuple[int, np.ndarray], s_floor: np
     np.copyto(shade[f0:], t, where=is_floor)
 
 
+_FAN_MARGIN = 1e-3   # rad: obstacles this far outside the columns' fan are still cast
+
+
+def _obstacles_in_fan(boxes: np.ndarray, circles: np.ndarray, rays: _Rays) -> Tuple[np.ndarray, np.ndarray]:
+    """The boxes and circles whose bounding circle reaches into the fan of the column rays
+    (in front of the camera, within the outer columns' bearings plus ``_FAN_MARGIN``), or
+    holds the camera: the others meet no column ray, so leaving them out of the cast changes
+    no pixel (view-frustum culling)."""
+    if not (boxes.shape[0] or circles.shape[0]):
+        return boxes, circles
+    lo, hi = math.atan(float(rays.ycol.min())), math.atan(float(rays.ycol.max()))
+
+    def keep(cx: float, cy: float, radius: float) -> bool:
+        rx, ry = cx - rays.ox, cy - rays.oy
+        X = rays.cyaw * rx + rays.syaw * ry
+        Y = -rays.syaw * rx + rays.cyaw * ry
+        dist = math.hypot(X, Y)
+        if dist <= radius * (1.0 + 1e-9) + 1e-9:
+            return True
+        half = math.asin(min(radius / dist, 1.0)) + _FAN_MARGIN
+        bearing = math.atan2(Y, X)
+        return bearing + half >= lo and bearing - half <= hi
+
+    # a few obstacles: plain floats cost less than numpy's per-call overhead
+    if boxes.shape[0]:
+        boxes = boxes[[keep(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * math.hypot(x1 - x0, y1 - y0))
+                       for x0, y0, x1, y1 in boxes.tolist()]]
+    if circles.shape[0]:
+        circles = circles[[keep(x, y, r) for x, y, r in circles.tolist()]]
+    return boxes, circles
+
+
 def _draw_obstacles(boxes: np.ndarray, circles: np.ndarray, sw: np.ndarray, rays: _Rays, depth: np.ndarray,
                     material: np.ndarray, shade: np.ndarray, p: RenderParams, new: Alloc) -> None:
     """Boxes and cylinders, the nearest per column in front of the wall, into the layers in place."""
+    boxes, circles = _obstacles_in_fan(boxes, circles, rays)
     if not (boxes.shape[0] or circles.shape[0]):
         return
     h, Z = rays.h, rays.Z

@@ -323,6 +323,33 @@ def test_obstacle_pixels_only_in_the_columns_that_see_an_obstacle():
     assert cols.size == cols[-1] - cols[0] + 1 < 200
 
 
+def test_obstacles_outside_the_fan_are_culled_without_changing_a_pixel(monkeypatch):
+    """Culling the obstacles no column ray meets (behind, beside the field of view) only skips
+    work: every layer equals the cast of all of them, for obstacles all round the camera, at
+    the fan's edges and with the camera inside one."""
+    import mission.sim.render as render
+    rng = np.random.default_rng(11)
+    grid = empty_grid(w_m=30.0, h_m=30.0, origin=(-15.0, -15.0))
+    pose = Pose2D(0.0, 0.0, 0.4)
+    edge = math.atan(float(render._pixel_rays(CAM)[0].max()))      # the outer columns' bearing
+    obstacles = [("box", (-0.5, -0.5, 0.5, 0.5))]                     # holds the camera
+    for bearing in list(np.linspace(-math.pi, math.pi, 24, endpoint=False)) + [edge + 0.1, -edge - 0.1]:
+        dist, r = float(rng.uniform(1.0, 8.0)), float(rng.uniform(0.1, 0.6))
+        x, y = dist * math.cos(pose.yaw + bearing), dist * math.sin(pose.yaw + bearing)
+        obstacles.append(("circle", (x, y, r)) if rng.random() < 0.5 else ("box", (x - r, y - r, x + r, y + r)))
+    for k in range(len(obstacles)):
+        scene = obstacles[k:k + 1] if k else obstacles[1:]
+        culled = render_layers(grid, [], scene, pose, CAM, CLEAN)
+        with monkeypatch.context() as m:
+            m.setattr(render, "_obstacles_in_fan", lambda boxes, circles, rays: (boxes, circles))
+            every = render_layers(grid, [], scene, pose, CAM, CLEAN)
+        for name in ("depth_m", "material", "shade"):
+            assert np.array_equal(getattr(culled, name), getattr(every, name)), (k, name)
+    boxes, circles = render.parse_obstacles(obstacles)
+    kept = render._obstacles_in_fan(boxes, circles, render._camera_rays(pose, CAM))
+    assert 0 < kept[0].shape[0] + kept[1].shape[0] < len(obstacles), "some culled, some kept"
+
+
 def test_nearer_cone_hides_the_one_behind():
     pose = Pose2D(0.0, 0.0, 0.0)
     near, far = world_cone(pose, 1.5, 0.0, "blue"), world_cone(pose, 2.5, 0.0, "red")
