@@ -1,7 +1,8 @@
-"""The one part of the build pyproject.toml cannot declare stably: the planner's string pulling,
-compiled (planning/_prune.c, no numpy headers). It is optional: where it cannot be built (no C
-compiler or Python's headers) the install goes on and planning/string_pull.py runs the same
-search in numpy, which keeps the same points, only slower."""
+"""The one part of the build pyproject.toml cannot declare stably: two hot loops, compiled (no
+numpy headers): the planner's string pulling (planning/_prune.c) and the camera coverage's cells
+in view (behaviours/_coverage.c). Both are optional: where they cannot be built (no C compiler or
+Python's headers) the install goes on and planning/string_pull.py and behaviours/coverage.py run
+the same computations in numpy, with the same results, only slower."""
 import sys
 
 from setuptools import Extension, setup
@@ -9,4 +10,7 @@ from setuptools import Extension, setup
 # no floating-point contraction: a fused multiply-add would round unlike numpy's separate steps
 FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off"]
 
-setup(ext_modules=[Extension("planning._prune", ["planning/_prune.c"], optional=True, extra_compile_args=FLAGS)])
+setup(ext_modules=[
+    Extension("planning._prune", ["planning/_prune.c"], optional=True, extra_compile_args=FLAGS),
+    Extension("behaviours._coverage", ["behaviours/_coverage.c"], optional=True, extra_compile_args=FLAGS),
+])

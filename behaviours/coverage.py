@@ -18,7 +18,17 @@ from typing import Optional
 import numpy as np
 
 from planning.geometry import Point2D, Pose2D, wrap_angle
-from planning.passages import wall_distances
+from planning.passages import _occupied_table, wall_distances
+
+try:  # the cells in view compiled (behaviours/_coverage.c); optional, built where a C compiler is
+    from behaviours import _coverage as _coverage_c
+except ImportError:  # pragma: no cover - depends on the install
+    _coverage_c = None
+
+
+def coverage_compiled_available() -> bool:
+    """Whether the compiled cells in view (``behaviours._coverage``, built at install) are there."""
+    return _coverage_c is not None
 
 
 @dataclass(frozen=True)
@@ -153,11 +163,75 @@ class CameraCoverage:
                 parts.append(order[:int(np.searchsorted(sorted_bearing, hi - 2.0 * math.pi, side="right"))])
         return np.sort(np.concatenate(parts))
 
-    def in_view(self, pose: Pose2D, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    def in_view(self, pose: Pose2D, camera: Camera, *, compiled: Optional[bool] = None
+                ) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) of the cells in the camera's view from ``pose``: inside the field of
         view, within range and in line of sight (each cell judged on the ray nearest its
-        bearing). Cells are pre-selected on their bearing from the robot's cell (a cell's
-        width of slack), then judged exactly from the pose."""
+        bearing), in the order of :meth:`_disk`. Cells are pre-selected on their bearing from
+        the robot's cell (a cell's width of slack), then judged exactly from the pose.
+
+        ``compiled``: the same tests in C (``behaviours._coverage``; the same cells, several
+        times faster); None (default) uses it where it was built, True requires it
+        (RuntimeError without), False runs the numpy version."""
+        return self._view(pose, camera, compiled, ordered=True)
+
+    def _view(self, pose: Pose2D, camera: Camera, compiled: Optional[bool], ordered: bool
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`in_view`; ``ordered`` false: the same cells in any order (for counting)."""
+        if compiled and _coverage_c is None:
+            raise RuntimeError("behaviours._coverage was not built (a C compiler and Python's headers at install)")
+        use_c = _coverage_c is not None if compiled is None else compiled
+        if use_c and math.isfinite(pose.x + pose.y + pose.yaw):
+            return self._in_view_compiled(pose, camera, ordered)
+        return self._in_view_numpy(pose, camera)
+
+    def _in_view_compiled(self, pose: Pose2D, camera: Camera, ordered: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`in_view` by ``behaviours._coverage`` (the arrays of :meth:`_compiled_inputs`);
+        ``ordered`` false: the same cells in the C version's order (for counting)."""
+        r = self.resolution
+        h, w = self.shape
+        (dy, dx, bearing, d, slack), (near, order, sorted_bearing, start, ring_slack), (table, mh, mw), t = \
+            self._compiled_inputs(camera)
+        ry = int(math.floor((pose.y - self.origin[1]) / r))
+        rx = int(math.floor((pose.x - self.origin[0]) / r))
+        step = 0.5 * float(self.grid.resolution)
+        out = self._compiled_out
+        n = _coverage_c.in_view(
+            float(pose.x), float(pose.y), float(pose.yaw), ry, rx, h, w, self.origin[0], self.origin[1], r,
+            float(camera.half_fov), float(camera.range_m), float(camera.cone_radius), float(camera.min_range_m),
+            dy, dx, bearing, d, slack, dy.size, near, near.size, order, sorted_bearing, start, ring_slack,
+            ring_slack.size, camera.ray_offsets, camera.rays, t, t.size, step,
+            table, mh, mw, float(self.grid.origin[0]), float(self.grid.origin[1]), float(self.grid.resolution), out)
+        c = np.sort(out[:n]) if ordered else out[:n]
+        return dy[c] + ry, dx[c] + rx
+
+    def _compiled_inputs(self, camera: Camera) -> tuple:
+        """The C version's inputs for ``camera``, C-contiguous and made once per range: the disk
+        (:meth:`_disk`), its bearing index flattened (near cells; per ring the cell order and
+        sorted bearings laid end to end, the rings' starts and largest slacks), the map's
+        padded occupancy table and the ray's samples (as :func:`planning.passages.wall_distances`
+        takes them)."""
+        key = (camera.range_m, id(self.grid))
+        cache = getattr(self, "_compiled_cache", None)
+        if cache is None or cache[0] != key:
+            disk = tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in
+                         zip(self._disk(camera.range_m), (np.int64, np.int64, float, float, float)))
+            near, rings = self._disk_index(camera.range_m)
+            order = np.concatenate([o for o, _, _ in rings] or [np.zeros(0, np.int64)]).astype(np.int64)
+            sorted_bearing = np.concatenate([b for _, b, _ in rings] or [np.zeros(0)]).astype(float)
+            start = np.cumsum([0] + [o.size for o, _, _ in rings]).astype(np.int64)
+            ring_slack = np.array([s for _, _, s in rings], dtype=float)
+            table, mh, mw = _occupied_table(self.grid)
+            step = 0.5 * float(self.grid.resolution)
+            t = np.arange(step, camera.range_m + step, step)
+            cache = (key, (disk, (np.ascontiguousarray(near, dtype=np.int64), order, sorted_bearing, start,
+                                  ring_slack), (np.ascontiguousarray(table).view(np.uint8), mh, mw), t))
+            self._compiled_cache = cache
+            self._compiled_out = np.empty(disk[0].size, np.int64)
+        return cache[1]
+
+    def _in_view_numpy(self, pose: Pose2D, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`in_view` in numpy (the reference)."""
         r = self.resolution
         h, w = self.shape
         dy, dx, bearing, d, slack = self._disk(camera.range_m)
@@ -187,11 +261,16 @@ class CameraCoverage:
         again, without casting, when neither pose nor camera changed)."""
         key = (pose.x, pose.y, pose.yaw, camera)
         if key != self._last:
-            self._last_cells = self.in_view(pose, camera)
+            self._last_cells = self._view(pose, camera, None, ordered=False)
             self._last = key
         iy, ix = self._last_cells
-        counts = self._counts[iy, ix]
-        self._counts[iy, ix] = np.minimum(counts.astype(np.int64) + 1, 255).astype(np.uint8)
+        flat = iy * self.shape[1]
+        flat += ix
+        counts = self._counts.reshape(-1)
+        seen = counts[flat]
+        np.minimum(seen, 254, out=seen)     # + 1, saturating at 255
+        seen += 1
+        counts[flat] = seen
         self.marks += 1
 
 

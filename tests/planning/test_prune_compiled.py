@@ -4,16 +4,8 @@ default and explicit cost limits; it refuses bad buffers with an error; points t
 cells are a ValueError in either version, and prune_path runs the numpy one where the module is
 missing.
 
-``pip install .`` builds the module into site-packages, while tests run from the repository import
-the source tree, which holds it only after ``pip install -e .``; the module is found in either.
-Under CI (``CI`` set) the install must have built it."""
+The module is found where the install put it (tests/compiled.py); under CI it must be there."""
 from __future__ import annotations
-
-import importlib.util
-import os
-import sys
-from importlib.machinery import EXTENSION_SUFFIXES
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,28 +14,10 @@ from planning import string_pull
 from planning.costmap import build_costmap
 from planning.maps import default_map_path, load_map
 from planning.planner import plan_path, prune_path
+from tests.compiled import installed_extension, needs
 
-
-def _installed_module():
-    """planning._prune from the source tree (editable install) or wherever the install put it."""
-    if string_pull._prune_c is not None:
-        return string_pull._prune_c
-    for entry in sys.path:
-        for suffix in EXTENSION_SUFFIXES:
-            path = Path(entry or ".") / "planning" / ("_prune" + suffix)
-            if path.is_file():
-                spec = importlib.util.spec_from_file_location("planning._prune", path)
-                module = importlib.util.module_from_spec(spec)
-                spec.loader.exec_module(module)
-                return module
-    return None
-
-
-COMPILED = _installed_module()
-if COMPILED is None and os.environ.get("CI"):
-    raise AssertionError("CI: the install did not build planning._prune (needs a C compiler and Python's headers)")
-needs_compiled = pytest.mark.skipif(COMPILED is None, reason="planning._prune was not built by the install "
-                                    "(no C compiler or Python headers); the numpy version runs instead")
+COMPILED = installed_extension("planning", "_prune", string_pull._prune_c)
+needs_compiled = needs(COMPILED, "planning._prune")
 
 
 @pytest.fixture
