@@ -1,8 +1,9 @@
-"""The one part of the build pyproject.toml cannot declare stably: two hot loops, compiled (no
-numpy headers): the planner's string pulling (planning/_prune.c) and the camera coverage's cells
-in view (behaviours/_coverage.c). Both are optional: where they cannot be built (no C compiler or
-Python's headers) the install goes on and planning/string_pull.py and behaviours/coverage.py run
-the same computations in numpy, with the same results, only slower."""
+"""The one part of the build pyproject.toml cannot declare stably: three hot loops, compiled (no
+numpy headers): the planner's string pulling (planning/_prune.c), the camera coverage's cells in
+view (behaviours/_coverage.c) and the simulated lidar's cast through the walls
+(mission/sim/_raycast.c). All are optional: where they cannot be built (no C compiler or Python's
+headers) the install goes on and planning/string_pull.py, behaviours/coverage.py and
+mission/sim/world.py run the same computations in numpy, with the same results, only slower."""
 import sys
 
 from setuptools import Extension, setup
@@ -13,4 +14,5 @@ FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off"]
 setup(ext_modules=[
     Extension("planning._prune", ["planning/_prune.c"], optional=True, extra_compile_args=FLAGS),
     Extension("behaviours._coverage", ["behaviours/_coverage.c"], optional=True, extra_compile_args=FLAGS),
+    Extension("mission.sim._raycast", ["mission/sim/_raycast.c"], optional=True, extra_compile_args=FLAGS),
 ])

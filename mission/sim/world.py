@@ -23,6 +23,16 @@ from planning.rules import CONE_BASE_RADIUS_M, Cone
 
 _SQRT2 = math.sqrt(2.0)
 
+try:  # the lidar's cast through the walls compiled (mission/sim/_raycast.c); optional, built where a C compiler is
+    from mission.sim import _raycast as _raycast_c
+except ImportError:  # pragma: no cover - depends on the install
+    _raycast_c = None
+
+
+def raycast_compiled_available() -> bool:
+    """Whether the compiled wall cast (``mission.sim._raycast``, built at install) is there."""
+    return _raycast_c is not None
+
 
 def _seal_diagonals(occ: np.ndarray) -> np.ndarray:
     """Copy of ``occ`` in which diagonal-only contacts of occupied cells are closed."""
@@ -130,7 +140,7 @@ class StaticMap:
 
     # -- rays -----------------------------------------------------------------------------
     def cast(self, ox: float, oy: float, cos_a: np.ndarray, sin_a: np.ndarray, rmax: float,
-             trace_iter: int = 20, chunk: int = 96) -> np.ndarray:
+             trace_iter: int = 20, chunk: int = 96, *, compiled: bool | None = None) -> np.ndarray:
         """Distance (m) along each unit direction to the first occupied cell; inf if none
         within ``rmax`` (or the ray leaves the map). Accuracy about res/32.
 
@@ -140,8 +150,26 @@ class StaticMap:
         steps the few rays left (grazing walls) go on in blocks of ``chunk`` samples. Hits
         are refined by bisection. A ray that only clips a wall's convex corner over less than
         res/2 may miss that corner (about 1 % of the beams on a scanned map).
+
+        ``compiled``: the same march in C (``mission.sim._raycast``; the same ranges, several
+        times faster); None (default) uses it where it was built, True requires it
+        (RuntimeError without), False runs the numpy version below.
         """
+        if compiled and _raycast_c is None:
+            raise RuntimeError("mission.sim._raycast was not built (a C compiler and Python's headers at install)")
+        use_c = _raycast_c is not None if compiled is None else compiled
         n = cos_a.shape[0]
+        if use_c:
+            out = np.full(n, np.inf)
+            res = self.res
+            if not (self.x0 <= ox < self.x0 + self.width * res and self.y0 <= oy < self.y0 + self.height * res):
+                return out
+            P = self._pad
+            _raycast_c.cast(self._edt_flat, self._edt_flat.size, self.width + 2 * P, (ox - self.x0) / res + P,
+                            (oy - self.y0) / res + P, np.ascontiguousarray(cos_a, dtype=float),
+                            np.ascontiguousarray(sin_a, dtype=float), n, res, min(rmax, self._pad_m),
+                            _SQRT2 * res, 0.5 * res, int(trace_iter), int(chunk), out)
+            return out
         res = self.res
         h = 0.5 * res
         out = np.full(n, np.inf)
