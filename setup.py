@@ -1,9 +1,10 @@
-"""The one part of the build pyproject.toml cannot declare stably: three hot loops, compiled (no
+"""The one part of the build pyproject.toml cannot declare stably: four hot loops, compiled (no
 numpy headers): the planner's string pulling (planning/_prune.c), the camera coverage's cells in
-view (behaviours/_coverage.c) and the simulated lidar's cast through the walls
-(mission/sim/_raycast.c). All are optional: where they cannot be built (no C compiler or Python's
-headers) the install goes on and planning/string_pull.py, behaviours/coverage.py and
-mission/sim/world.py run the same computations in numpy, with the same results, only slower."""
+view (behaviours/_coverage.c), the simulated lidar's cast through the walls
+(mission/sim/_raycast.c) and the localization's ray march (localization/_cast.c). All are
+optional: where they cannot be built (no C compiler or Python's headers) the install goes on and
+the Python modules beside them (string_pull.py, coverage.py, world.py, raycast.py) run the same
+computations in numpy, with the same results, only slower."""
 import sys
 
 from setuptools import Extension, setup
@@ -15,4 +16,5 @@ setup(ext_modules=[
     Extension("planning._prune", ["planning/_prune.c"], optional=True, extra_compile_args=FLAGS),
     Extension("behaviours._coverage", ["behaviours/_coverage.c"], optional=True, extra_compile_args=FLAGS),
     Extension("mission.sim._raycast", ["mission/sim/_raycast.c"], optional=True, extra_compile_args=FLAGS),
+    Extension("localization._cast", ["localization/_cast.c"], optional=True, extra_compile_args=FLAGS),
 ])

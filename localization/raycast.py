@@ -20,11 +20,29 @@ from localization.scan import Scan
 from localization.se2 import compose
 from planning.geometry import Pose2D
 
+try:  # the march compiled (localization/_cast.c); optional, built where a C compiler is
+    from localization import _cast as _cast_c
+except ImportError:  # pragma: no cover - depends on the install
+    _cast_c = None
 
-def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_max) -> np.ndarray:
+
+def cast_compiled_available() -> bool:
+    """Whether the compiled march (``localization._cast``, built at install) is there."""
+    return _cast_c is not None
+
+
+def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_max, *,
+              compiled: Optional[bool] = None) -> np.ndarray:
     """Ranges (m) from ``origin`` (map frame) along ``origin.yaw + angles``; ``inf`` = no hit
     within ``range_max`` (m: one for all rays, or one per ray -- a ray stops marching there,
-    and what it hits before is the same as with a longer reach)."""
+    and what it hits before is the same as with a longer reach).
+
+    ``compiled``: the same march in C (``localization._cast``; the same ranges, several times
+    faster); None (default) uses it where it was built, True requires it (RuntimeError
+    without), False runs the numpy version below."""
+    if compiled and _cast_c is None:
+        raise RuntimeError("localization._cast was not built (a C compiler and Python's headers at install)")
+    use_c = _cast_c is not None if compiled is None else compiled
     angles = np.asarray(angles, dtype=float)
     dx, dy = np.cos(origin.yaw + angles), np.sin(origin.yaw + angles)
     n = angles.size
@@ -37,11 +55,18 @@ def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_ma
     if field.occupied_at(np.array([origin.x]), np.array([origin.y]))[0]:
         out[:] = 0.0
         return out
+    steps = int(4 * float(reach.max(initial=0.0)) / res) + 8
+    if use_c:
+        _cast_c.cast(field._dist_p, field._occ_p.view(np.uint8), field._inside_p.view(np.uint8), field._dist_p.size,
+                     field._wp, field.width, field.height, field.origin[0], field.origin[1], res, float(origin.x),
+                     float(origin.y), np.ascontiguousarray(dx), np.ascontiguousarray(dy),
+                     np.ascontiguousarray(reach, dtype=float), n, steps, min_step, margin, out)
+        return out
     # the running rays only, compacted as they stop: index, t, last step (the bisection
     # bracket), direction and reach -- each ray's arithmetic is the same as one by one
     active, t, last = np.arange(n), np.zeros(n), np.zeros(n)
     rdx, rdy, rreach = dx, dy, np.array(reach)
-    for _ in range(int(4 * float(reach.max(initial=0.0)) / res) + 8):
+    for _ in range(steps):
         xa = origin.x + t * rdx
         ya = origin.y + t * rdy
         dist, hit, inside = field.lookup(xa, ya)
