@@ -13,6 +13,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Optional
 
+import numpy as np
 import pytest
 
 
@@ -39,3 +40,17 @@ def needs(module: Optional[ModuleType], what: str):
     """A skip mark for tests of the compiled ``what`` where it was not built."""
     return pytest.mark.skipif(module is None, reason=f"{what} was not built by the install "
                               "(no C compiler or Python headers); the numpy version runs instead")
+
+
+def thin_walls_grid():
+    """An OccupancyGrid of 8 x 6 m at 0.05 m (origin (-2, -1)) to cast rays through: one-cell walls,
+    two diagonals of corner-touching cells, a pillar, open edges."""
+    from planning.maps import OccupancyGrid
+    occ = np.zeros((120, 160), dtype=bool)
+    occ[10, 10:150] = True
+    occ[10:110, 80] = True
+    for k in range(60):
+        occ[30 + k, 20 + k] = True
+        occ[30 + k, 140 - k] = True
+    occ[95:100, 30:34] = True
+    return OccupancyGrid.from_occupied(occ, 0.05, (-2.0, -1.0))

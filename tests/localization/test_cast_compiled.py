@@ -15,8 +15,8 @@ from localization import raycast
 from localization.field import DistanceField
 from localization.raycast import cast_rays
 from planning.geometry import Pose2D
-from planning.maps import OccupancyGrid, default_map_path, load_map
-from tests.compiled import installed_extension, needs
+from planning.maps import default_map_path, load_map
+from tests.compiled import installed_extension, needs, thin_walls_grid
 
 COMPILED = installed_extension("localization", "_cast", raycast._cast_c)
 needs_compiled = needs(COMPILED, "localization._cast")
@@ -29,15 +29,7 @@ def compiled(monkeypatch):
 
 
 def thin_walls() -> DistanceField:
-    """8 x 6 m at 0.05 m: one-cell walls, diagonals of corner-touching cells, a pillar, open edges."""
-    occ = np.zeros((120, 160), dtype=bool)
-    occ[10, 10:150] = True
-    occ[10:110, 80] = True
-    for k in range(60):
-        occ[30 + k, 20 + k] = True
-        occ[30 + k, 140 - k] = True
-    occ[95:100, 30:34] = True
-    return DistanceField(OccupancyGrid.from_occupied(occ, 0.05, (-2.0, -1.0)))
+    return DistanceField(thin_walls_grid())
 
 
 def compare(field: DistanceField, seed: int, casts: int) -> int:

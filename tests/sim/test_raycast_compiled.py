@@ -13,8 +13,8 @@ import pytest
 
 from mission.sim import world
 from mission.sim.world import StaticMap
-from planning.maps import OccupancyGrid, default_map_path, load_map
-from tests.compiled import installed_extension, needs
+from planning.maps import default_map_path, load_map
+from tests.compiled import installed_extension, needs, thin_walls_grid
 
 COMPILED = installed_extension("mission/sim", "_raycast", world._raycast_c)
 needs_compiled = needs(COMPILED, "mission.sim._raycast")
@@ -27,15 +27,7 @@ def compiled(monkeypatch):
 
 
 def thin_walls() -> StaticMap:
-    """8 x 6 m at 0.05 m: one-cell walls, a diagonal of corner-touching cells, a pillar, open edges."""
-    occ = np.zeros((120, 160), dtype=bool)
-    occ[10, 10:150] = True
-    occ[10:110, 80] = True
-    for k in range(60):
-        occ[30 + k, 20 + k] = True
-        occ[30 + k, 140 - k] = True
-    occ[95:100, 30:34] = True
-    return StaticMap(OccupancyGrid.from_occupied(occ, 0.05, (-2.0, -1.0)))
+    return StaticMap(thin_walls_grid())
 
 
 def compare(static: StaticMap, seed: int, casts: int, **kw) -> int:
