@@ -195,7 +195,7 @@ class CameraCoverage:
         ry = int(math.floor((pose.y - self.origin[1]) / r))
         rx = int(math.floor((pose.x - self.origin[0]) / r))
         step = 0.5 * float(self.grid.resolution)
-        out = self._compiled_out
+        out = np.empty(dy.size, np.int64)      # per call: the C loop runs without the GIL
         n = _coverage_c.in_view(
             float(pose.x), float(pose.y), float(pose.yaw), ry, rx, h, w, self.origin[0], self.origin[1], r,
             float(camera.half_fov), float(camera.range_m), float(camera.cone_radius), float(camera.min_range_m),
@@ -227,7 +227,6 @@ class CameraCoverage:
             cache = (key, (disk, (np.ascontiguousarray(near, dtype=np.int64), order, sorted_bearing, start,
                                   ring_slack), (np.ascontiguousarray(table).view(np.uint8), mh, mw), t))
             self._compiled_cache = cache
-            self._compiled_out = np.empty(disk[0].size, np.int64)
         return cache[1]
 
     def _in_view_numpy(self, pose: Pose2D, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
