@@ -24,7 +24,7 @@ def installed_extension(package: str, name: str, imported: Optional[ModuleType])
         return imported
     for entry in sys.path:
         for suffix in EXTENSION_SUFFIXES:
-            path = Path(entry or ".") / package / (name + suffix)
+            path = Path(entry or ".").joinpath(*package.split(".")) / (name + suffix)
             if path.is_file():
                 spec = importlib.util.spec_from_file_location(f"{package}.{name}", path)
                 module = importlib.util.module_from_spec(spec)
@@ -54,3 +54,13 @@ def thin_walls_grid():
         occ[30 + k, 140 - k] = True
     occ[95:100, 30:34] = True
     return OccupancyGrid.from_occupied(occ, 0.05, (-2.0, -1.0))
+
+
+def compiled_fixture(owner: ModuleType, attribute: str, module: Optional[ModuleType]):
+    """A pytest fixture that puts the built ``module`` in ``owner.attribute`` (where the source
+    tree's import found none) for the test, and returns it."""
+    @pytest.fixture
+    def compiled(monkeypatch):
+        monkeypatch.setattr(owner, attribute, module)
+        return module
+    return compiled

@@ -18,7 +18,7 @@ from behaviours import coverage
 from behaviours.coverage import Camera, CameraCoverage
 from planning.geometry import Pose2D
 from planning.maps import OccupancyGrid, default_map_path, load_map
-from tests.compiled import installed_extension, needs
+from tests.compiled import compiled_fixture, installed_extension, needs
 
 COMPILED = installed_extension("behaviours", "_coverage", coverage._coverage_c)
 needs_compiled = needs(COMPILED, "behaviours._coverage")
@@ -37,10 +37,7 @@ def _numpy_is_libm() -> bool:
 EXACT = _numpy_is_libm()
 
 
-@pytest.fixture
-def compiled(monkeypatch):
-    monkeypatch.setattr(coverage, "_coverage_c", COMPILED)
-    return COMPILED
+compiled = compiled_fixture(coverage, "_coverage_c", COMPILED)
 
 
 def small_grid() -> OccupancyGrid:

@@ -16,16 +16,13 @@ from localization.field import DistanceField
 from localization.raycast import cast_rays
 from planning.geometry import Pose2D
 from planning.maps import default_map_path, load_map
-from tests.compiled import installed_extension, needs, thin_walls_grid
+from tests.compiled import compiled_fixture, installed_extension, needs, thin_walls_grid
 
 COMPILED = installed_extension("localization", "_cast", raycast._cast_c)
 needs_compiled = needs(COMPILED, "localization._cast")
 
 
-@pytest.fixture
-def compiled(monkeypatch):
-    monkeypatch.setattr(raycast, "_cast_c", COMPILED)
-    return COMPILED
+compiled = compiled_fixture(raycast, "_cast_c", COMPILED)
 
 
 def thin_walls() -> DistanceField:

@@ -14,16 +14,13 @@ from planning import string_pull
 from planning.costmap import build_costmap
 from planning.maps import default_map_path, load_map
 from planning.planner import plan_path, prune_path
-from tests.compiled import installed_extension, needs
+from tests.compiled import compiled_fixture, installed_extension, needs
 
 COMPILED = installed_extension("planning", "_prune", string_pull._prune_c)
 needs_compiled = needs(COMPILED, "planning._prune")
 
 
-@pytest.fixture
-def compiled(monkeypatch):
-    monkeypatch.setattr(string_pull, "_prune_c", COMPILED)
-    return COMPILED
+compiled = compiled_fixture(string_pull, "_prune_c", COMPILED)
 
 
 @pytest.fixture(scope="module")

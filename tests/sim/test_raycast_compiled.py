@@ -14,16 +14,13 @@ import pytest
 from mission.sim import world
 from mission.sim.world import StaticMap
 from planning.maps import default_map_path, load_map
-from tests.compiled import installed_extension, needs, thin_walls_grid
+from tests.compiled import compiled_fixture, installed_extension, needs, thin_walls_grid
 
-COMPILED = installed_extension("mission/sim", "_raycast", world._raycast_c)
+COMPILED = installed_extension("mission.sim", "_raycast", world._raycast_c)
 needs_compiled = needs(COMPILED, "mission.sim._raycast")
 
 
-@pytest.fixture
-def compiled(monkeypatch):
-    monkeypatch.setattr(world, "_raycast_c", COMPILED)
-    return COMPILED
+compiled = compiled_fixture(world, "_raycast_c", COMPILED)
 
 
 def thin_walls() -> StaticMap:
