@@ -26,11 +26,6 @@ except ImportError:  # pragma: no cover - depends on the install
     _coverage_c = None
 
 
-def coverage_compiled_available() -> bool:
-    """Whether the compiled cells in view (``behaviours._coverage``, built at install) are there."""
-    return _coverage_c is not None
-
-
 @dataclass(frozen=True)
 class Camera:
     """The camera as coverage sees it: half horizontal field of view (rad), range (m) from

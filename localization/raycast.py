@@ -26,11 +26,6 @@ except ImportError:  # pragma: no cover - depends on the install
     _cast_c = None
 
 
-def cast_compiled_available() -> bool:
-    """Whether the compiled march (``localization._cast``, built at install) is there."""
-    return _cast_c is not None
-
-
 def cast_rays(field: DistanceField, origin: Pose2D, angles: np.ndarray, range_max, *,
               compiled: Optional[bool] = None) -> np.ndarray:
     """Ranges (m) from ``origin`` (map frame) along ``origin.yaw + angles``; ``inf`` = no hit

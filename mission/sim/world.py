@@ -29,11 +29,6 @@ except ImportError:  # pragma: no cover - depends on the install
     _raycast_c = None
 
 
-def raycast_compiled_available() -> bool:
-    """Whether the compiled wall cast (``mission.sim._raycast``, built at install) is there."""
-    return _raycast_c is not None
-
-
 def _seal_diagonals(occ: np.ndarray) -> np.ndarray:
     """Copy of ``occ`` in which diagonal-only contacts of occupied cells are closed."""
     a, b = occ[:-1, :-1], occ[1:, 1:]
