@@ -6,11 +6,12 @@ of the learned detector (never trained on) and the DEV set the colour detector's
 were tuned on. Sources reported apart: ``ven`` (indoor corridor, the robot's view, 360 x 640)
 and ``fsc`` (airfield, wide car camera, 1024 x 252, cones often a few px tall). ``rendered``:
 held-out synthetic OAK-D frames (400 x 400; mission/detector_training/synth.py, seeds never
-used in training; domain-randomised looks, as in training) and ``sim``: held-out frames in
+used in training; domain-randomised looks, as in training; 1000 frames by default, as two sets
+of 200 gave AP50s 0.016 apart) and ``sim``: held-out frames in
 the simulator's own look (``render_rgbd``'s defaults, what ``--camera rendered`` shows the
 detector; a look never trained on as such). Every image runs at its native resolution.
 
-For every detector (default: ``color`` and ``learned``) and set, as perception/metrics.py
+For every detector (default: ``color``, ``learned`` and ``learned-flip``) and set, as perception/metrics.py
 defines them: AP50 (class-agnostic, IoU >= 0.5; ground-truth boxes under 16 px tall are
 ignore regions), recall and precision at the detector's operating point, colour accuracy on
 matched boxes, side-flipping colour swaps (red/orange <-> yellow/blue) and ms/frame; then
@@ -299,9 +300,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "cones"))
     ap.add_argument("--detector", action="append", default=None, metavar="SPEC",
-                    help="a detector spec (repeatable; default: color and learned)")
+                    help="a detector spec (repeatable; default: color, learned and learned-flip)")
     ap.add_argument("--limit", type=int, default=0, help="only the first N images per source")
-    ap.add_argument("--heldout", type=int, default=200, help="held-out rendered frames (default 200)")
+    ap.add_argument("--heldout", type=int, default=1000,
+                    help="held-out frames per rendered set (default 1000; two sets of 200 gave AP50s 0.016 apart)")
     ap.add_argument("--timing-frames", type=int, default=50, help="400 x 400 frames for the timing")
     ap.add_argument("--markdown", action="store_true", help="the table as Markdown")
     ap.add_argument("--readme", metavar="README.md", default=None,
@@ -326,7 +328,7 @@ def main(argv=None) -> int:
     def emit(line: str = "") -> None:
         print(line)
         lines.append(line)
-    specs = args.detector or ["color", "learned"]
+    specs = args.detector or ["color", "learned", "learned-flip"]
     detectors = [(spec, make_detector(spec)) for spec in specs]
     sets = load_sets(data, args.limit, args.heldout)
     emit(f"machine: {cpu_name()}; {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}; "

@@ -1,8 +1,8 @@
 """The ``torch`` detector: the learned cone model run by torch instead of OpenCV's DNN.
 
-Same pre- and post-processing as ``perception.detectors.learned`` (its ``prepare`` and
-``decode``), so the two give the same boxes: the tests hold them to 0.05 px and 1e-4 in
-score. Weights are a state_dict file (``cone_detector.pt``) loaded with
+Same pre- and post-processing as ``perception.detectors.learned`` (its ``prepare``,
+``decode`` and, with ``flip``, ``merge_flipped``), so the two give the same boxes: the tests
+hold them to 0.05 px and 1e-4 in score. Weights are a state_dict file (``cone_detector.pt``) loaded with
 ``torch.load(..., weights_only=True)``: no pickled code runs. For training machines and
 checks; the robot runs the ONNX export (``learned``) without torch.
 """
@@ -19,12 +19,12 @@ from perception.errors import PerceptionInputError
 
 class TorchDetector:
     """``detect(bgr) -> list[Detection]`` through torch; ``weights``: a ConeNet state_dict file
-    (the network's width and box head are read from it)."""
+    (the network's width and box head are read from it); ``flip`` as in LearnedDetector."""
 
     name = "torch"
 
     def __init__(self, weights: str | Path, conf: float = 0.3, iou: float = 0.5, max_side: int = 1024,
-                 threads: Optional[int] = None):
+                 threads: Optional[int] = None, flip: bool = False):
         try:
             import torch
         except ImportError:
@@ -45,14 +45,18 @@ class TorchDetector:
             torch.set_num_threads(int(threads))
         self.model = ExportModel(net).eval()
         self.path, self.conf, self.iou, self.max_side = path, float(conf), float(iou), int(max_side)
+        self.flip = bool(flip)
 
     def forward(self, bgr: np.ndarray):
         import torch
 
-        from perception.detectors.learned import prepare
+        from perception.detectors.learned import flipped, merge_flipped, prepare
         blob, pad = prepare(bgr, self.max_side)
         with torch.no_grad():
-            return self.model(torch.from_numpy(blob)).numpy(), pad
+            out = self.model(torch.from_numpy(blob)).numpy()
+            if self.flip:
+                out = merge_flipped(out, self.model(torch.from_numpy(flipped(blob))).numpy())
+        return out, pad
 
     def detect(self, bgr: np.ndarray) -> List[Detection]:
         from perception.detectors.learned import decode

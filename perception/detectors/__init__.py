@@ -3,6 +3,8 @@
 Specs: ``"learned"`` (the default: the project's own trained model, shipped in
 perception/models/, through OpenCV DNN; ``"learned:PATH.onnx"`` for another file of that
 format; it beats ``color`` on both real validation sources, README "The learned detector"),
+``"learned-flip[:PATH.onnx]"`` (the same model, also run on the mirrored image and the outputs
+averaged: twice the time, more cones found in the robot's view),
 ``"color"`` (HSV + shape tests, no model file), ``"onnx:PATH"`` (a YOLOv8 ONNX model through
 OpenCV DNN). Further backends (a torch one) register a
 constructor with ``register_backend(name, factory)``; ``factory(arg) -> Detector`` gets the
@@ -44,8 +46,14 @@ def _learned(arg: Optional[str]) -> Detector:
     return LearnedDetector(arg or None)
 
 
+def _learned_flip(arg: Optional[str]) -> Detector:
+    from perception.detectors.learned import LearnedDetector
+    return LearnedDetector(arg or None, flip=True)
+
+
 register_backend("color", _color)
 register_backend("learned", _learned)
+register_backend("learned-flip", _learned_flip)
 register_backend("colour", _color)
 register_backend("onnx", _onnx)
 

@@ -13,7 +13,9 @@ Input: RGB in [0, 1], NCHW, any size that is a multiple of 32 (the image is padd
 right and bottom with grey; images whose longer side exceeds ``max_side`` are scaled down
 first; the robot's 400 x 400 preview runs at 416 x 416, native resolution). Decoding: local
 maxima of the heatmap (3 x 3) at least ``conf``, boxes from offset and size, then
-``cv2.dnn.NMSBoxes`` and the removal of boxes lying mostly inside a better one of the same colour. No torch needed; :func:`decode` is shared with the torch path.
+``cv2.dnn.NMSBoxes`` and the removal of boxes lying mostly inside a better one of the same
+colour, on its axis. Optionally (``flip``) the outputs for the image and its mirror image are
+averaged. No torch needed; :func:`decode` and :func:`merge_flipped` are shared with the torch path.
 """
 from __future__ import annotations
 
@@ -63,17 +65,21 @@ def prepare(bgr: np.ndarray, max_side: int = 1024) -> Tuple[np.ndarray, Padding]
     return blob, Padding(scale, w, h, pw, ph)
 
 
-def _drop_contained(order: List[int], x1, y1, x2, y2, cls, share: float) -> List[int]:
+def _drop_contained(order: List[int], x1, y1, x2, y2, cls, share: float, centred: float) -> List[int]:
     """Greedy, best first: drop a box whose area lies at least ``share`` inside a kept box of
-    the same colour class ``cls`` (a cone's top or bottom found as a cone of its own; NMS's IoU
-    misses those). A box of another colour inside is kept: a cone partly hidden behind a
-    nearer one, whose visible part lies within the nearer cone's box."""
+    the same colour class ``cls`` and whose horizontal centre is within ``centred`` of that
+    box's width from the kept box's centre: a cone's top or bottom found as a cone of its own
+    lies on the cone's axis, and NMS's IoU misses it. Kept: a box of another colour inside
+    (a cone partly hidden behind a nearer one) and an off-axis box of the same colour (a
+    farther cone of that colour seen beside the nearer cone's narrow top)."""
     kept: List[int] = []
     for i in order:
         a = max((x2[i] - x1[i]) * (y2[i] - y1[i]), 1e-9)
         inside = False
         for j in kept:
             if cls[i] != cls[j]:
+                continue
+            if abs((x1[i] + x2[i]) - (x1[j] + x2[j])) > 2.0 * centred * (x2[j] - x1[j]):
                 continue
             iw = min(x2[i], x2[j]) - max(x1[i], x1[j])
             ih = min(y2[i], y2[j]) - max(y1[i], y1[j])
@@ -85,12 +91,33 @@ def _drop_contained(order: List[int], x1, y1, x2, y2, cls, share: float) -> List
     return kept
 
 
+def merge_flipped(out: np.ndarray, out_flipped: np.ndarray) -> np.ndarray:
+    """Flip test (CenterNet's test-time augmentation): the mean of the output for an input and
+    the output for that input mirrored left-right (``out_flipped``, as the network gave it).
+
+    The padded input's width is a multiple of the stride, so cell ``j`` of one is cell
+    ``W/4 - 1 - j`` of the other; a centre at sub-cell offset ``ox`` there is at ``1 - ox`` here.
+    Heat, colour probabilities, offsets and log sizes are averaged cell by cell."""
+    a = np.asarray(out, dtype=np.float32)
+    b = np.array(np.asarray(out_flipped, dtype=np.float32)[..., ::-1])
+    if a.shape != b.shape or a.ndim != 4 or a.shape[1] != OUT_CHANNELS:
+        raise ValueError(f"expected two outputs (1, {OUT_CHANNELS}, H, W), got {a.shape} and {b.shape}")
+    b[:, 6] = 1.0 - b[:, 6]
+    return 0.5 * (a + b)
+
+
+def flipped(blob: np.ndarray) -> np.ndarray:
+    """The NCHW input blob mirrored left-right (padding and all)."""
+    return np.ascontiguousarray(blob[..., ::-1])
+
+
 def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
-           max_detections: int = 100, contained: float = 0.7) -> List[Detection]:
+           max_detections: int = 100, contained: float = 0.7, centred: float = 0.1) -> List[Detection]:
     """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels.
 
     Peaks >= ``conf``; NMS at ``iou``; then a box lying ``contained`` (share of its area)
-    inside a better one of the same colour is dropped."""
+    inside a better one of the same colour, its centre within ``centred`` of that box's width
+    from the better one's axis, is dropped."""
     o = np.asarray(out, dtype=np.float32)
     if o.ndim == 4:
         o = o[0]
@@ -118,7 +145,7 @@ def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
     keep = np.asarray(cv2.dnn.NMSBoxes(rects, scores.astype(float).tolist(), float(conf), float(iou)),
                       dtype=int).reshape(-1)
     keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))
-    keep = _drop_contained(keep, x1, y1, x2, y2, cls, contained)[:max_detections]
+    keep = _drop_contained(keep, x1, y1, x2, y2, cls, contained, centred)[:max_detections]
     return [Detection((float(x1[i]), float(y1[i]), float(x2[i]), float(y2[i])), COLOURS[int(cls[i])],
                       float(scores[i])) for i in keep if x2[i] > x1[i] and y2[i] > y1[i]]
 
@@ -127,14 +154,16 @@ class LearnedDetector:
     """The shipped (or a given) cone model through ``cv2.dnn``. ``detect(bgr) -> list[Detection]``.
 
     ``conf``: minimum heatmap peak (0.3, chosen on the training data's synthetic hold-out,
-    see the model card); ``max_side``: longer image side above which images are scaled down.
+    see the model card); ``max_side``: longer image side above which images are scaled down;
+    ``flip``: also run the mirrored image and average the outputs (:func:`merge_flipped`;
+    twice the time; spec ``learned-flip``).
     A missing, corrupt or wrongly shaped model raises PerceptionInputError naming the file.
     """
 
     name = "learned"
 
     def __init__(self, model_path: Optional[str | Path] = None, conf: float = 0.3, iou: float = 0.5,
-                 max_side: int = 1024):
+                 max_side: int = 1024, flip: bool = False):
         path = Path(model_path) if model_path else DEFAULT_MODEL
         if not path.is_file():
             raise PerceptionInputError("model file not found", file=str(path), field="detector")
@@ -153,12 +182,21 @@ class LearnedDetector:
                                        f"expected (1, {OUT_CHANNELS}, 8, 8)", file=str(path), field="detector")
         self.net, self.path = net, path
         self.conf, self.iou, self.max_side = float(conf), float(iou), int(max_side)
+        self.flip = bool(flip)
+        if self.flip:
+            self.name = "learned-flip"
 
     def forward(self, bgr: np.ndarray) -> Tuple[np.ndarray, Padding]:
-        """Raw network output (1, 10, H/4, W/4) and the padding used."""
+        """Network output (1, 10, H/4, W/4) (with ``flip``, merged with the mirrored image's)
+        and the padding used."""
         blob, pad = prepare(bgr, self.max_side)
         self.net.setInput(blob)
-        return self.net.forward(), pad
+        out = self.net.forward()
+        if self.flip:
+            out = out.copy()          # OpenCV reuses its output buffer on the next forward
+            self.net.setInput(flipped(blob))
+            out = merge_flipped(out, self.net.forward())
+        return out, pad
 
     def detect(self, bgr: np.ndarray) -> List[Detection]:
         if bgr is None or bgr.ndim != 3 or bgr.shape[2] != 3 or bgr.size == 0:
@@ -167,4 +205,4 @@ class LearnedDetector:
         return decode(out, pad, self.conf, self.iou)
 
 
-__all__ = ["LearnedDetector", "decode", "prepare", "Padding", "DEFAULT_MODEL", "COLOURS", "STRIDE"]
+__all__ = ["LearnedDetector", "decode", "prepare", "merge_flipped", "flipped", "Padding", "DEFAULT_MODEL", "COLOURS", "STRIDE"]

@@ -132,9 +132,11 @@ def test_the_real_fraction_flag_reaches_the_training_config(tmp_path, capsys):
     assert summary["config"]["real_fraction"] == 0.75
 
 
-def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model():
-    """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal."""
-    torch_det, cv_det = TorchDetector(SHIPPED_PT), LearnedDetector()
+@pytest.mark.parametrize("flip", [False, True])
+def test_torch_and_opencv_give_the_same_boxes_on_the_shipped_model(flip):
+    """Tolerance: boxes within 0.05 px, scores within 1e-4, colours equal (also with the
+    flip test's mirrored second pass)."""
+    torch_det, cv_det = TorchDetector(SHIPPED_PT, flip=flip), LearnedDetector(flip=flip)
     n = 0
     for seed in range(HELDOUT_SEED0, HELDOUT_SEED0 + 6):
         bgr = make_frame(seed).bgr

@@ -15,7 +15,7 @@ from mission.sim.render import RenderParams, render_layers, sensor_rgb
 from perception.camera import CameraModel
 from perception.detection import iou
 from perception.detectors import make_detector
-from perception.detectors.learned import DEFAULT_MODEL, LearnedDetector, Padding, decode, prepare
+from perception.detectors.learned import DEFAULT_MODEL, LearnedDetector, Padding, decode, merge_flipped, prepare
 from perception.errors import PerceptionInputError
 from planning.geometry import Pose2D
 from planning.rules import Cone
@@ -105,22 +105,81 @@ def test_decode_reads_a_peak_as_a_box():
         decode(np.zeros((1, 6, 4, 4), np.float32), Padding(1.0, 16, 16, 16, 16))
 
 
+def contained_pair(inner_colour, inner_dx_cells=0):
+    """A near blue cone 40 x 80 px round (66, 66), and a 16 x 20 px box of ``inner_colour``
+    inside it round (66 + 4 * inner_dx_cells, 42), with a lower score."""
+    out = np.zeros((1, 10, 32, 32), np.float32)
+    colours = ("red", "orange", "yellow", "blue", "green")
+    out[0, 0, 16, 16] = 0.9
+    out[0, 1 + 3, 16, 16] = 1.0
+    out[0, 6:8, 16, 16] = 0.5
+    out[0, 8, 16, 16], out[0, 9, 16, 16] = math.log(10.0), math.log(20.0)
+    x = 16 + inner_dx_cells
+    out[0, 0, 10, x] = 0.6
+    out[0, 1 + colours.index(inner_colour), 10, x] = 1.0
+    out[0, 6:8, 10, x] = 0.5
+    out[0, 8, 10, x], out[0, 9, 10, x] = math.log(4.0), math.log(5.0)
+    return out
+
+
 @pytest.mark.parametrize("inner_colour, kept", [("blue", False), ("red", True)])
 def test_a_box_inside_a_better_one_is_dropped_only_when_it_has_the_same_colour(inner_colour, kept):
     """A blue cone's top found as a cone of its own is a duplicate; a red cone partly hidden
     behind the blue one (its visible part inside the blue cone's box) is a cone."""
-    out = np.zeros((1, 10, 32, 32), np.float32)
-    colours = ("red", "orange", "yellow", "blue", "green")
-    out[0, 0, 16, 16] = 0.9                    # the near blue cone: 40 x 80 px round (66, 66)
-    out[0, 1 + 3, 16, 16] = 1.0
-    out[0, 6:8, 16, 16] = 0.5
-    out[0, 8, 16, 16], out[0, 9, 16, 16] = math.log(10.0), math.log(20.0)
-    out[0, 0, 10, 16] = 0.6                    # a 16 x 20 px box round (66, 42): inside it
-    out[0, 1 + colours.index(inner_colour), 10, 16] = 1.0
-    out[0, 6:8, 10, 16] = 0.5
-    out[0, 8, 10, 16], out[0, 9, 10, 16] = math.log(4.0), math.log(5.0)
-    dets = decode(out, Padding(1.0, 128, 128, 128, 128))
+    dets = decode(contained_pair(inner_colour), Padding(1.0, 128, 128, 128, 128))
     assert [d.colour for d in dets] == (["blue", inner_colour] if kept else ["blue"])
+
+
+@pytest.mark.parametrize("dx_cells, kept", [(1, False), (2, True), (-2, True)])
+def test_a_same_colour_box_inside_is_dropped_only_on_the_better_ones_axis(dx_cells, kept):
+    """Centres 4 px apart (0.1 of the 40 px box): the cone's own top; 8 px apart (0.2): a
+    farther blue cone seen beside the nearer one's narrow top, kept."""
+    dets = decode(contained_pair("blue", dx_cells), Padding(1.0, 128, 128, 128, 128))
+    assert len(dets) == (2 if kept else 1)
+    assert dets[0].bbox == pytest.approx((46.0, 26.0, 86.0, 106.0))
+
+
+def test_merge_flipped_mirrors_cells_and_offsets_back():
+    """The mirrored input's output, mirrored back: cell j is cell W - 1 - j there, the x
+    offset ox is 1 - ox there; every channel is the mean of the two."""
+    w = 16
+    a = np.zeros((1, 10, 8, w), np.float32)
+    a[0, 0, 3, 5], a[0, 6, 3, 5], a[0, 7, 3, 5], a[0, 8, 3, 5] = 0.8, 0.25, 0.4, 1.0
+    b = np.zeros_like(a)                                # the same peak, seen in the mirror image
+    b[0, 0, 3, w - 1 - 5], b[0, 6, 3, w - 1 - 5], b[0, 7, 3, w - 1 - 5] = 0.6, 0.75, 0.6
+    b[0, 8, 3, w - 1 - 5] = 2.0
+    m = merge_flipped(a, b)
+    assert m[0, 0, 3, 5] == pytest.approx(0.7)
+    assert m[0, 6, 3, 5] == pytest.approx(0.25)          # (0.25 + (1 - 0.75)) / 2
+    assert m[0, 7, 3, 5] == pytest.approx(0.5)
+    assert m[0, 8, 3, 5] == pytest.approx(1.5)
+    assert m[0, 0, 3, w - 1 - 5] == 0.0                  # nothing left at the mirrored cell
+    assert b[0, 0, 3, w - 1 - 5] == pytest.approx(0.6)   # inputs untouched
+    with pytest.raises(ValueError):
+        merge_flipped(a, b[..., :-1])
+
+
+def test_a_symmetric_output_is_its_own_flip():
+    """An output whose mirror image (x offsets as 1 - ox) is itself comes back unchanged."""
+    rng = np.random.default_rng(3)
+    a = rng.random((1, 10, 6, 8)).astype(np.float32)
+    b = a[..., ::-1].copy()
+    b[:, 6] = 1.0 - b[:, 6]
+    assert np.allclose(merge_flipped(a, b), a, atol=1e-6)
+
+
+def test_the_flip_detector_finds_every_cone_of_a_rendered_frame():
+    det = make_detector("learned-flip")
+    assert det.name == "learned-flip" and det.flip
+    bgr, truth = rendered_frame()
+    dets = det.detect(bgr)
+    for box, colour in truth:
+        best = max(dets, key=lambda d: iou(d.bbox, box))
+        assert iou(best.bbox, box) >= 0.5 and best.colour == colour
+    assert len(dets) == len(truth)
+    out, _ = det.forward(bgr)
+    plain, _ = LearnedDetector().forward(bgr)
+    assert not np.allclose(out, plain)                    # the mirror image did count
 
 
 def test_missing_corrupt_and_foreign_models_raise_one_clear_error(tmp_path):
