@@ -373,7 +373,7 @@ def main(argv=None) -> int:
               f"{cv2.getNumThreads()} threads; wall clock, and the process's CPU time, which a busy "
               f"machine inflates less; load average {os.getloadavg()[0]:.1f}):")
         for spec, (med, mean, p95, cpu) in t.items():
-            emit(f"  {spec:10s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms  "
+            emit(f"  {spec:12s} median {med:6.2f} ms  mean {mean:6.2f} ms  p95 {p95:6.2f} ms  "
                   f"CPU median {cpu:6.2f} ms")
     if args.readme:
         from benchmarks._readme import replace_section

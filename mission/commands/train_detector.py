@@ -45,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--box-head", type=int, default=d.box_head, metavar="C",
                    help="channels of a 3 x 3 head conv of the offsets and sizes' own "
                         f"(default {d.box_head}: they share the heatmap's head, as the shipped model does)")
+    p.add_argument("--width", type=int, default=d.width, metavar="C",
+                   help=f"channels of the first stage; the later stages scale with it (default {d.width}, the "
+                        "shipped model; the time per frame grows about with its square)")
     p.add_argument("--real-fraction", type=float, default=d.real_fraction, metavar="F",
                    help=f"share of the real photos among the training crops (default {d.real_fraction}; "
                         "the rest are rendered frames)")
@@ -73,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         raise PerceptionInputError(f"expected 0..100, got {args.box_iou_weight}", field="--box-iou-weight")
     if not 0 <= args.box_head <= 256:
         raise PerceptionInputError(f"expected 0..256 channels, got {args.box_head}", field="--box-head")
+    if not 4 <= args.width <= 128:
+        raise PerceptionInputError(f"expected 4..128 channels, got {args.width}", field="--width")
     if not 0.0 <= args.real_fraction <= 1.0:
         raise PerceptionInputError(f"expected 0..1, got {args.real_fraction}", field="--real-fraction")
     for name in ("epochs", "samples_per_epoch", "batch"):
@@ -85,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
                       progress=not args.no_progress, cache=args.cache, val_every=max(1, args.val_every),
                       bn_batches=max(0, args.bn_batches), ema_decay=args.ema_decay,
                       box_iou_weight=args.box_iou_weight, box_head=args.box_head,
-                      real_fraction=args.real_fraction)
+                      real_fraction=args.real_fraction, width=args.width)
     if not (Path(cfg.train_data) / "images").is_dir():
         raise PerceptionInputError("no images/ folder here", file=cfg.train_data, field="--train-data")
     if args.export_from:

@@ -124,6 +124,22 @@ def test_a_real_fraction_outside_0_1_exits_2_naming_the_flag(tmp_path, capsys, v
     assert len(err.splitlines()) == 1 and "--real-fraction" in err
 
 
+@pytest.mark.parametrize("value", ["3", "129"])
+def test_a_width_outside_4_128_exits_2_naming_the_flag(tmp_path, capsys, value):
+    assert main(["train-detector", "--out", str(tmp_path / "o"), "--width", value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--width" in err
+
+
+def test_the_width_flag_sets_the_networks_width(tmp_path, capsys):
+    """The saved weights are a width-8 network, read back as such (TorchDetector)."""
+    data = yolo_folder(tmp_path / "data", n=2)
+    out = tmp_path / "run"
+    assert main(tiny_args(data, out) + ["--width", "8"]) == 0
+    assert json.loads((out / "summary.json").read_text())["config"]["width"] == 8
+    assert TorchDetector(out / "cone_detector.pt").model.net.width == 8
+
+
 def test_the_real_fraction_flag_reaches_the_training_config(tmp_path, capsys):
     data = yolo_folder(tmp_path / "data", n=2)
     out = tmp_path / "run"
