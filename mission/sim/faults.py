@@ -70,6 +70,7 @@ class FaultInjector:
 
     def __init__(self, faults: Optional[Faults], rng: np.random.Generator):
         self.f = faults or Faults()
+        self._active = self.f.any          # Faults is frozen: decided once
         self.rng = rng
         self.counts: dict[str, int] = {}
         self._lidar = _Outages(self.f.lidar_dropout, self.f.lidar_outage_s)
@@ -80,7 +81,8 @@ class FaultInjector:
 
     @property
     def active(self) -> bool:
-        return self.f.any
+        """Whether anything is injected at all (``Faults.any``)."""
+        return self._active
 
     def _hit(self, name: str, t: float, **info: Any) -> None:
         self.counts[name] = self.counts.get(name, 0) + 1
