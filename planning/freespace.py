@@ -19,6 +19,40 @@ COARSE_RES_M = 0.1
 STEP_M = 0.1  # route sample spacing
 
 
+try:  # the Dijkstra search compiled (planning/_dijkstra.c); optional, built where a C compiler is
+    from planning import _dijkstra as _dijkstra_c
+except ImportError:  # pragma: no cover - depends on the install
+    _dijkstra_c = None
+
+
+def _dijkstra_python(padded: np.ndarray, s: int, c: float, d: float) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`FreeSpace.dijkstra` in Python (the reference): ``padded`` the passable grid with a
+    ring of impassable cells, ``s`` the source's flat index, ``c`` and ``d`` the straight and
+    diagonal step costs (m)."""
+    H, W = padded.shape
+    ok = padded.ravel().tolist()
+    n = len(ok)
+    dist = [math.inf] * n
+    prev = [-1] * n
+    nbrs = ((1, c), (-1, c), (W, c), (-W, c), (W + 1, d), (W - 1, d), (-W + 1, d), (-W - 1, d))
+    dist[s] = 0.0
+    heap = [(0.0, s)]
+    pop, push = heapq.heappop, heapq.heappush
+    while heap:
+        du, u = pop(heap)
+        if du > dist[u]:
+            continue
+        for off, cost in nbrs:
+            v = u + off
+            if ok[v]:
+                nd = du + cost
+                if nd < dist[v]:
+                    dist[v] = nd
+                    prev[v] = u
+                    push(heap, (nd, v))
+    return np.asarray(dist).reshape(H, W)[1:-1, 1:-1], np.asarray(prev).reshape(H, W)
+
+
 class FreeSpace:
     """The map's free space for the generator: clearance, a coarse passable grid, Dijkstra,
     corridor cross-sections. Built once per grid (OccupancyGrid of planning.maps)."""
@@ -59,40 +93,32 @@ class FreeSpace:
         return self.clearance_at(xy) > 0.0
 
     # shortest paths
-    def dijkstra(self, src: tuple[int, int], passable: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
-        """Distances (m, inf where unreachable) and predecessors (flat index, -1) from ``src``."""
+    def dijkstra(self, src: tuple[int, int], passable: Optional[np.ndarray] = None, *,
+                 compiled: Optional[bool] = None) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (m, inf where unreachable) and predecessors (flat index into the grid
+        padded by one cell, -1) from the coarse cell ``src`` (ix, iy), 8-connected.
+
+        ``compiled``: the same search in C (``planning._dijkstra``; the same distances and
+        predecessors, see _dijkstra.c); None (default) uses it where it was built, True
+        requires it (RuntimeError without), False runs the Python version."""
         pas = self.passable if passable is None else passable
         h, w = pas.shape
         W = w + 2
         padded = np.zeros((h + 2, W), dtype=bool)
         padded[1:-1, 1:-1] = pas
-        ok = padded.ravel().tolist()
-        n = len(ok)
-        dist = [math.inf] * n
-        prev = [-1] * n
-        c, d = self.cres, self.cres * math.sqrt(2.0)
-        nbrs = ((1, c), (-1, c), (W, c), (-W, c), (W + 1, d), (W - 1, d), (-W + 1, d), (-W - 1, d))
         s = (src[1] + 1) * W + (src[0] + 1)
-        if not (0 <= src[0] < w and 0 <= src[1] < h) or not ok[s]:
+        if not (0 <= src[0] < w and 0 <= src[1] < h) or not padded[src[1] + 1, src[0] + 1]:
             raise ValueError(f"source cell {src} is not passable")
-        dist[s] = 0.0
-        heap = [(0.0, s)]
-        pop, push = heapq.heappop, heapq.heappush
-        while heap:
-            du, u = pop(heap)
-            if du > dist[u]:
-                continue
-            for off, cost in nbrs:
-                v = u + off
-                if ok[v]:
-                    nd = du + cost
-                    if nd < dist[v]:
-                        dist[v] = nd
-                        prev[v] = u
-                        push(heap, (nd, v))
-        dist_a = np.asarray(dist).reshape(h + 2, W)[1:-1, 1:-1]
-        prev_a = np.asarray(prev).reshape(h + 2, W)
-        return dist_a, prev_a
+        c, d = self.cres, self.cres * math.sqrt(2.0)
+        if compiled and _dijkstra_c is None:
+            raise RuntimeError("planning._dijkstra was not built (a C compiler and Python's headers at install)")
+        if _dijkstra_c is not None if compiled is None else compiled:
+            n = padded.size
+            dist = np.empty(n, dtype=np.float64)
+            prev = np.empty(n, dtype=np.int64)
+            _dijkstra_c.search(padded.view(np.uint8).ravel(), n, W, s, c, d, dist, prev)
+            return dist.reshape(h + 2, W)[1:-1, 1:-1], prev.reshape(h + 2, W)
+        return _dijkstra_python(padded, s, c, d)
 
     def path_to(self, prev: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
         """World points (cell centres) of the Dijkstra path ending at the coarse cell ``goal``."""
