@@ -37,7 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--depth", action="append", metavar="DEPTH.png", default=None,
                    help="aligned depth image (uint16 mm PNG or float-metre .npy); give one per IMAGE, in order")
     p.add_argument("--detector", default=None, metavar="SPEC",
-                   help="color, learned (the shipped cone model; learned:MODEL.onnx for another), onnx:MODEL.onnx "
+                   help="color, learned (the shipped cone model; learned:MODEL.onnx for another), learned-flip (the "
+                        "same with the flip test: twice the time), onnx:MODEL.onnx "
                         "(a YOLOv8 ONNX export) or torch:WEIGHTS.pt (the learned model in torch); default: "
                         "perception.detectors.DEFAULT_DETECTOR")
     p.add_argument("--colour", "--color", dest="colour", default="auto",

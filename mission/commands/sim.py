@@ -188,6 +188,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--port", type=int, default=None, metavar="PORT",
                         help="with --live: TCP port (default 8765; 0 = any free port, printed)")
     parser.add_argument("--detector", default=None, metavar="SPEC",
-                        help="with --camera rendered: the pipeline's detector (color, learned, onnx:M.onnx; "
+                        help="with --camera rendered: the pipeline's detector (color, learned, learned-flip, onnx:M.onnx; "
                              "default: perception's default detector)")
     parser.set_defaults(func=run, graceful_stop=True)

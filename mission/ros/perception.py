@@ -48,7 +48,7 @@ DEFAULT_PERCEPTION_PARAMETERS: Dict[str, Any] = {
     "perception.camera_frame": "oakd_rgb_camera_frame",   # x forward, y left, z up (not optical)
     "perception.sync_slop_s": 0.05,                        # s; the seed's 0.5 (see ApproxTimePairer)
     "perception.sync_queue": 10,                           # seed
-    "perception.detector": DEFAULT_DETECTOR,               # color | learned | onnx:MODEL.onnx
+    "perception.detector": DEFAULT_DETECTOR,               # color | learned | learned-flip | onnx:MODEL.onnx
     "perception.colour_mode": "auto",
     "perception.stats_period_s": 10.0,                     # seed: delay statistics every 10 s
     "perception.publish_markers": True,

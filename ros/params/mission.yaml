@@ -51,7 +51,7 @@
       camera_frame: "oakd_rgb_camera_frame"  # x forward, y left, z up (not optical)
       sync_slop_s: 0.05  # s; the seed's 0.5 pairs images of different moments (README, Perception)
       sync_queue: 10  # seed
-      detector: "learned"  # learned (the shipped model, OpenCV DNN) | color | onnx:MODEL.onnx
+      detector: "learned"  # learned (the shipped model, OpenCV DNN) | learned-flip (+ flip test, 2x time) | color | onnx:MODEL.onnx
       colour_mode: "auto"
       stats_period_s: 10.0  # seed: delay statistics every 10 s
       publish_markers: true
