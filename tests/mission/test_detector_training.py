@@ -72,10 +72,12 @@ def test_missing_training_data_exits_2(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "nope" in err
 
 
-def test_a_negative_box_loss_weight_exits_2_naming_the_flag(tmp_path, capsys):
-    assert main(["train-detector", "--out", str(tmp_path / "o"), "--box-iou-weight", "-1"]) == 2
+@pytest.mark.parametrize("flag, value", [("--box-iou-weight", "-1"), ("--real-fraction", "-0.1"),
+                                         ("--real-fraction", "1.5"), ("--width", "3"), ("--width", "129")])
+def test_a_bad_training_flag_value_exits_2_naming_the_flag(tmp_path, capsys, flag, value):
+    assert main(["train-detector", "--out", str(tmp_path / "o"), flag, value]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--box-iou-weight" in err
+    assert len(err.splitlines()) == 1 and flag in err
 
 
 def test_a_box_head_of_its_own_trains_exports_and_loads_by_its_weights(tmp_path, capsys):
@@ -115,20 +117,6 @@ def test_a_bad_box_head_exits_2_naming_the_flag(tmp_path, capsys):
     assert main(["train-detector", "--out", str(tmp_path / "o"), "--box-head", "-2"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--box-head" in err
-
-
-@pytest.mark.parametrize("value", ["-0.1", "1.5"])
-def test_a_real_fraction_outside_0_1_exits_2_naming_the_flag(tmp_path, capsys, value):
-    assert main(["train-detector", "--out", str(tmp_path / "o"), "--real-fraction", value]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--real-fraction" in err
-
-
-@pytest.mark.parametrize("value", ["3", "129"])
-def test_a_width_outside_4_128_exits_2_naming_the_flag(tmp_path, capsys, value):
-    assert main(["train-detector", "--out", str(tmp_path / "o"), "--width", value]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--width" in err
 
 
 def test_the_width_flag_sets_the_networks_width(tmp_path, capsys):
