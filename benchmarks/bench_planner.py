@@ -65,6 +65,66 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
+# glibc's mallopt parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+ALLOCATOR_MODES = ("warm", "fresh")
+
+
+def set_allocator(mode: str) -> str:
+    """Fix glibc's mmap threshold so both sides of a ratio see the same kind of pages.
+
+    ``warm``: arrays up to 32 MiB come from the heap and freed memory stays there (a long-running
+    planner's steady state); ``fresh``: every array over 64 KiB is a new mapping whose pages fault
+    in on first touch. ``default`` restores nothing (glibc's dynamic threshold cannot be turned
+    back on) and is only a label. Returns a one-line description; off glibc, says so.
+    """
+    import ctypes
+    import ctypes.util
+
+    if mode == "default":
+        return "as left by the modes above"
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return f"{mode} requested, but this C library has no mallopt: its own policy"
+    if mode == "warm":
+        ok = mallopt(_M_MMAP_THRESHOLD, 32 << 20) and mallopt(_M_TRIM_THRESHOLD, 1 << 30)
+        text = "warm: glibc mmap threshold fixed at 32 MiB, no trimming (memory reused)"
+    else:
+        ok = mallopt(_M_MMAP_THRESHOLD, 64 << 10)
+        text = "fresh: glibc mmap threshold fixed at 64 KiB (each large array faults in anew)"
+    return text if ok else f"{mode} requested, mallopt refused: glibc's own policy"
+
+
+def compare(grid, cm, weights, s, g, repeats: int, pyastar2d) -> dict:
+    """Interleaved timings of pyastar2d and plan_path (cached, unsmoothed, cold); prints them."""
+    t_ref, t_plan, t_raw, t_cold = [], [], [], []
+    for _ in range(repeats):
+        dt, ref = timed(lambda: pyastar2d.astar_path(weights, s, g, allow_diagonal=True))
+        t_ref.append(dt)
+        dt, plan = timed(lambda: plan_path(cm, SEED_START, SEED_GOAL))
+        t_plan.append(dt)
+        dt, _ = timed(lambda: plan_path(cm, SEED_START, SEED_GOAL, smooth=False))
+        t_raw.append(dt)
+        fresh = Costmap(grid, cm.cost)  # no cached weights: includes their computation
+        dt, _ = timed(lambda: plan_path(fresh, SEED_START, SEED_GOAL))
+        t_cold.append(dt)
+    ref_len = float(np.sum(np.hypot(*np.diff(ref, axis=0).T))) * grid.resolution
+    med = {k: statistics.median(v) for k, v in
+           dict(ref=t_ref, plan=t_plan, raw=t_raw, cold=t_cold).items()}
+    r, cold = med["plan"] / med["ref"], med["cold"] / med["ref"]
+    post = (med["plan"] - med["raw"]) / med["raw"]
+    print(f"    pyastar2d.astar_path (same weights)      {ms(t_ref)}   path {ref_len:6.2f} m (cell polyline)")
+    print(f"    plan_path auto (pyastar2d + smoothing)   {ms(t_plan)}   path {plan.length_m:6.2f} m, "
+          f"cost {plan.cost:.2f}")
+    print(f"    plan_path auto, smooth=False             {ms(t_raw)}")
+    print(f"    plan_path auto, fresh costmap (weights)  {ms(t_cold)}")
+    print(f"    RATIO plan_path / pyastar2d = {r:.2f}, cold {cold:.2f}; median of {repeats} interleaved runs; "
+          f"smoothing {100 * post:.0f} % of the search")
+    return {"ratio <= 1.0": r <= 1.0, "cold <= 1.3": cold <= 1.3, "else post-processing <= 10 % of the search": post <= 0.10}
+
+
 def diem(repeats: int) -> None:
     print("\nDIEM seed route (-19.5, 0.0) -> (11.8, -9.81), inflation 0.45 m, robot radius 0.175 m")
     path = ROOT.parent / "shared" / "maps" / "diem_map.yaml"
@@ -84,27 +144,16 @@ def diem(repeats: int) -> None:
     else:
         import pyastar2d
 
-        t_ref, t_plan, t_raw, t_cold = [], [], [], []
         plan_path(cm, SEED_START, SEED_GOAL)  # warm-up (imports, caches)
-        for _ in range(repeats):
-            dt, ref = timed(lambda: pyastar2d.astar_path(weights, s, g, allow_diagonal=True))
-            t_ref.append(dt)
-            dt, plan = timed(lambda: plan_path(cm, SEED_START, SEED_GOAL))
-            t_plan.append(dt)
-            dt, _ = timed(lambda: plan_path(cm, SEED_START, SEED_GOAL, smooth=False))
-            t_raw.append(dt)
-            fresh = Costmap(grid, cm.cost)  # no cached weights: includes their computation
-            dt, _ = timed(lambda: plan_path(fresh, SEED_START, SEED_GOAL))
-            t_cold.append(dt)
-        ref_len = float(np.sum(np.hypot(*np.diff(ref, axis=0).T))) * grid.resolution
-        r = statistics.median(t_plan) / statistics.median(t_ref)
-        print(f"  pyastar2d.astar_path (same weights)        {ms(t_ref)}   path {ref_len:6.2f} m (cell polyline)")
-        print(f"  plan_path auto (pyastar2d + smoothing)     {ms(t_plan)}   path {plan.length_m:6.2f} m, "
-              f"cost {plan.cost:.2f}")
-        print(f"  plan_path auto, smooth=False               {ms(t_raw)}")
-        print(f"  plan_path auto, fresh costmap (weights)    {ms(t_cold)}")
-        cold = statistics.median(t_cold) / statistics.median(t_ref)
-        post = (statistics.median(t_plan) - statistics.median(t_raw)) / statistics.median(t_raw)
+        verdicts = []
+        for mode in ALLOCATOR_MODES:
+            label = set_allocator(mode)
+            print(f"  allocator: {label}")
+            verdicts.append(compare(grid, cm, weights, s, g, repeats, pyastar2d))
+        print("  targets (issue 14), in every allocator state: "
+              + "; ".join(f"{name}: {'met' if all(v[name] for v in verdicts) else 'NOT met'}"
+                          for name in verdicts[0]))
+        set_allocator("default")
         cell_path = plan_path(cm, SEED_START, SEED_GOAL, smooth=False).points
         t_np = [timed(lambda: planner.prune_path(cm, cell_path, compiled=False))[0] for _ in range(repeats)]
         if planner.prune_compiled_available():
@@ -114,11 +163,6 @@ def diem(repeats: int) -> None:
         else:
             print(f"  string pulling (prune_path, {len(cell_path)} points): numpy {ms(t_np)}; planning._prune "
                   "was not built (an editable install builds it in the source tree: pip install -e .)")
-        print(f"  RATIO plan_path / pyastar2d = {r:.2f}, cold {cold:.2f}; median of {repeats} interleaved runs")
-        print(f"  smoothing (plan_path - plan_path smooth=False) = {100 * post:.0f} % of the search")
-        print(f"  targets (issue 14): ratio <= 1.0: {'met' if r <= 1.0 else 'NOT met'}; cold <= 1.3: "
-              f"{'met' if cold <= 1.3 else 'NOT met'}; else post-processing <= 10 % of the search: "
-              f"{'met' if post <= 0.10 else 'NOT met'}")
     n = max(3, repeats // 7)
     t_ex = []
     for _ in range(n):

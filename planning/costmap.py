@@ -188,16 +188,20 @@ WEIGHT_LUT = np.full(256, np.inf, dtype=np.float32)
 WEIGHT_LUT[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
 WEIGHT_LUT64 = WEIGHT_LUT.astype(np.float64)
 WEIGHT_LUT64[:INSCRIBED] = 1.0 + np.arange(INSCRIBED, dtype=np.float64) * (COST_FACTOR / NEUTRAL_COST)
+_WEIGHT_LUT_ROW = WEIGHT_LUT.reshape(1, 256)  # cv2.LUT's table shape
 ESCAPE_WEIGHT = float(1.0 + INSCRIBED * (COST_FACTOR / NEUTRAL_COST))
 
 
 def weights_from_cost(cost: np.ndarray) -> np.ndarray:
     """Per-cell traversal weight (float32, >= 1; inf for cost >= INSCRIBED).
 
-    float32 is what pyastar2d takes; exact costs use the float64 table.
+    float32 is what pyastar2d takes; exact costs use the float64 table. OpenCV's table lookup
+    gives the same values as numpy's ``take``, about 4x faster on DIEM's 1.9 M cells.
     """
-    c = np.asarray(cost, dtype=np.uint8)
-    return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)  # take: ~3x faster than c-indexing
+    c = np.ascontiguousarray(cost, dtype=np.uint8)
+    if c.ndim != 2 or c.size == 0:
+        return WEIGHT_LUT.take(c.ravel()).reshape(c.shape)
+    return cv2.LUT(c, _WEIGHT_LUT_ROW)
 
 
 def cached_weights(costmap: Costmap) -> np.ndarray:
