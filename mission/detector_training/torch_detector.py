@@ -14,6 +14,7 @@ from typing import List, Optional
 import numpy as np
 
 from perception.detection import Detection
+from perception.detectors.learned import NMS_CONF, NMS_IOU
 from perception.errors import PerceptionInputError
 
 
@@ -23,7 +24,7 @@ class TorchDetector:
 
     name = "torch"
 
-    def __init__(self, weights: str | Path, conf: float = 0.3, iou: float = 0.5, max_side: int = 1024,
+    def __init__(self, weights: str | Path, conf: float = NMS_CONF, iou: float = NMS_IOU, max_side: int = 1024,
                  threads: Optional[int] = None, flip: bool = False):
         try:
             import torch

@@ -36,6 +36,8 @@ STRIDE = 4
 MULTIPLE = 32
 OUT_CHANNELS = 10
 PAD_VALUE = 114
+NMS_CONF = 0.3    # the operating score: the lowest heat a cell proposes a box at
+NMS_IOU = 0.4     # chosen with dense proposals on synthetic tuning frames (model card)
 
 
 @dataclass(frozen=True)
@@ -111,25 +113,32 @@ def flipped(blob: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(blob[..., ::-1])
 
 
-def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
-           max_detections: int = 100, contained: float = 0.7, centred: float = 0.1) -> List[Detection]:
+def decode(out: np.ndarray, pad: Padding, conf: float = NMS_CONF, iou: float = NMS_IOU,
+           max_detections: int = 100, contained: float = 0.7, centred: float = 0.1,
+           candidates: int = 2000, peaks_only: bool = False) -> List[Detection]:
     """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels.
 
-    Peaks >= ``conf``; NMS at ``iou``; then a box lying ``contained`` (share of its area)
-    inside a better one of the same colour, its centre within ``centred`` of that box's width
-    from the better one's axis, is dropped."""
+    Every cell whose heat is >= ``conf`` proposes its box (the ``candidates`` best), as dense
+    one-stage detectors decode (YOLO, FCOS), not only the heatmap's 3x3 local maxima as
+    CenterNet does: where two cones overlap in the image their centres can lie a cell apart,
+    and a local maximum keeps only one (``peaks_only``: those alone, for comparison). NMS at
+    ``iou`` then removes a cone's other cells; then a box lying ``contained`` (share of its
+    area) inside a better one of the same colour, its centre within ``centred`` of that box's
+    width from the better one's axis, is dropped."""
     o = np.asarray(out, dtype=np.float32)
     if o.ndim == 4:
         o = o[0]
     if o.ndim != 3 or o.shape[0] != OUT_CHANNELS:
         raise ValueError(f"expected output (1, {OUT_CHANNELS}, H, W), got {np.shape(out)}")
     heat = o[0]
-    peaks = (heat >= cv2.dilate(heat, np.ones((3, 3), np.uint8))) & (heat >= conf)
-    ys, xs = np.nonzero(peaks)
+    proposes = heat >= conf
+    if peaks_only:
+        proposes &= heat >= cv2.dilate(heat, np.ones((3, 3), np.uint8))
+    ys, xs = np.nonzero(proposes)
     if ys.size == 0:
         return []
     scores = heat[ys, xs]
-    order = np.argsort(-scores, kind="stable")[: 4 * max_detections]
+    order = np.argsort(-scores, kind="stable")[: max(int(candidates), 1)]
     ys, xs, scores = ys[order], xs[order], scores[order]
     cx = (xs + o[6, ys, xs]) * STRIDE
     cy = (ys + o[7, ys, xs]) * STRIDE
@@ -141,7 +150,7 @@ def decode(out: np.ndarray, pad: Padding, conf: float = 0.3, iou: float = 0.5,
     y1 = np.clip((cy - bh / 2) * s, 0, pad.height)
     y2 = np.clip((cy + bh / 2) * s, 0, pad.height)
     cls = np.argmax(o[1:6, ys, xs], axis=0)
-    rects = [[float(a), float(b), float(c - a), float(d - b)] for a, b, c, d in zip(x1, y1, x2, y2)]
+    rects = np.stack([x1, y1, x2 - x1, y2 - y1], axis=1).astype(float).tolist()
     keep = np.asarray(cv2.dnn.NMSBoxes(rects, scores.astype(float).tolist(), float(conf), float(iou)),
                       dtype=int).reshape(-1)
     keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))
@@ -162,7 +171,7 @@ class LearnedDetector:
 
     name = "learned"
 
-    def __init__(self, model_path: Optional[str | Path] = None, conf: float = 0.3, iou: float = 0.5,
+    def __init__(self, model_path: Optional[str | Path] = None, conf: float = NMS_CONF, iou: float = NMS_IOU,
                  max_side: int = 1024, flip: bool = False):
         path = Path(model_path) if model_path else DEFAULT_MODEL
         if not path.is_file():

@@ -105,6 +105,31 @@ def test_decode_reads_a_peak_as_a_box():
         decode(np.zeros((1, 6, 4, 4), np.float32), Padding(1.0, 16, 16, 16, 16))
 
 
+def neighbour_cells(second_dx_px):
+    """A 20 x 40 px yellow cone's peak at cell (8, 8), and the next cell (9, 8), lower, whose
+    box centre lies ``second_dx_px`` right of the first box's centre."""
+    out = np.zeros((1, 10, 16, 16), np.float32)
+    for x, heat, ox in ((8, 0.9, 0.5), (9, 0.7, 0.5 + (second_dx_px - 4) / 4)):
+        out[0, 0, 8, x] = heat
+        out[0, 1 + 2, 8, x] = 1.0                     # yellow
+        out[0, 6, 8, x], out[0, 7, 8, x] = ox, 0.5
+        out[0, 8, 8, x], out[0, 9, 8, x] = math.log(5.0), math.log(10.0)
+    return out
+
+
+@pytest.mark.parametrize("second_dx_px, cones", [(0, 1), (16, 2)])
+def test_a_cell_beside_a_peak_proposes_a_cone_of_its_own(second_dx_px, cones):
+    """Every cell over ``conf`` proposes a box, not only local maxima: two yellow cones
+    overlapping in the image, centres 16 px apart, peak a cell apart and both are found;
+    a peak's neighbour predicting the same box is the same cone (NMS)."""
+    dets = decode(neighbour_cells(second_dx_px), Padding(1.0, 64, 64, 64, 64))
+    assert len(dets) == cones
+    assert dets[0].score == pytest.approx(0.9)
+    assert dets[0].bbox == pytest.approx((24.0, 14.0, 44.0, 54.0))
+    if cones == 2:
+        assert dets[1].bbox == pytest.approx((40.0, 14.0, 60.0, 54.0)) and dets[1].colour == "yellow"
+
+
 def contained_pair(inner_colour, inner_dx_cells=0):
     """A near blue cone 40 x 80 px round (66, 66), and a 16 x 20 px box of ``inner_colour``
     inside it round (66 + 4 * inner_dx_cells, 42), with a lower score."""

@@ -1,0 +1,105 @@
+"""The learned detector's decoding choices, scored on the synthetic tuning frames.
+
+The decoder's rules and thresholds (perception/detectors/learned.py ``decode``) are chosen on
+rendered OAK-D frames that neither training (seeds below 1000000000) nor the held-out table of
+benchmarks/eval_detector.py (seeds 1000000000-1000000999) uses: two sets of 200, seeds
+1000300000 and up (``tuneA``) and 2000000000 and up (``tuneB``). The network runs once per
+frame; every variant decodes the same outputs. Scored as eval_detector.py scores: AP50 with
+all candidates down to 0.05, precision and recall at the operating score 0.3, colour accuracy.
+
+Variants: ``peaks`` (3x3 local maxima of the heatmap only, CenterNet's decoding) and ``dense``
+(every cell >= the score proposes its box, the shipped decoding), each with NMS at the IoUs
+given (default 0.3 0.4 0.5).
+
+Usage: python benchmarks/tune_decoder.py [--frames N] [--iou 0.3 0.4 ...] [--model PATH.onnx]
+       [--readme README.md]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+TUNING_SETS = {"tuneA": 1_000_300_000, "tuneB": 2_000_000_000}   # first seed of each set
+RANK_SCORE = 0.05
+SIDE_NAMES = ("red", "orange", "yellow", "blue", "green")
+
+
+def tuning_outputs(detector, frames: int):
+    """set name -> [(network output, padding, [GroundTruth])] for the tuning frames."""
+    from mission.detector_training.synth import make_frame
+    from perception.metrics import GroundTruth
+    sets = {}
+    for name, seed0 in TUNING_SETS.items():
+        items = []
+        for i in range(frames):
+            f = make_frame(seed0 + i, kind="oakd")
+            truths = [GroundTruth(tuple(map(float, b)), SIDE_NAMES[int(c)]) for b, c in zip(f.boxes, f.classes)]
+            truths += [GroundTruth(tuple(map(float, b)), None) for b in f.ignore]
+            out, pad = detector.forward(f.bgr)
+            items.append((out.copy(), pad, truths))
+        sets[name] = items
+    return sets
+
+
+def score_variant(sets, operating: float, **decode_args) -> dict:
+    """set name -> DetectionScore.summary() of ``decode(..., **decode_args)``."""
+    from perception.detectors.learned import decode
+    from perception.metrics import DetectionScore
+    res = {}
+    for name, items in sets.items():
+        score = DetectionScore(operating_score=operating)
+        for out, pad, truths in items:
+            score.add(decode(out, pad, conf=RANK_SCORE, **decode_args), truths)
+        res[name] = score.summary()
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=200, help="frames per tuning set (default 200)")
+    ap.add_argument("--iou", type=float, nargs="+", default=[0.3, 0.4, 0.5], help="NMS IoUs to try")
+    ap.add_argument("--model", default=None, help="an ONNX model of this project (default: the shipped one)")
+    ap.add_argument("--readme", metavar="README.md", help="also write the output into README's decoder-tuning section")
+    args = ap.parse_args(argv)
+    if args.frames < 1 or any(not 0.0 < v <= 1.0 for v in args.iou):
+        print("error: --frames must be >= 1 and every --iou in (0, 1]", file=sys.stderr)
+        return 2
+    import cv2
+    from benchmarks._machine import machine_line
+    from perception.detectors.learned import NMS_CONF, NMS_IOU, LearnedDetector
+    cv2.setNumThreads(2)
+    det = LearnedDetector(args.model)
+    lines = []
+
+    def emit(line: str) -> None:
+        lines.append(line)
+        print(line, flush=True)
+
+    emit(f"machine: {machine_line()}")
+    emit(f"model: {det.path.name}; tuning frames: " + ", ".join(
+        f"{n} seeds {s}-{s + args.frames - 1}" for n, s in TUNING_SETS.items()))
+    emit(f"AP50 (candidates >= {RANK_SCORE}), precision / recall / colour at the operating score {NMS_CONF}; "
+          f"shipped: dense, NMS {NMS_IOU}")
+    sets = tuning_outputs(det, args.frames)
+    emit(f"{'decoding':12s} {'NMS IoU':>7s}  " + "  ".join(f"{n + ' AP50':>10s} {'P':>5s} {'R':>5s} {'col':>5s}"
+                                                          for n in sets))
+    for peaks in (True, False):
+        for thr in args.iou:
+            res = score_variant(sets, NMS_CONF, iou=thr, peaks_only=peaks)
+            emit(f"{'peaks' if peaks else 'dense':12s} {thr:7.2f}  " + "  ".join(
+                f"{r['ap50']:10.4f} {r['precision']:5.3f} {r['recall']:5.3f} {r['colour_accuracy']:5.3f}"
+                for r in res.values()))
+    if args.readme:
+        from benchmarks._readme import replace_section
+        text = Path(args.readme).read_text()
+        Path(args.readme).write_text(replace_section(text, "decoder-tuning", "```\n" + "\n".join(lines) + "\n```"))
+        print(f"wrote the decoder-tuning section of {args.readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
