@@ -9,7 +9,8 @@ all candidates down to 0.05, precision and recall at the operating score 0.3, co
 
 Variants: ``peaks`` (3x3 local maxima of the heatmap only, CenterNet's decoding) and ``dense``
 (every cell >= the score proposes its box, the shipped decoding), each with NMS at the IoUs
-given (default 0.3 0.4 0.5).
+given (default 0.3 0.4 0.5); then the shipped decoding of the flip test's outputs
+(``learned-flip``: the image and its mirror image, averaged).
 
 Usage: python benchmarks/tune_decoder.py [--frames N] [--iou 0.3 0.4 ...] [--model PATH.onnx]
        [--readme README.md]
@@ -93,6 +94,10 @@ def main(argv=None) -> int:
             emit(f"{'peaks' if peaks else 'dense':12s} {thr:7.2f}  " + "  ".join(
                 f"{r['ap50']:10.4f} {r['precision']:5.3f} {r['recall']:5.3f} {r['colour_accuracy']:5.3f}"
                 for r in res.values()))
+    flip_sets = tuning_outputs(LearnedDetector(args.model, flip=True), args.frames)
+    res = score_variant(flip_sets, NMS_CONF, iou=NMS_IOU)
+    emit(f"{'dense, flip':12s} {NMS_IOU:7.2f}  " + "  ".join(
+        f"{r['ap50']:10.4f} {r['precision']:5.3f} {r['recall']:5.3f} {r['colour_accuracy']:5.3f}" for r in res.values()))
     if args.readme:
         from benchmarks._readme import replace_section
         text = Path(args.readme).read_text()

@@ -18,8 +18,9 @@ def test_prints_both_decodings_and_writes_the_readme_section(tmp_path, capsys):
     readme.write_text("a\n<!-- decoder-tuning:begin -->\nold\n<!-- decoder-tuning:end -->\nb\n")
     assert main(["--frames", "2", "--iou", "0.4", "--readme", str(readme)]) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.startswith(("peaks", "dense"))]
-    assert [r[:2] for r in rows] == [["peaks", "0.40"], ["dense", "0.40"]]
-    assert all(0.0 <= float(v) <= 1.0 for r in rows for v in r[2:])
+    assert [r[:2] for r in rows[:2]] == [["peaks", "0.40"], ["dense", "0.40"]]
+    assert rows[2][:3] == ["dense,", "flip", "0.40"]
+    assert all(0.0 <= float(v) <= 1.0 for r in rows for v in r[-8:])
     text = readme.read_text()
     assert "old" not in text and "dense           0.40" in text and text.endswith("b\n")
 
