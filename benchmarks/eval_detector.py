@@ -404,7 +404,8 @@ def target_checks(results, timing) -> list:
                        got["fsc"]["ap50"] >= base["fsc"]["ap50"] + 0.10))
     if "rendered" in got:
         r = got["rendered"]
-        checks.append(("rendered AP50 >= 0.95, colour >= 0.98", r["ap50"] >= 0.95 and r["colour_accuracy"] >= 0.98))
+        checks.append((f"rendered AP50 >= 0.95, colour >= 0.98 ({r['ap50']:.4f}, {r['colour_accuracy']:.4f})",
+                       r["ap50"] >= 0.95 and r["colour_accuracy"] >= 0.98))
     if "learned" in timing:
         checks.append(("<= 30 ms per 400 x 400 frame (median)", timing["learned"][0] <= 30.0))
     return checks
