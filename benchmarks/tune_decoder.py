@@ -13,7 +13,7 @@ given (default 0.3 0.4 0.5); then the shipped decoding of the flip test's output
 (``learned-flip``: the image and its mirror image, averaged).
 
 Usage: python benchmarks/tune_decoder.py [--frames N] [--iou 0.3 0.4 ...] [--model PATH.onnx]
-       [--readme README.md]
+       [--readme README.md]   (the output, with the commit measured, into README's decoder-tuning section)
 """
 from __future__ import annotations
 
@@ -59,12 +59,17 @@ def score_variant(sets, operating: float, **decode_args) -> dict:
     return res
 
 
+def row(decoding: str, nms_iou: float, res: dict) -> str:
+    """One line of the table: the decoding, its NMS IoU and per set AP50, P, R, colour."""
+    return f"{decoding:12s} {nms_iou:7.2f}  " + "  ".join(
+        f"{r['ap50']:10.4f} {r['precision']:5.3f} {r['recall']:5.3f} {r['colour_accuracy']:5.3f}" for r in res.values())
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=200, help="frames per tuning set (default 200)")
     ap.add_argument("--iou", type=float, nargs="+", default=[0.3, 0.4, 0.5], help="NMS IoUs to try")
     ap.add_argument("--model", default=None, help="an ONNX model of this project (default: the shipped one)")
-    ap.add_argument("--readme", metavar="README.md", help="also write the output into README's decoder-tuning section")
     args = ap.parse_args(argv)
     if args.frames < 1 or any(not 0.0 < v <= 1.0 for v in args.iou):
         print("error: --frames must be >= 1 and every --iou in (0, 1]", file=sys.stderr)
@@ -72,39 +77,31 @@ def main(argv=None) -> int:
     import cv2
     from benchmarks._machine import machine_line
     from perception.detectors.learned import NMS_CONF, NMS_IOU, LearnedDetector
+    from perception.errors import PerceptionInputError
     cv2.setNumThreads(2)
-    det = LearnedDetector(args.model)
-    lines = []
-
-    def emit(line: str) -> None:
-        lines.append(line)
-        print(line, flush=True)
-
-    emit(f"machine: {machine_line()}")
-    emit(f"model: {det.path.name}; tuning frames: " + ", ".join(
+    try:
+        det = LearnedDetector(args.model)
+    except PerceptionInputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"machine: {machine_line()}")
+    print(f"model: {det.path.name}; tuning frames: " + ", ".join(
         f"{n} seeds {s}-{s + args.frames - 1}" for n, s in TUNING_SETS.items()))
-    emit(f"AP50 (candidates >= {RANK_SCORE}), precision / recall / colour at the operating score {NMS_CONF}; "
+    print(f"AP50 (candidates >= {RANK_SCORE}), precision / recall / colour at the operating score {NMS_CONF}; "
           f"shipped: dense, NMS {NMS_IOU}")
     sets = tuning_outputs(det, args.frames)
-    emit(f"{'decoding':12s} {'NMS IoU':>7s}  " + "  ".join(f"{n + ' AP50':>10s} {'P':>5s} {'R':>5s} {'col':>5s}"
+    print(f"{'decoding':12s} {'NMS IoU':>7s}  " + "  ".join(f"{n + ' AP50':>10s} {'P':>5s} {'R':>5s} {'col':>5s}"
                                                           for n in sets))
     for peaks in (True, False):
         for thr in args.iou:
             res = score_variant(sets, NMS_CONF, iou=thr, peaks_only=peaks)
-            emit(f"{'peaks' if peaks else 'dense':12s} {thr:7.2f}  " + "  ".join(
-                f"{r['ap50']:10.4f} {r['precision']:5.3f} {r['recall']:5.3f} {r['colour_accuracy']:5.3f}"
-                for r in res.values()))
+            print(row("peaks" if peaks else "dense", thr, res), flush=True)
     flip_sets = tuning_outputs(LearnedDetector(args.model, flip=True), args.frames)
     res = score_variant(flip_sets, NMS_CONF, iou=NMS_IOU)
-    emit(f"{'dense, flip':12s} {NMS_IOU:7.2f}  " + "  ".join(
-        f"{r['ap50']:10.4f} {r['precision']:5.3f} {r['recall']:5.3f} {r['colour_accuracy']:5.3f}" for r in res.values()))
-    if args.readme:
-        from benchmarks._readme import replace_section
-        text = Path(args.readme).read_text()
-        Path(args.readme).write_text(replace_section(text, "decoder-tuning", "```\n" + "\n".join(lines) + "\n```"))
-        print(f"wrote the decoder-tuning section of {args.readme}")
+    print(row("dense, flip", NMS_IOU, res))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks._readme import run_with_readme
+    sys.exit(run_with_readme(main, "decoder-tuning"))
