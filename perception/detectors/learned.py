@@ -162,8 +162,8 @@ def decode(out: np.ndarray, pad: Padding, conf: float = NMS_CONF, iou: float = N
 class LearnedDetector:
     """The shipped (or a given) cone model through ``cv2.dnn``. ``detect(bgr) -> list[Detection]``.
 
-    ``conf``: minimum heatmap peak (0.3, chosen on the training data's synthetic hold-out,
-    see the model card); ``max_side``: longer image side above which images are scaled down;
+    ``conf``: the lowest heat a cell proposes a box at (0.3, chosen on the training data's
+    synthetic hold-out, see the model card); ``iou``: NMS (0.4); ``max_side``: longer image side above which images are scaled down;
     ``flip``: also run the mirrored image and average the outputs (:func:`merge_flipped`;
     twice the time; spec ``learned-flip``).
     A missing, corrupt or wrongly shaped model raises PerceptionInputError naming the file.

@@ -128,6 +128,7 @@ def test_a_cell_beside_a_peak_proposes_a_cone_of_its_own(second_dx_px, cones):
     assert dets[0].bbox == pytest.approx((24.0, 14.0, 44.0, 54.0))
     if cones == 2:
         assert dets[1].bbox == pytest.approx((40.0, 14.0, 60.0, 54.0)) and dets[1].colour == "yellow"
+        assert len(decode(neighbour_cells(second_dx_px), Padding(1.0, 64, 64, 64, 64), peaks_only=True)) == 1
 
 
 def contained_pair(inner_colour, inner_dx_cells=0):
