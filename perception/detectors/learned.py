@@ -163,9 +163,10 @@ class LearnedDetector:
     """The shipped (or a given) cone model through ``cv2.dnn``. ``detect(bgr) -> list[Detection]``.
 
     ``conf``: the lowest heat a cell proposes a box at (0.3, chosen on the training data's
-    synthetic hold-out, see the model card); ``iou``: NMS (0.4); ``max_side``: longer image side above which images are scaled down;
-    ``flip``: also run the mirrored image and average the outputs (:func:`merge_flipped`;
-    twice the time; spec ``learned-flip``).
+    synthetic hold-out, see the model card); ``iou``: NMS (0.4, chosen on the tuning frames);
+    ``max_side``: longer image side above which images are scaled down; ``flip``: also run
+    the mirrored image and average the outputs (:func:`merge_flipped`; twice the time; spec
+    ``learned-flip``).
     A missing, corrupt or wrongly shaped model raises PerceptionInputError naming the file.
     """
 
