@@ -42,7 +42,8 @@ SPIN_SPEED_RAD_S = 0.5  # rad/s: the behaviour server's turn rate (within TB4's 
 class Manoeuvre:
     """A behaviour being carried out: started at sim time ``t0`` (s) from odometry pose
     ``start``; ``turned`` is the accumulated |yaw change| (rad); ``outcome`` None while running,
-    then succeeded | timeout | canceled | stopped."""
+    then succeeded | timeout | canceled | stopped; ``stop`` (canceled | stopped): asked by the
+    server's thread, carried out on the next sim step."""
 
     name: str
     req: Any
@@ -55,6 +56,7 @@ class Manoeuvre:
     turned: float = 0.0
     elapsed: float = 0.0
     outcome: Optional[str] = None
+    stop: Optional[str] = None
 
     def __post_init__(self):
         self.prev = self.prev or self.start
@@ -179,7 +181,12 @@ class SimNav2:
     # ------------------------------------------------------------------ behaviours
     def _behave(self, kind, name: str, handle):
         """Serve one behaviour: hand it to :meth:`control_manoeuvres` (which steers it on every
-        sim step) and answer when it ends, is canceled or the sim stops."""
+        sim step, under the sim's lock) and answer when it ends, is canceled or the sim stops.
+
+        After the start this thread polls without the sim's lock: the sim loop steps back to
+        back when it runs behind its real-time factor and then rarely lets another thread take
+        the lock, which held a Wait's answer back by seconds of sim time (past the client's
+        ROS-time deadline)."""
         sim, b = self.sim, self.sim.backend
         result = kind.Result()
         req = handle.request
@@ -188,13 +195,12 @@ class SimNav2:
             m = Manoeuvre(name, req, b.time, self._odom(), allowance, *self._command(name, req))
             self._manoeuvres.append(m)
         while True:
-            with sim.lock:
-                if m.outcome is None and (handle.is_cancel_requested or sim.stop_event.is_set()):
-                    m.outcome = "canceled" if handle.is_cancel_requested else "stopped"
-                    b.drive(0.0, 0.0)
-                if m.outcome is not None and m in self._manoeuvres:
-                    self._manoeuvres.remove(m)
-                outcome, elapsed = m.outcome, m.elapsed
+            if m.outcome is None and m.stop is None and (handle.is_cancel_requested or sim.stop_event.is_set()):
+                m.stop = "canceled" if handle.is_cancel_requested else "stopped"
+            if m.outcome is None and sim.stop_event.is_set():
+                with sim.lock:           # the sim loop has ended (or is ending): no next step
+                    self._finish(m, m.stop or "stopped")
+            outcome, elapsed = m.outcome, m.elapsed
             if outcome == "succeeded":
                 result.total_elapsed_time.sec = int(elapsed)
                 handle.succeed()
@@ -209,22 +215,30 @@ class SimNav2:
                 return result
             time.sleep(0.01)
 
+    def _finish(self, m: Manoeuvre, outcome: str) -> None:
+        """End ``m`` with ``outcome`` and stop the base (under the sim's lock)."""
+        if m.outcome is None:
+            m.outcome = outcome
+            self.sim.backend.drive(0.0, 0.0)
+        if m in self._manoeuvres:
+            self._manoeuvres.remove(m)
+
     def control_manoeuvres(self) -> None:
         """Steer the running behaviours before a sim step (under the sim's lock), so that a
-        behaviour ends within one step of its target whatever the wall-clock timing."""
+        behaviour ends within one step of its target whatever the wall-clock timing; carry
+        out the stops the server's threads asked for."""
         b = self.sim.backend
-        for m in self._manoeuvres:
-            if m.outcome is not None:
+        for m in list(self._manoeuvres):
+            if m.outcome is None and m.stop is not None:
+                self._finish(m, m.stop)
                 continue
             now, odom = b.time, self._odom()
             m.turned += abs(wrap_angle(odom.yaw - m.prev.yaw))
             m.prev, m.elapsed = odom, now - m.t0
             if self._reached(m.name, m.req, m.start, odom, m.turned, m.elapsed):
-                m.outcome = "succeeded"
+                self._finish(m, "succeeded")
             elif m.name != "wait" and m.elapsed > m.allowance:
-                m.outcome = "timeout"
-            if m.outcome is not None:
-                b.drive(0.0, 0.0)
+                self._finish(m, "timeout")
             else:
                 b.drive(*self._slowed(m.name, m.req, m.v, m.w, m.start, odom, m.turned))
 
