@@ -74,11 +74,29 @@ except ImportError:
 
 log = logging.getLogger("cone_mission.sim_ros")
 
+MAX_CATCH_UP_S = 0.1  # wall s the loop may fall behind its real-time factor and still catch up
+
+
+def pace(start_wall: float, t: float, rtf: float, now: float) -> tuple[float, float]:
+    """The sim loop's pacing: (start_wall, wall s to sleep) after a step to sim time ``t`` (s)
+    at ``now`` (wall s), where the loop began at ``start_wall`` and runs ``rtf`` sim s a wall s.
+
+    Ahead: sleep until ``t`` is due. Behind by up to MAX_CATCH_UP_S: no sleep (it catches up).
+    Further behind (a stall): ``start_wall`` moves on so that it is that far behind, and the
+    loop goes on at ``rtf`` from there. Catching up a stall step by step would run sim time
+    many times faster than asked and pass clients' ROS-time deadlines before their answers
+    arrive (a Wait's result came 0.1 s of wall time after its 6 s of sim time had gone)."""
+    ahead = start_wall + t / rtf - now
+    if ahead < -MAX_CATCH_UP_S:
+        start_wall -= ahead + MAX_CATCH_UP_S
+    return start_wall, max(ahead, 0.0)
+
 
 class SimRosServer:
     """The simulator as ROS 2 nodes. Call :meth:`run` (blocking) or :meth:`start` (a thread).
 
-    rtf: real-time factor of the sim loop (sim seconds per wall second).
+    rtf: real-time factor of the sim loop (sim seconds per wall second), at most: after a
+         stall of more than MAX_CATCH_UP_S it goes on at the factor, not faster.
     camera: "rendered" (images) or "none".
     wait_for_clock_s: how long to stay paused at t = 0 for a /clock subscriber (wall s).
     stop_on_goal: end once a NavigateToPose goal at the scenario's goal succeeded.
@@ -391,9 +409,8 @@ class SimRosServer:
             if self.wall_limit_s is not None and time.monotonic() - wall0 > self.wall_limit_s:
                 self.reason = "wall_limit"
                 break
-            ahead = start_wall + t / self.rtf - time.monotonic()
-            if ahead > 0:
-                time.sleep(ahead)
+            start_wall, pause = pace(start_wall, t, self.rtf, time.monotonic())
+            time.sleep(pause)  # 0 when behind: still lets the servers' and DDS threads run
             self._wait_for_mission(t)
         self.reason = self.reason or "stopped"
         self.wall_time_s = time.monotonic() - start_wall

@@ -26,11 +26,36 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from behaviours.robot import CallStatus  # noqa: E402
 from mission.ros.adapter import RosRobot  # noqa: E402
-from mission.ros.sim_node import SimRosServer  # noqa: E402
+from mission.ros.sim_node import MAX_CATCH_UP_S, SimRosServer, pace  # noqa: E402
 from planning.geometry import wrap_angle  # noqa: E402
 from tests.ros.support import SpunContext, wait_until  # noqa: E402
 
 TEST_TIME_LIMIT_S = 90.0
+
+
+def test_pace_sleeps_when_ahead_and_catches_up_a_little_only():
+    assert pace(100.0, 2.0, 2.0, 100.5) == (100.0, pytest.approx(0.5))      # 1 s of sim due at 101
+    assert pace(100.0, 2.0, 2.0, 101.05) == (100.0, 0.0)                    # a little behind
+    start, pause = pace(100.0, 2.0, 2.0, 103.0)                             # a 2 s stall
+    assert pause == 0.0 and start + 2.0 / 2.0 - 103.0 == pytest.approx(-MAX_CATCH_UP_S)
+
+
+def test_after_a_stall_sim_time_never_runs_faster_than_the_factor():
+    """A loop of 0.05 s steps costing 1 ms of wall time each, stalled once for 2 s: over any
+    stretch after the stall, sim time advances at most rtf x (wall time + MAX_CATCH_UP_S)."""
+    rtf, dt, wall, start, t = 2.0, 0.05, 0.0, 0.0, 0.0
+    trace = []
+    for step in range(400):
+        t += dt
+        wall += 0.001 + (2.0 if step == 100 else 0.0)
+        start, pause = pace(start, t, rtf, wall)
+        wall += pause
+        trace.append((wall, t))
+    after = [(w, s) for w, s in trace if w > trace[100][0]]
+    w0, t0 = after[0]
+    assert all(s - t0 <= rtf * (w - w0 + MAX_CATCH_UP_S) + dt for w, s in after)
+    (wa, ta), (wb, tb) = trace[300], trace[-1]
+    assert (tb - ta) / (wb - wa) == pytest.approx(rtf, rel=0.01)             # on pace again
 
 
 @pytest.fixture
