@@ -85,7 +85,7 @@ def pace(start_wall: float, t: float, rtf: float, now: float) -> tuple[float, fl
     Further behind (a stall): ``start_wall`` moves on so that it is that far behind, and the
     loop goes on at ``rtf`` from there. Catching up a stall step by step would run sim time
     many times faster than asked and pass clients' ROS-time deadlines before their answers
-    arrive (a Wait's result came 0.1 s of wall time after its 6 s of sim time had gone)."""
+    arrive (locally a Wait's 6 s of ROS-time deadline went by in 0.4 s of wall time)."""
     ahead = start_wall + t / rtf - now
     if ahead < -MAX_CATCH_UP_S:
         start_wall -= ahead + MAX_CATCH_UP_S
