@@ -224,14 +224,14 @@ def load_sets(data: Path, limit: int, heldout: int):
         from mission.detector_training.train import HELDOUT_SEED0
         for name, make in (("rendered", lambda i: make_frame(HELDOUT_SEED0 + i, kind="oakd")),
                            ("sim", lambda i: make_sim_frame(HELDOUT_SEED0 + i))):
-            frames = []
-            for i in range(heldout):
-                f = make(i)
-                truths = [GroundTruth(tuple(map(float, b)), SIDE_NAMES[int(c)]) for b, c in zip(f.boxes, f.classes)]
-                truths += [GroundTruth(tuple(map(float, b)), None) for b in f.ignore]
-                frames.append((f.bgr, truths))
-            sets[name] = frames
+            sets[name] = [(f.bgr, frame_truths(f)) for f in map(make, range(heldout))]
     return {k: v for k, v in sets.items() if v}
+
+
+def frame_truths(frame) -> list:
+    """A synthetic frame's labelled boxes (colour names) and ignore regions as GroundTruth."""
+    truths = [GroundTruth(tuple(map(float, b)), SIDE_NAMES[int(c)]) for b, c in zip(frame.boxes, frame.classes)]
+    return truths + [GroundTruth(tuple(map(float, b)), None) for b in frame.ignore]
 
 
 RANK_SCORE = 0.05     # detectors with a ``conf`` threshold are run down to this for AP

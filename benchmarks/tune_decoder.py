@@ -24,24 +24,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.eval_detector import RANK_SCORE, frame_truths  # noqa: E402  (scored as the table is)
+
 TUNING_SETS = {"tuneA": 1_000_300_000, "tuneB": 2_000_000_000}   # first seed of each set
-RANK_SCORE = 0.05
-SIDE_NAMES = ("red", "orange", "yellow", "blue", "green")
 
 
 def tuning_outputs(detector, frames: int):
     """set name -> [(network output, padding, [GroundTruth])] for the tuning frames."""
     from mission.detector_training.synth import make_frame
-    from perception.metrics import GroundTruth
     sets = {}
     for name, seed0 in TUNING_SETS.items():
         items = []
         for i in range(frames):
             f = make_frame(seed0 + i, kind="oakd")
-            truths = [GroundTruth(tuple(map(float, b)), SIDE_NAMES[int(c)]) for b, c in zip(f.boxes, f.classes)]
-            truths += [GroundTruth(tuple(map(float, b)), None) for b in f.ignore]
             out, pad = detector.forward(f.bgr)
-            items.append((out.copy(), pad, truths))
+            items.append((out.copy(), pad, frame_truths(f)))
         sets[name] = items
     return sets
 
