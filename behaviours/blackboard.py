@@ -58,6 +58,19 @@ class FinishedTarget:
 
 
 @dataclass(frozen=True)
+class RecentCone:
+    """A real cone the camera saw lately, in the ODOMETRY frame (m): placed with the estimate
+    and the odometry of the tick its observation arrived, so it stays where it is relative to
+    the robot when localization re-initialises (odometry has no jumps). stamp: the
+    observation's backend time (s)."""
+
+    x: float
+    y: float
+    colour: str
+    stamp: float
+
+
+@dataclass(frozen=True)
 class TrackedGate:
     """One gate track as the tree sees it (a snapshot of localization.tracks.GateTrack).
 
@@ -131,6 +144,10 @@ KEYS: dict[str, Key] = {k.name: k for k in (
         "(k * 2 pi / n from ahead, base_link) while a relocalization is needed, else ()", "GatherScan", (), float),
     Key("observations", tuple, "pending GateObservations, oldest first, at most queue_size, none older "
         "than observation_max_age_s", "GatherObservations", (), GateObservation),
+    Key("recent_cones", tuple, "real cones of the observations of the last relocalize.recent_cones_s, "
+        "odometry frame, merged; kept through a kidnap request (a silent one may be a false alarm next to "
+        "the cones just seen) and emptied while lifted: what the relocalization manoeuvres keep clear of "
+        "once the map's cones are forgotten; () without odometry", "GatherObservations", (), RecentCone),
     Key("observation_clear_request", float, "time of the latest request to empty the observation queue "
         "(-inf: none)", "HandleKidnap", _NEVER),
     Key("relocalization_request", float, "time of the latest kidnap that needs relocalization (-inf: none)",

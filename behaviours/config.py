@@ -161,6 +161,9 @@ class RelocalizeConfig:
     # no circle where a known cone lies this near (m): a circle passes every cone within
     # 1.5 m (SPEC 1) on alternating sides; a turn in place passes none
     cone_clear_m: float = 2.0
+    # cones seen this recently (s) are kept in the odometry frame for the manoeuvres: a kidnap
+    # request forgets the map's cones, and a silent one may be a false alarm beside them
+    recent_cones_s: float = 30.0
     robot_radius_m: float = 0.175
     max_attempts: int = 6  # failed manoeuvres before the mission ends `localization_lost`
     time_limit_s: float = 120.0  # ... or this long relocalizing, whatever the attempts

@@ -11,11 +11,13 @@ from typing import Optional
 from py_trees.common import Status
 
 from behaviours.base import MissionBehaviour, MissionContext
-from behaviours.blackboard import TrackedGate
+from behaviours.blackboard import RecentCone, TrackedGate
 from behaviours.coverage import CameraCoverage, camera_from
 from behaviours.robot import PlanningConstraints
+from localization.se2 import between, compose
 from localization.track import selectable
 from localization.tracks import GateTracker, TrackKind, TrackParams
+from planning.geometry import Pose2D
 from planning.rules import Cone, Gate, make_gate
 
 
@@ -125,26 +127,35 @@ class GatherObservations(MissionBehaviour):
     ``observation_max_age_s`` and keeps the newest ``queue_size``; empties the queue of
     everything stamped before an ``observation_clear_request``.
 
+    Also owns ``recent_cones``: the new observations' real cones in the odometry frame (placed
+    with the estimate and odometry of this tick), a cone within ``RECENT_MERGE_M`` of one of
+    the same colour replacing it, none older than ``relocalize.recent_cones_s``. A kidnap
+    request does not empty it (after a false alarm the cones just seen are still beside the
+    robot); the lift flag does (the robot is being carried away).
+
     Blackboard:
-        reads: ``observation_clear_request``
-        writes: ``observations``
+        reads: ``observation_clear_request``, ``pose``, ``kidnapped``
+        writes: ``observations``, ``recent_cones``
     """
 
     NAME = "gather observations"
-    READS = ("observation_clear_request",)
-    WRITES = ("observations",)
+    READS = ("observation_clear_request", "pose", "kidnapped")
+    WRITES = ("observations", "recent_cones")
+    RECENT_MERGE_M = 0.3  # a cone seen again: nearer than this to its last place (m)
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
         super().__init__(context, name)
         self._queue: list = []
         self._cleared: Optional[float] = None  # the clear request the queue was last filtered with
         self._oldest = math.inf  # the queue's oldest stamp
+        self._recent: list = []  # recent_cones as written
 
     def update(self) -> Status:
         cfg = self.config.waypoints
         now = self.now()
         clear_before = self.bb.observation_clear_request
         new = self.robot.take_gate_observations()
+        self._remember(new, now)
         if not new and clear_before == self._cleared and now - self._oldest <= cfg.observation_max_age_s:
             return Status.SUCCESS  # nothing new, cleared or too old: the queue stands as it is
         for obs in new:
@@ -160,6 +171,29 @@ class GatherObservations(MissionBehaviour):
         self._cleared = clear_before
         self._oldest = min((o.stamp for o in queue), default=math.inf)
         return Status.SUCCESS
+
+    def _remember(self, new: list, now: float) -> None:
+        """Write ``recent_cones`` (see the class doc); only when it changes."""
+        if self.bb.kidnapped:
+            if self._recent:
+                self._recent = []
+                self.bb.recent_cones = ()
+            return
+        estimate = self.bb.pose
+        if not new or estimate is None or estimate.odom is None:
+            return
+        horizon = now - self.config.relocalize.recent_cones_s
+        recent = [c for c in self._recent if c.stamp >= horizon]
+        for obs in new:
+            for sighting in (obs.left, obs.right):
+                if sighting.virtual:
+                    continue
+                at = compose(estimate.odom, between(estimate.pose, Pose2D(sighting.x, sighting.y, 0.0)))
+                recent = [c for c in recent if c.colour != sighting.colour
+                          or math.hypot(c.x - at.x, c.y - at.y) > self.RECENT_MERGE_M]
+                recent.append(RecentCone(round(at.x, 4), round(at.y, 4), sighting.colour, obs.stamp))
+        self._recent = recent
+        self.bb.recent_cones = tuple(recent)
 
 
 class GatherObstacleCones(MissionBehaviour):

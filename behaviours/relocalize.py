@@ -46,7 +46,10 @@ class Relocalize(MissionBehaviour):
     One attempt: ask the backend for a re-initialisation (bounded by ``request_timeout_s``),
     then the seed's manoeuvre -- a circle of radius ``circle_radius_m`` at
     ``circle_speed_m_s`` (one full turn) where the scan shows room for it and no known cone
-    is within ``cone_clear_m`` (the circle would pass it), otherwise one turn in place -- then
+    is within ``cone_clear_m`` (the circle would pass it; "known" includes the
+    ``recent_cones`` of the last ``recent_cones_s``, held in the odometry frame: a kidnap request
+    forgets the map's cones, and a silent one may be a false alarm right beside a gate),
+    otherwise one turn in place -- then
     stand still for ``pause_fraction`` of the circle's time to look for cones. A global attempt
     after a failed one drives a **leg** instead where the backend has
     :class:`~behaviours.robot.Manoeuvres`: a circle of 0.2 m shows a look-alike place (a
@@ -55,7 +58,7 @@ class Relocalize(MissionBehaviour):
     the headings ahead first, so that legs do not shuttle), then drives straight at most
     ``leg_m``, ``leg_wall_margin_m`` short of the scan's hits and ``leg_cone_margin_m`` short of
     any cone it would pass (:func:`~behaviours.recovery.straight_room`: the cones the tree knows
-    and those of the pending camera observations, placed with the estimate); while it drives,
+    the recent cones and those of the pending camera observations, placed with the estimate); while it drives,
     a cone seen in the last ``leg_fresh_s`` that the rest of the leg would pass stops it there.
     The behavior server's collision check stops it short of anything sensed (then it backs off
     ``leg_back_off_m``, passing no cone: a person coming the other way; the next leg goes another
@@ -84,13 +87,13 @@ class Relocalize(MissionBehaviour):
 
     Blackboard:
         reads: ``lost``, ``clearance_m``, ``free_m``, ``pose``, ``kidnap_sensed``, ``gate_tracks``,
-        ``known_cones``, ``known_gates``, ``observations``, ``obstacle_cones``
+        ``known_cones``, ``known_gates``, ``observations``, ``obstacle_cones``, ``recent_cones``
         writes: ``relocalization_done``, ``relocalization_failed``, ``return_pose``
     """
 
     NAME = "relocalize"
     READS = ("lost", "clearance_m", "free_m", "pose", "kidnap_sensed", "gate_tracks", "known_cones",
-             "known_gates", "observations", "obstacle_cones")
+             "known_gates", "observations", "obstacle_cones", "recent_cones")
     WRITES = ("relocalization_done", "relocalization_failed", "return_pose")
 
     def __init__(self, context: MissionContext, name: Optional[str] = None):
@@ -116,8 +119,8 @@ class Relocalize(MissionBehaviour):
 
     # -- manoeuvre geometry ----------------------------------------------------------
     def room_for_circle(self) -> bool:
-        """Whether the scan shows room for the circle and no known cone is within
-        ``cone_clear_m`` of the estimate (the circle would pass it, on either side)."""
+        """Whether the scan shows room for the circle and no known or recently seen cone is
+        within ``cone_clear_m`` of the estimate (the circle would pass it, on either side)."""
         cfg = self.config.relocalize
         needed = 2.0 * cfg.circle_radius_m + cfg.robot_radius_m + cfg.room_margin_m
         clearance = self.bb.clearance_m
@@ -125,21 +128,39 @@ class Relocalize(MissionBehaviour):
 
     def cone_near(self, reach_m: float) -> bool:
         """Whether a cone known in the map frame (the gate tracks' cones, the seed fusion's
-        known cones) lies within ``reach_m`` of the estimated position."""
+        known cones) or one of the ``recent_cones`` lies within ``reach_m`` of the estimated
+        position."""
         estimate = self.bb.pose
         if estimate is None:
             return False
         p = estimate.pose
         cones = ([c for track in self.bb.gate_tracks for c in track.cones] + list(self.bb.known_cones)
-                 + list(self.bb.obstacle_cones))
+                 + list(self.bb.obstacle_cones) + self.recent_cones())
         return any(math.hypot(c.x - p.x, c.y - p.y) <= reach_m for c in cones)
+
+    def recent_cones(self) -> list[Cone]:
+        """The ``recent_cones`` seen within ``recent_cones_s`` (odometry frame), placed in the map
+        frame with the estimate and odometry now: where they are relative to the robot, whatever
+        the estimate has jumped to since; [] without odometry."""
+        estimate = self.bb.pose
+        if estimate is None or estimate.odom is None:
+            return []
+        horizon = self.now() - self.config.relocalize.recent_cones_s
+        out = []
+        for c in self.bb.recent_cones:
+            if c.stamp >= horizon:
+                at = compose(estimate.pose, between(estimate.odom, Pose2D(c.x, c.y, 0.0)))
+                out.append(Cone(at.x, at.y, c.colour))
+        return out
 
     def cones_passed_by(self, heading: float, distance_m: float, seen_since: float = -math.inf) -> float:
         """:func:`straight_room` from the estimate along map heading ``heading`` (m, at most
-        ``distance_m``) past every cone known to the tree and every real cone of the pending
-        observations stamped at or after ``seen_since`` (map frame, placed with the estimate)."""
+        ``distance_m``) past every cone known to the tree, the :meth:`recent_cones` and every real
+        cone of the pending observations stamped at or after ``seen_since`` (map frame, placed
+        with the estimate)."""
         cfg = self.config.relocalize
-        cones = known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates) + list(self.bb.obstacle_cones)
+        cones = (known_cones(self.bb.gate_tracks, self.bb.known_cones, self.bb.known_gates)
+                 + list(self.bb.obstacle_cones) + self.recent_cones())
         for obs in self.bb.observations:
             if obs.stamp >= seen_since:
                 cones += [Cone(c.x, c.y, c.colour) for c in (obs.left, obs.right) if not c.virtual]

@@ -484,3 +484,84 @@ def test_after_a_back_off_the_next_leg_goes_another_way():
     turns = [e["turn_rad"] for e in events if e["type"] == "relocalize_manoeuvre" and e["mode"] == "leg"]
     assert len(turns) == 2 and turns[0] == pytest.approx(0.0)
     assert abs(turns[1]) == pytest.approx(math.pi, abs=1e-3), "not again into what stopped the first leg"
+
+
+def _gather_and_relocalize(robot, **reloc):
+    from behaviours.gather import GatherObservations
+
+    ctx = context(robot, config(relocalize=reloc) if reloc else None)
+    return GatherObservations(ctx), Relocalize(ctx)
+
+
+def test_a_false_silent_kidnap_in_a_gate_turns_in_place_though_the_gate_was_forgotten():
+    """The robot stands in a gate it was about to pass (cones 0.7 m left and right) when a
+    silent kidnap is (wrongly) suspected: the request empties the observation queue and the
+    gate's track, and the global re-initialisation throws the estimate elsewhere. The cones seen
+    just before are still beside the robot (odometry): a circle would pass one on its wrong side
+    (it did, in a sim-ros run), so it turns in place."""
+    from behaviours.robot import PoseEstimate
+    from planning.geometry import Pose2D
+
+    robot = ScriptedRobot(clearance=2.0)  # cones are below the lidar: room by the scan
+    gather, node = _gather_and_relocalize(robot)
+    here = Pose2D(0.0, 0.0, 0.0)
+    set_bb(pose=PoseEstimate(here, 1.0, True, 0.0, odom=here))
+    robot.see_gate(0.0, 0.0, direction=0.0, width=1.4)
+    tick_behaviour(gather, robot)
+    assert len(blackboard.read("observations")) == 1
+    assert {(c.colour, c.x, c.y) for c in blackboard.read("recent_cones")} == {("red", 0.0, 0.7),
+                                                                                ("yellow", 0.0, -0.7)}
+    set_bb(observation_clear_request=robot.t)  # HandleKidnap: a silent kidnap suspected
+    tick_behaviour(gather, robot, n=3)
+    assert blackboard.read("observations") == () and len(blackboard.read("recent_cones")) == 2
+    # re-initialised far away: the map position means nothing, the odometry still does
+    set_bb(pose=PoseEstimate(Pose2D(12.0, 4.0, 2.0), 0.2, False, robot.t, odom=here))
+    run(node, robot)
+    drives = {(v, w) for _, v, w in robot.commands if (v, w) != (0.0, 0.0)}
+    assert drives and all(v == 0.0 and w > 0 for v, w in drives), "a circle would pass a cone"
+    assert math.hypot(robot.pose.x, robot.pose.y) == 0.0
+
+
+def test_recent_cones_expire_and_a_lift_forgets_them_then_the_circle():
+    from behaviours.robot import PoseEstimate
+    from planning.geometry import Pose2D
+
+    for case in ("expired", "lifted"):
+        robot = ScriptedRobot(clearance=2.0)
+        gather, node = _gather_and_relocalize(robot, recent_cones_s=5.0)
+        here = Pose2D(0.0, 0.0, 0.0)
+        set_bb(pose=PoseEstimate(here, 1.0, True, 0.0, odom=here))
+        robot.see_gate(0.0, 0.0, direction=0.0, width=1.4)
+        tick_behaviour(gather, robot)
+        assert len(blackboard.read("recent_cones")) == 2
+        if case == "lifted":  # carried away: what was beside the robot is not any more
+            set_bb(kidnapped=True)
+            tick_behaviour(gather, robot)
+            assert blackboard.read("recent_cones") == ()
+            set_bb(kidnapped=False)
+        else:
+            robot.advance(5.5)
+        set_bb(pose=PoseEstimate(here, 0.2, False, robot.t, odom=here))
+        run(node, robot)
+        drives = {(round(v, 3), round(w, 3)) for _, v, w in robot.commands if (v, w) != (0.0, 0.0)}
+        assert drives == {(0.2, 1.0)}, case
+
+
+def test_recent_cones_merge_a_cone_seen_again_and_need_odometry():
+    from behaviours.robot import PoseEstimate
+    from planning.geometry import Pose2D
+
+    robot = ScriptedRobot(clearance=2.0)
+    gather, _ = _gather_and_relocalize(robot)
+    # map and odom differ: the cone lands in the odometry frame
+    set_bb(pose=PoseEstimate(Pose2D(5.0, 0.0, math.pi / 2), 1.0, True, 0.0, odom=Pose2D(0.0, 0.0, 0.0)))
+    robot.see_gate(5.0, 2.0, direction=math.pi / 2, width=1.0)  # 2 m ahead in the map
+    tick_behaviour(gather, robot)
+    robot.see_gate(5.05, 2.0, direction=math.pi / 2, width=1.0)
+    tick_behaviour(gather, robot)
+    cones = sorted((c.colour, round(c.x, 3), round(c.y, 3)) for c in blackboard.read("recent_cones"))
+    assert cones == [("red", 2.0, 0.45), ("yellow", 2.0, -0.55)], "seen again: one cone each, the latest place"
+    set_bb(pose=PoseEstimate(Pose2D(5.0, 0.0, 0.0), 1.0, True, robot.t))  # no odometry: nothing new kept
+    robot.see_gate(9.0, 0.0)
+    tick_behaviour(gather, robot)
+    assert len(blackboard.read("recent_cones")) == 2
