@@ -38,6 +38,7 @@ OUT_CHANNELS = 10
 PAD_VALUE = 114
 NMS_CONF = 0.3    # the operating score: the lowest heat a cell proposes a box at
 NMS_IOU = 0.4     # chosen with dense proposals on synthetic tuning frames (model card)
+NMS_IOU_OTHER = 0.5  # between boxes of different colours (two cones, one behind the other); tuning frames
 
 
 @dataclass(frozen=True)
@@ -115,14 +116,18 @@ def flipped(blob: np.ndarray) -> np.ndarray:
 
 def decode(out: np.ndarray, pad: Padding, conf: float = NMS_CONF, iou: float = NMS_IOU,
            max_detections: int = 100, contained: float = 0.7, centred: float = 0.1,
-           candidates: int = 2000, peaks_only: bool = False) -> List[Detection]:
+           candidates: int = 2000, peaks_only: bool = False,
+           iou_other: float = NMS_IOU_OTHER) -> List[Detection]:
     """Network output (1, 10, H/4, W/4) -> detections in the original image's pixels.
 
     Every cell whose heat is >= ``conf`` proposes its box (the ``candidates`` best), as dense
     one-stage detectors decode (YOLO, FCOS), not only the heatmap's 3x3 local maxima as
     CenterNet does: where two cones overlap in the image their centres can lie a cell apart,
     and a local maximum keeps only one (``peaks_only``: those alone, for comparison). NMS at
-    ``iou`` then removes a cone's other cells; then a box lying ``contained`` (share of its
+    ``iou`` among boxes of one colour then removes a cone's other cells, and NMS at
+    ``iou_other`` over the colours those of another colour (a cone partly hidden behind one of
+    another colour overlaps it more than a cone's own cells do; ``iou_other <= iou``: one
+    colour-blind NMS at ``iou``, the earlier decoding); then a box lying ``contained`` (share of its
     area) inside a better one of the same colour, its centre within ``centred`` of that box's
     width from the better one's axis, is dropped."""
     o = np.asarray(out, dtype=np.float32)
@@ -151,12 +156,44 @@ def decode(out: np.ndarray, pad: Padding, conf: float = NMS_CONF, iou: float = N
     y2 = np.clip((cy + bh / 2) * s, 0, pad.height)
     cls = np.argmax(o[1:6, ys, xs], axis=0)
     rects = np.stack([x1, y1, x2 - x1, y2 - y1], axis=1).astype(float).tolist()
-    keep = np.asarray(cv2.dnn.NMSBoxes(rects, scores.astype(float).tolist(), float(conf), float(iou)),
-                      dtype=int).reshape(-1)
+    keep = _nms(rects, scores.astype(float).tolist(), cls, float(conf), float(iou), float(iou_other))
     keep = sorted(keep.tolist(), key=lambda i: (-float(scores[i]), i))
     keep = _drop_contained(keep, x1, y1, x2, y2, cls, contained, centred)[:max_detections]
     return [Detection((float(x1[i]), float(y1[i]), float(x2[i]), float(y2[i])), COLOURS[int(cls[i])],
                       float(scores[i])) for i in keep if x2[i] > x1[i] and y2[i] > y1[i]]
+
+
+def _nms(rects: list, scores: list, cls: np.ndarray, conf: float, iou: float, iou_other: float) -> np.ndarray:
+    """Greedy NMS over ``rects`` (x, y, w, h), best score first: a box is dropped when its IoU
+    with a kept box exceeds ``iou`` (same colour) or ``iou_other`` (another colour). With
+    ``iou_other <= iou`` one colour-blind pass, OpenCV's ``NMSBoxes`` at ``iou``. OpenCV has
+    per-class NMS (``NMSBoxesBatched``) but not a pass with both thresholds at once; run one
+    after the other they drop a box whose suppressor is itself dropped (worse on the tuning
+    frames)."""
+    if iou_other <= iou:
+        return np.asarray(cv2.dnn.NMSBoxes(rects, scores, conf, iou), dtype=int).reshape(-1)
+    r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    s = np.asarray(scores, dtype=np.float64)
+    order = np.argsort(-s, kind="stable")
+    order = order[s[order] >= conf]
+    x1, y1 = r[order, 0], r[order, 1]
+    x2, y2 = x1 + r[order, 2], y1 + r[order, 3]
+    area = r[order, 2] * r[order, 3]
+    c = np.asarray(cls)[order]
+    dropped = np.zeros(order.size, dtype=bool)
+    keep = []
+    for i in range(order.size):
+        if dropped[i]:
+            continue
+        keep.append(order[i])
+        rest = slice(i + 1, order.size)
+        iw = np.clip(np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest]), 0.0, None)
+        ih = np.clip(np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest]), 0.0, None)
+        inter = iw * ih
+        union = area[i] + area[rest] - inter
+        overlap = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0.0)
+        dropped[rest] |= overlap > np.where(c[rest] == c[i], iou, iou_other)
+    return np.asarray(keep, dtype=int)
 
 
 class LearnedDetector:

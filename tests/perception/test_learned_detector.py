@@ -131,6 +131,29 @@ def test_a_cell_beside_a_peak_proposes_a_cone_of_its_own(second_dx_px, cones):
         assert len(decode(neighbour_cells(second_dx_px), Padding(1.0, 64, 64, 64, 64), peaks_only=True)) == 1
 
 
+def overlapping_cells(dx_px, second_colour):
+    """A 20 x 40 px yellow cone's peak at cell (8, 8), and a lower cell (9, 8) predicting a
+    box of ``second_colour``, the same size, ``dx_px`` to the right (IoU (20 - dx) / (20 + dx))."""
+    out = neighbour_cells(dx_px)
+    out[0, 1:6, 8, 9] = 0.0
+    out[0, 1 + ("red", "orange", "yellow", "blue", "green").index(second_colour), 8, 9] = 1.0
+    return out
+
+
+@pytest.mark.parametrize("dx_px, colour, iou_other, cones", [
+    (7, "yellow", 0.5, 1),   # IoU 0.48, one colour: a cone's other cell
+    (7, "red", 0.5, 2),      # IoU 0.48, two colours: a red cone half behind the yellow one
+    (4, "red", 0.5, 1),      # IoU 0.67 over two colours: one cone, its colour unsure
+    (7, "red", 0.4, 1),      # a colour-blind NMS at 0.4 (the earlier decoding) drops it
+])
+def test_nms_between_colours_is_looser_than_within_a_colour(dx_px, colour, iou_other, cones):
+    dets = decode(overlapping_cells(dx_px, colour), Padding(1.0, 64, 64, 64, 64), iou=0.4, iou_other=iou_other)
+    assert len(dets) == cones
+    assert dets[0].colour == "yellow" and dets[0].score == pytest.approx(0.9)
+    if cones == 2:
+        assert dets[1].colour == colour and dets[1].bbox == pytest.approx((31.0, 14.0, 51.0, 54.0))
+
+
 def contained_pair(inner_colour, inner_dx_cells=0):
     """A near blue cone 40 x 80 px round (66, 66), and a 16 x 20 px box of ``inner_colour``
     inside it round (66 + 4 * inner_dx_cells, 42), with a lower score."""
