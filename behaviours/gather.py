@@ -174,6 +174,8 @@ class GatherObservations(MissionBehaviour):
 
     def _remember(self, new: list, now: float) -> None:
         """Write ``recent_cones`` (see the class doc); only when it changes."""
+        if not new and not self._recent:
+            return  # nothing to add and nothing to forget
         if self.bb.kidnapped:
             if self._recent:
                 self._recent = []

@@ -57,7 +57,7 @@ class Relocalize(MissionBehaviour):
     do. The leg turns in place to the freest heading of the scan (``free_m``; after a leg,
     the headings ahead first, so that legs do not shuttle), then drives straight at most
     ``leg_m``, ``leg_wall_margin_m`` short of the scan's hits and ``leg_cone_margin_m`` short of
-    any cone it would pass (:func:`~behaviours.recovery.straight_room`: the cones the tree knows
+    any cone it would pass (:func:`~behaviours.recovery.straight_room`: the cones the tree knows,
     the recent cones and those of the pending camera observations, placed with the estimate); while it drives,
     a cone seen in the last ``leg_fresh_s`` that the rest of the leg would pass stops it there.
     The behavior server's collision check stops it short of anything sensed (then it backs off
