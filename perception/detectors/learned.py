@@ -124,10 +124,10 @@ def decode(out: np.ndarray, pad: Padding, conf: float = NMS_CONF, iou: float = N
     one-stage detectors decode (YOLO, FCOS), not only the heatmap's 3x3 local maxima as
     CenterNet does: where two cones overlap in the image their centres can lie a cell apart,
     and a local maximum keeps only one (``peaks_only``: those alone, for comparison). NMS at
-    ``iou`` among boxes of one colour then removes a cone's other cells, and NMS at
-    ``iou_other`` over the colours those of another colour (a cone partly hidden behind one of
-    another colour overlaps it more than a cone's own cells do; ``iou_other <= iou``: one
-    colour-blind NMS at ``iou``, the earlier decoding); then a box lying ``contained`` (share of its
+    ``iou`` between boxes of one colour removes a cone's other cells, and at ``iou_other``
+    between boxes of different colours (looser: a cone partly hidden behind one of another
+    colour overlaps it more than a cone's own cells do); ``iou_other <= iou`` gives one
+    colour-blind NMS at ``iou``, the earlier decoding (:func:`_nms`). Then a box lying ``contained`` (share of its
     area) inside a better one of the same colour, its centre within ``centred`` of that box's
     width from the better one's axis, is dropped."""
     o = np.asarray(out, dtype=np.float32)
@@ -200,7 +200,8 @@ class LearnedDetector:
     """The shipped (or a given) cone model through ``cv2.dnn``. ``detect(bgr) -> list[Detection]``.
 
     ``conf``: the lowest heat a cell proposes a box at (0.3, chosen on the training data's
-    synthetic hold-out, see the model card); ``iou``: NMS (0.4, chosen on the tuning frames);
+    synthetic hold-out, see the model card); ``iou``: NMS within a colour (0.4, chosen on the
+    tuning frames; between colours :data:`NMS_IOU_OTHER`, 0.5);
     ``max_side``: longer image side above which images are scaled down; ``flip``: also run
     the mirrored image and average the outputs (:func:`merge_flipped`; twice the time; spec
     ``learned-flip``).
